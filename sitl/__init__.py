@@ -1,0 +1,1 @@
+"""coopsim SITL: vehicle physics, actuators, environment and clock, running the autopilot firmware."""
