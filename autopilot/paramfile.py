@@ -7,11 +7,11 @@ live in one data file per package instead of literals in code.
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import math
 import tomllib
 import types
 import typing
-from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -90,7 +90,8 @@ def from_mapping(cls: type[T], data: dict[str, Any], where: str) -> T:
 
 def param_dir(package: str) -> Path:
     """The folder holding ``package``'s parameter files."""
-    return Path(str(resources.files(package) / "params"))
+    module = importlib.import_module(package)
+    return Path(module.__file__).resolve().parent / "params"
 
 
 def available(package: str) -> list[str]:

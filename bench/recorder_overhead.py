@@ -1,0 +1,133 @@
+"""Wall-time overhead of the Rerun recorder on a synthetic 600 s, 4-vehicle, 10 Hz run.
+
+The baseline loop does what the run loop does per guidance period without the recorder: build each vehicle's
+row and write it to timeseries.csv. The recorded loop does the same plus RunRecorder.log_sample per row, an
+event every 30 s, the planned paths at the start and close() at the end (file sink only, as in CI).
+
+Run: ``.venv/bin/python -m bench.recorder_overhead [--repeat 3]``. Prints the figures; target: recorder cost
+< 10 % of a run's wall time. Two reference runs: real time (600 s of wall time) and the baseline loop itself,
+which is far faster than any real run (it has no physics, no MAVLink, no guidance), so its ratio is a bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import tempfile
+import time
+from pathlib import Path
+
+DURATION_S = 600.0
+RATE_HZ = 10.0
+VEHICLES = {"asv1": "asv", "asv2": "asv", "quad1": "quad", "quad2": "quad"}
+FIELDS = (
+    "t_s,vehicle,vclass,north_m,east_m,down_m,yaw_rad,roll_rad,pitch_rad,segment,gamma,cross_track_m,eps,"
+    "v_corr_mps,speed_ref_mps,speed_mps,heading_ref_rad"
+).split(",")
+
+
+def _row(t: float, k: int, vid: str, vclass: str) -> dict[str, object]:
+    """A lawnmower-ish sample: 100 m lanes 10 m apart, 1 m/s; values only need to look plausible."""
+    lane = int(t // 100.0)
+    along = t - 100.0 * lane
+    north = along if lane % 2 == 0 else 100.0 - along
+    return {
+        "t_s": t,
+        "vehicle": vid,
+        "vclass": vclass,
+        "north_m": north,
+        "east_m": 10.0 * lane + 2.0 * k + 0.1 * math.sin(t),
+        "down_m": -10.0 if vclass == "quad" else 0.0,
+        "yaw_rad": 0.0 if lane % 2 == 0 else math.pi,
+        "roll_rad": 0.01 * math.sin(t),
+        "pitch_rad": -0.03 if vclass == "quad" else 0.0,
+        "segment": lane,
+        "gamma": along / 100.0,
+        "cross_track_m": 0.1 * math.sin(t),
+        "eps": 0.01 * math.cos(t),
+        "v_corr_mps": 0.05 * math.sin(0.3 * t),
+        "speed_ref_mps": 1.0 + 0.05 * math.sin(0.3 * t),
+        "speed_mps": 1.0,
+        "heading_ref_rad": 0.0 if lane % 2 == 0 else math.pi,
+    }
+
+
+def run(out_dir: Path, record: bool) -> dict[str, float]:
+    n = int(round(DURATION_S * RATE_HZ))
+    rec = None
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    if record:
+        from groundstation.recorder import RunRecorder
+
+        rec = RunRecorder(out_dir, "bench", VEHICLES, recording_id="bench")
+        rec.log_paths({vid: [(0.0, 10.0 * j, 0.0) for j in range(7)] for vid in VEHICLES})
+    sample_s = 0.0
+    with (out_dir / "timeseries.csv").open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=FIELDS)
+        writer.writeheader()
+        for step in range(n):
+            t = step / RATE_HZ
+            for k, (vid, vclass) in enumerate(VEHICLES.items()):
+                row = _row(t, k, vid, vclass)
+                writer.writerow(row)
+                if rec is not None:
+                    s0 = time.perf_counter()
+                    rec.log_sample(t, vid, row)
+                    if step % 300 == 0:
+                        rec.log_event(t, vid, "segment", f"lane {int(t // 100.0)}")
+                    sample_s += time.perf_counter() - s0
+    loop_s = time.perf_counter() - wall0
+    close_s = 0.0
+    if rec is not None:
+        c0 = time.perf_counter()
+        rec.close()
+        close_s = time.perf_counter() - c0
+    return {
+        "wall_s": time.perf_counter() - wall0,
+        "cpu_s": time.process_time() - cpu0,
+        "loop_s": loop_s,
+        "sample_s": sample_s,
+        "close_s": close_s,
+        "samples": n * len(VEHICLES),
+        "rrd_bytes": (out_dir / "run.rrd").stat().st_size if record else 0,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each kind; the best is reported")
+    args = parser.parse_args(argv)
+    t_import = time.perf_counter()
+    import groundstation.recorder  # noqa: F401  (import cost counted once, reported apart)
+
+    import_s = time.perf_counter() - t_import
+    base, rec = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):
+            for kind, store in (("base", base), ("rec", rec)):
+                d = Path(tmp) / f"{kind}{i}"
+                d.mkdir()
+                store.append(run(d, record=kind == "rec"))
+    b = min(base, key=lambda r: r["wall_s"])
+    r = min(rec, key=lambda r: r["wall_s"])
+    extra = r["wall_s"] - b["wall_s"]
+    print(
+        f"synthetic run: {DURATION_S:.0f} s sim, {len(VEHICLES)} vehicles, {RATE_HZ:.0f} Hz -> {r['samples']} samples"
+    )
+    print(f"import groundstation.recorder (rerun): {import_s:.2f} s (once per process, not counted below)")
+    print(f"baseline loop (rows + CSV):  wall {b['wall_s']:.3f} s, cpu {b['cpu_s']:.3f} s")
+    print(f"with recorder:               wall {r['wall_s']:.3f} s, cpu {r['cpu_s']:.3f} s")
+    print(
+        f"  log_sample on the loop's thread: {r['sample_s']:.3f} s = {1e6 * r['sample_s'] / r['samples']:.1f} us/sample"
+    )
+    print(f"  close() (last batch + footer):   {r['close_s']:.3f} s")
+    print(f"  run.rrd: {r['rrd_bytes'] / 1e6:.2f} MB")
+    print(f"recorder cost: +{extra:.3f} s wall, +{r['cpu_s'] - b['cpu_s']:.3f} s cpu")
+    print(f"  vs a real-time run (600 s wall): {100 * extra / DURATION_S:.3f} %")
+    print(f"  vs the baseline loop alone (upper bound): {100 * extra / b['wall_s']:.1f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,139 @@
+"""Simulated MEDUSA ASV for the SITL runner: 3-DOF hull, two thruster chains, constant current.
+
+The firmware commands [port_pct, stbd_pct]; each physics step runs both thruster chains, holds
+their thrusts over the step (zero-order hold) and advances the hull with RK4.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from autopilot import paramfile
+from autopilot.nav import NavState
+from autopilot.pid import wrap_pi
+from sitl.asv import AsvParams, allocate, derivatives
+from sitl.environment import Current
+from sitl.integrator import rk4_step
+from sitl.thruster import Thruster
+
+
+class SimAsv:
+    """Implements ``sitl.vehicle.SimVehicle`` for the ASV.
+
+    ``x`` = [north_m, east_m, yaw_rad, u_mps, v_mps, r_radps] with u, v relative to the water
+    (see ``sitl.asv``). The vehicle starts at rest relative to the water, so in a current it
+    drifts with the current from the first step.
+    """
+
+    kind = "asv"
+
+    def __init__(
+        self,
+        params: AsvParams,
+        *,
+        physics_dt_s: float = 0.01,
+        current: Current | None = None,
+        north_m: float = 0.0,
+        east_m: float = 0.0,
+        yaw_rad: float = 0.0,
+        name: str = "custom",
+    ) -> None:
+        if not (isinstance(physics_dt_s, int | float) and math.isfinite(physics_dt_s) and physics_dt_s > 0.0):
+            raise ValueError(f"physics_dt_s must be a finite time > 0 s, got {physics_dt_s!r}")
+        for label, value in (("north_m", north_m), ("east_m", east_m), ("yaw_rad", yaw_rad)):
+            if not math.isfinite(value):
+                raise ValueError(f"{label} must be finite, got {value!r}")
+        self.params = params
+        self.name = name
+        self.physics_dt_s = float(physics_dt_s)
+        self.current = current if current is not None else Current()
+        self._steps = 0
+        self.time_s = 0.0
+        self.x: list[float] = [float(north_m), float(east_m), wrap_pi(yaw_rad), 0.0, 0.0, 0.0]
+        self.port = Thruster(params.thruster, self.physics_dt_s)
+        self.stbd = Thruster(params.thruster, self.physics_dt_s)
+        self._tau_x_n = 0.0
+        self._tau_psi_nm = 0.0
+
+    @classmethod
+    def from_params(
+        cls,
+        name: str = "medusa",
+        *,
+        physics_dt_s: float = 0.01,
+        current: Current | None = None,
+        north_m: float = 0.0,
+        east_m: float = 0.0,
+        yaw_rad: float = 0.0,
+    ) -> SimAsv:
+        """Build from parameter set ``sitl/params/<name>.toml`` (``medusa`` or ``medusa-cole2018``)."""
+        params = paramfile.load(AsvParams, "sitl", name)
+        return cls(
+            params,
+            physics_dt_s=physics_dt_s,
+            current=current,
+            north_m=north_m,
+            east_m=east_m,
+            yaw_rad=yaw_rad,
+            name=name,
+        )
+
+    def _f(self, x: Sequence[float]) -> list[float]:
+        return derivatives(self.params, x, self._tau_x_n, self._tau_psi_nm, self.current)
+
+    def step(self, actuators: Sequence[float]) -> None:
+        """Advance ``physics_dt_s`` with [port_pct, stbd_pct] held; non-finite commands count as 0."""
+        if len(actuators) != 2:
+            raise ValueError(f"ASV actuators are [port_pct, stbd_pct]; got {len(actuators)} values")
+        port_n = self.port.step(float(actuators[0]))
+        stbd_n = self.stbd.step(float(actuators[1]))
+        self._tau_x_n, self._tau_psi_nm = allocate(self.params.arm_m, port_n, stbd_n)
+        x = rk4_step(self._f, self.x, self.physics_dt_s)
+        x[2] = wrap_pi(x[2])
+        self.x = x
+        self._steps += 1
+        # Counted, not summed, so long runs keep exact step times.
+        self.time_s = self._steps * self.physics_dt_s
+
+    def set_body_velocity(self, u_mps: float, v_mps: float, r_radps: float) -> None:
+        """Set the water-relative body velocities (test and scenario set-up)."""
+        self.x[3], self.x[4], self.x[5] = float(u_mps), float(v_mps), float(r_radps)
+
+    def velocity_ned_mps(self) -> tuple[float, float]:
+        """Velocity over ground, North and East [m/s]: water-relative velocity plus current."""
+        _, _, yaw, u, v, _ = self.x
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * u - s * v + self.current.north_mps, s * u + c * v + self.current.east_mps
+
+    def nav(self) -> NavState:
+        vn, ve = self.velocity_ned_mps()
+        return NavState(
+            time_s=self.time_s,
+            north_m=self.x[0],
+            east_m=self.x[1],
+            down_m=0.0,
+            vn_mps=vn,
+            ve_mps=ve,
+            vd_mps=0.0,
+            roll_rad=0.0,
+            pitch_rad=0.0,
+            yaw_rad=self.x[2],
+            p_radps=0.0,
+            q_radps=0.0,
+            r_radps=self.x[5],
+        )
+
+    def actuator_outputs(self) -> tuple[float, ...]:
+        """Delivered thruster percentages now (lag output), [port, stbd]."""
+        return (self.port.output_pct, self.stbd.output_pct)
+
+    @property
+    def thrusts_n(self) -> tuple[float, float]:
+        """True thrusts [N] held over the last step, [port, stbd]."""
+        return (self.port.thrust_n, self.stbd.thrust_n)
+
+    @property
+    def tau(self) -> tuple[float, float]:
+        """Surge force [N] and yaw moment [N m] applied over the last step."""
+        return (self._tau_x_n, self._tau_psi_nm)
