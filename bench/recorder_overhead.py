@@ -6,7 +6,8 @@ event every 30 s, the planned paths at the start and close() at the end (file si
 
 Run: ``.venv/bin/python -m bench.recorder_overhead [--repeat 3]``. Prints the figures; target: recorder cost
 < 10 % of a run's wall time. Two reference runs: real time (600 s of wall time) and the baseline loop itself,
-which is far faster than any real run (it has no physics, no MAVLink, no guidance), so its ratio is a bound.
+which is far faster than any real run (it has no physics, no MAVLink, no guidance); and the run wall time at
+which the recorder would reach 10 %.
 """
 
 from __future__ import annotations
@@ -112,20 +113,22 @@ def main(argv: list[str] | None = None) -> int:
     b = min(base, key=lambda r: r["wall_s"])
     r = min(rec, key=lambda r: r["wall_s"])
     extra = r["wall_s"] - b["wall_s"]
-    print(
-        f"synthetic run: {DURATION_S:.0f} s sim, {len(VEHICLES)} vehicles, {RATE_HZ:.0f} Hz -> {r['samples']} samples"
-    )
+    n_veh, n_samples = len(VEHICLES), r["samples"]
+    print(f"synthetic run: {DURATION_S:.0f} s sim, {n_veh} vehicles, {RATE_HZ:.0f} Hz -> {n_samples} samples")
     print(f"import groundstation.recorder (rerun): {import_s:.2f} s (once per process, not counted below)")
     print(f"baseline loop (rows + CSV):  wall {b['wall_s']:.3f} s, cpu {b['cpu_s']:.3f} s")
     print(f"with recorder:               wall {r['wall_s']:.3f} s, cpu {r['cpu_s']:.3f} s")
-    print(
-        f"  log_sample on the loop's thread: {r['sample_s']:.3f} s = {1e6 * r['sample_s'] / r['samples']:.1f} us/sample"
-    )
+    per_sample_us = 1e6 * r["sample_s"] / n_samples
+    print(f"  log_sample on the loop's thread: {r['sample_s']:.3f} s = {per_sample_us:.1f} us/sample")
     print(f"  close() (last batch + footer):   {r['close_s']:.3f} s")
     print(f"  run.rrd: {r['rrd_bytes'] / 1e6:.2f} MB")
     print(f"recorder cost: +{extra:.3f} s wall, +{r['cpu_s'] - b['cpu_s']:.3f} s cpu")
     print(f"  vs a real-time run (600 s wall): {100 * extra / DURATION_S:.3f} %")
-    print(f"  vs the baseline loop alone (upper bound): {100 * extra / b['wall_s']:.1f} %")
+    print(f"  vs the baseline loop alone (no physics/MAVLink/guidance): {100 * extra / b['wall_s']:.0f} %")
+    ten = 10.0 * extra
+    print(
+        f"  < 10 % of any run that takes > {ten:.1f} s of wall time (speed-up below {DURATION_S / ten:.0f}x)"
+    )
     return 0
 
 

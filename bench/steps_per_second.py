@@ -8,15 +8,14 @@ from __future__ import annotations
 import math
 import time
 
-from autopilot import paramfile
-from autopilot.asv_control import AsvController, AsvGains
-from autopilot.quad_control import QuadAirframe, QuadController, QuadGains, QuadSetpoint
+from autopilot.asv_control import AsvController
+from autopilot.quad_control import QuadController, QuadSetpoint, load_config
 from sitl.vehicle import make_vehicle
 
 
 def _asv_pair(i: int):
     sim = make_vehicle("asv", "medusa")
-    ctl = AsvController(paramfile.load(AsvGains, "autopilot", "medusa"))
+    ctl = AsvController.from_params("medusa")
     heading = 0.3 * i
 
     def step() -> None:
@@ -27,11 +26,10 @@ def _asv_pair(i: int):
 
 def _quad_pair(i: int):
     sim = make_vehicle("quad", "quad-cole2018")
-    gains = paramfile.load(QuadGains, "autopilot", "quad-cole2018")
-    airframe = paramfile.load(QuadAirframe, "autopilot", "quad-cole2018")
-    ctl = QuadController(gains, airframe)
-    sp = QuadSetpoint(horizontal="velocity", vn_mps=0.5 * math.cos(i), ve_mps=0.5 * math.sin(i), down_m=-10.0,
-                      yaw_rad=math.pi / 6)
+    cfg = load_config("quad-cole2018")
+    ctl = QuadController(cfg.gains, cfg.airframe)
+    sp = QuadSetpoint(horizontal="velocity", vn_mps=0.5 * math.cos(i), ve_mps=0.5 * math.sin(i), down_m=0.0,
+                      yaw_rad=math.pi / 4)
 
     def step() -> None:
         sim.step(ctl.update(sim.nav(), sp, sim.physics_dt_s))
