@@ -1,0 +1,819 @@
+"""Mission files (TOML) -> frozen dataclasses, validated with errors that name the field, the value and
+the fix. Every problem raises :class:`MissionError` (never a bare traceback from deep inside).
+
+The format is documented in ``docs/missions.md``; the shipped missions are in ``missions/``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path as FsPath
+from typing import Any
+
+from groundstation.coordination import (
+    CoordinationError,
+    CoordinationGains,
+    Coordinator,
+    make_topology,
+    validate_no_reverse,
+)
+from groundstation.guidance import (
+    GUIDANCE_LAWS,
+    Cole2018Gains,
+    Guidance,
+    GuidanceError,
+    IlosGains,
+    LosGains,
+    make_guidance,
+)
+from groundstation.path import Arc, Line, Path, PathError, Segment, lawnmower, multi_lawnmower, racetrack
+
+SCHEMA = 1
+VEHICLE_CLASSES = ("asv", "quad")
+# Report section 5.3: ASV d_arc,min = 10 m, quadcopter 3 m.
+DEFAULT_MIN_TURN_DIAMETER_M: Mapping[str, float] = types.MappingProxyType({"asv": 10.0, "quad": 3.0})
+# Report section 5.2: K_Pe, K_Ie per class.
+DEFAULT_GUIDANCE: Mapping[str, Cole2018Gains] = types.MappingProxyType(
+    {"asv": Cole2018Gains(k_p_e=5.0, k_i_e=0.2), "quad": Cole2018Gains(k_p_e=10.0, k_i_e=1.0)}
+)
+CLOCK_MODES = ("realtime", "speedup", "lockstep")
+END_BEHAVIOURS = ("hold", "land")
+LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
+BUILDERS = ("lawnmower", "racetrack", "multi_lawnmower")
+_CONNECTION = re.compile(r"^(udp|udpin|udpout|tcp):([A-Za-z0-9][A-Za-z0-9.\-]*):(\d{1,5})$")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
+_REQUIRED: Any = object()
+
+
+class MissionError(ValueError):
+    """A mission file is invalid: the message names the file, the field, the value and the fix."""
+
+
+# --- dataclasses ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Home:
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+    heading_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class StartPose:
+    north_m: float
+    east_m: float
+    yaw_deg: float
+
+    @property
+    def yaw_rad(self) -> float:
+        return math.radians(self.yaw_deg)
+
+
+@dataclass(frozen=True)
+class LineSpec:
+    start: tuple[float, float]
+    end: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class ArcSpec:
+    start: tuple[float, float]
+    end: tuple[float, float]
+    direction: str  # "cw" | "ccw", seen from above in NED (see groundstation.path)
+    centre: tuple[float, float] | None = None  # None: half circle about the midpoint
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """Either explicit ``segments`` (builder "segments") or one of the builders with its parameters."""
+
+    builder: str  # "segments" | "lawnmower" | "racetrack" | "multi_lawnmower"
+    segments: tuple[LineSpec | ArcSpec, ...] = ()
+    swath_m: float = 0.0
+    arc_diameter_m: float = 0.0
+    min_arc_diameter_m: float = 0.0
+    lateral_offset_m: float = 0.0
+    n_segments: int = 0
+    start_north_m: float = 0.0
+    start_east_m: float = 0.0
+    heading_deg: float = 90.0
+    first_turn: str = "ccw"
+    n: int = 1  # multi_lawnmower: number of vehicles
+    index: int = 1  # multi_lawnmower: this vehicle's j (1-based)
+
+    def build(self) -> Path:
+        start = (self.start_north_m, self.start_east_m)
+        heading = math.radians(self.heading_deg)
+        if self.builder == "segments":
+            segs: list[Segment] = []
+            for s in self.segments:
+                if isinstance(s, LineSpec):
+                    segs.append(Line(s.start, s.end))
+                else:
+                    segs.append(
+                        Arc.from_endpoints(s.start, s.end, 1 if s.direction == "cw" else -1, s.centre)
+                    )
+            return Path(segs, tol_m=1e-3)
+        if self.builder == "lawnmower":
+            return lawnmower(
+                self.swath_m, self.arc_diameter_m, self.n_segments, start, heading, self.first_turn
+            )
+        if self.builder == "racetrack":
+            return racetrack(
+                self.swath_m, self.arc_diameter_m, self.n_segments, start, heading, self.first_turn
+            )
+        paths = multi_lawnmower(
+            self.n,
+            self.swath_m,
+            self.min_arc_diameter_m,
+            self.lateral_offset_m,
+            self.n_segments,
+            start,
+            heading,
+            self.first_turn,
+        )
+        return paths[self.index - 1]
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    id: str
+    vehicle_class: str  # "asv" | "quad"
+    params: str  # parameter set name (the SITL's params/<name>.toml)
+    nominal_speed_mps: float
+    start: StartPose
+    altitude_m: float | None  # quads only: height above home [m] (NED down = -altitude_m)
+    connection: str  # "launch" or a mavutil connection string
+    instance: int
+    path: PathSpec
+
+
+@dataclass(frozen=True)
+class GuidanceSpec:
+    law: str
+    gains: Cole2018Gains | LosGains | IlosGains
+
+
+@dataclass(frozen=True)
+class CoordinationSpec:
+    gains: CoordinationGains
+    topology: str = "all"
+    neighbours: Mapping[str, tuple[str, ...]] = field(default_factory=lambda: types.MappingProxyType({}))
+
+    @property
+    def law(self) -> str:
+        return self.gains.law
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """The coordination bus's link model. ``loss`` is the ``[network.loss]`` table as the network model
+    (``groundstation.netmodel.parse_loss``) reads it: ``{"kind": "none"}``, ``{"kind": "bernoulli", "p": ..}``
+    or ``{"kind": "gilbert_elliott", ...}``."""
+
+    loss: Mapping[str, Any] = field(default_factory=lambda: types.MappingProxyType({"kind": "none"}))
+    delay_ms: float = 0.0
+    jitter_ms: float = 0.0
+    seed: int = 0
+
+    @property
+    def loss_kind(self) -> str:
+        return str(self.loss["kind"])
+
+    def loss_table(self) -> dict[str, Any]:
+        return dict(self.loss)
+
+
+@dataclass(frozen=True)
+class ClockSpec:
+    mode: str = "lockstep"
+    speedup: float = 1.0  # K in "speedup" mode: sim time = K x wall time
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str
+    description: str
+    source: str
+    home: Home
+    vehicles: tuple[VehicleSpec, ...]
+    guidance: Mapping[str, GuidanceSpec]  # per vehicle class
+    coordination: CoordinationSpec
+    network: NetworkSpec
+    clock: ClockSpec
+    duration_s: float
+    guidance_rate_hz: float = 10.0
+    end_behaviour: str = "hold"
+    allow_small_arcs: bool = False
+    min_turn_diameter_m: Mapping[str, float] = field(default_factory=lambda: DEFAULT_MIN_TURN_DIAMETER_M)
+    _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
+
+    def paths(self) -> dict[str, Path]:
+        """{vehicle id: Path}."""
+        return dict(self._paths)
+
+    def vehicle(self, vehicle_id: str) -> VehicleSpec:
+        for v in self.vehicles:
+            if v.id == vehicle_id:
+                return v
+        raise MissionError(f"{self.source}: no vehicle has id {vehicle_id!r}; known: {', '.join(self.ids)}")
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(v.id for v in self.vehicles)
+
+    def guidance_for(self, vehicle_id: str) -> GuidanceSpec:
+        return self.guidance[self.vehicle(vehicle_id).vehicle_class]
+
+    def neighbours(self) -> dict[str, tuple[str, ...]]:
+        """N_i for every vehicle, from the mission's topology."""
+        topo = make_topology(self.coordination.topology, self.ids, self.coordination.neighbours or None)
+        return {v: topo(v) for v in self.ids}
+
+    def make_guidance(self, vehicle_id: str) -> Guidance:
+        """A fresh guidance law for the vehicle, with its class's gains."""
+        spec = self.guidance_for(vehicle_id)
+        return make_guidance(spec.law, spec.gains)
+
+    def make_coordinator(self, vehicle_id: str) -> Coordinator:
+        """A fresh coordinator for the vehicle: its nominal speed, its N_i and the progress tables."""
+        v = self.vehicle(vehicle_id)
+        return Coordinator(
+            vehicle_id,
+            self.coordination.gains,
+            v.nominal_speed_mps,
+            self.neighbours()[vehicle_id],
+            self.progress_tables(),
+        )
+
+    def progress_tables(self, by: str | None = None) -> dict[str, tuple[float, ...]]:
+        """Whole-path progress tables per vehicle (for ``Coordinator``); ``by`` defaults to the mission's
+        ``whole_path`` setting ("count" when it is off)."""
+        mode = by or (
+            self.coordination.gains.whole_path if self.coordination.gains.whole_path != "off" else "count"
+        )
+        return {vid: p.progress_table(mode) for vid, p in self._paths.items()}
+
+
+# --- reading -------------------------------------------------------------------------------------------
+
+
+def _toml_type(value: Any) -> str:
+    if isinstance(value, bool):
+        return "boolean"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "float"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, list):
+        return "array"
+    if isinstance(value, dict):
+        return "table"
+    return type(value).__name__
+
+
+class _Table:
+    """One TOML table being read: tracks which keys were used, so leftovers are reported as unknown."""
+
+    def __init__(self, data: Any, where: str, source: str) -> None:
+        if not isinstance(data, dict):
+            raise MissionError(f"{source}: {where}: expected a table, got {_toml_type(data)} {data!r}")
+        self.data = data
+        self.where = where
+        self.source = source
+        self.used: set[str] = set()
+
+    def error(self, key: str, message: str) -> MissionError:
+        loc = f"{self.where}.{key}" if self.where else key
+        return MissionError(f"{self.source}: {loc}: {message}")
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def _get(self, key: str, default: Any, example: str) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is _REQUIRED:
+                raise self.error(key, f"missing; add `{key} = {example}`")
+            return default
+        return self.data[key]
+
+    def _absent(self, key: str, default: Any) -> bool:
+        return key not in self.data and default is not _REQUIRED
+
+    def number(
+        self,
+        key: str,
+        default: Any = _REQUIRED,
+        *,
+        example: str = "1.0",
+        min_value: float | None = None,
+        above: float | None = None,
+        max_value: float | None = None,
+        allow_inf: bool = False,
+    ) -> float:
+        value = self._get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(
+                key, f"expected a number, got {_toml_type(value)} {value!r}; write `{key} = {example}`"
+            )
+        value = float(value)
+        if not math.isfinite(value) and not (allow_inf and value == math.inf):
+            raise self.error(key, f"{value!r} is not finite; give a finite number such as {example}")
+        if min_value is not None and value < min_value:
+            raise self.error(key, f"{value:g} is below {min_value:g}; use a value >= {min_value:g}")
+        if above is not None and value <= above:
+            raise self.error(key, f"{value:g} must be > {above:g}; use a value above {above:g}")
+        if max_value is not None and value > max_value:
+            raise self.error(key, f"{value:g} is above {max_value:g}; use a value <= {max_value:g}")
+        return value
+
+    def integer(
+        self, key: str, default: Any = _REQUIRED, *, example: str = "1", min_value: int | None = None
+    ) -> int:
+        value = self._get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(
+                key, f"expected an integer, got {_toml_type(value)} {value!r}; write `{key} = {example}`"
+            )
+        if min_value is not None and value < min_value:
+            raise self.error(key, f"{value} is below {min_value}; use an integer >= {min_value}")
+        return value
+
+    def string(
+        self,
+        key: str,
+        default: Any = _REQUIRED,
+        *,
+        choices: tuple[str, ...] | None = None,
+        example: str = '"x"',
+    ) -> str:
+        if choices and example == '"x"':
+            example = f'"{choices[0]}"'
+        value = self._get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if not isinstance(value, str):
+            raise self.error(
+                key, f"expected a string, got {_toml_type(value)} {value!r}; write `{key} = {example}`"
+            )
+        if choices is not None and value not in choices:
+            hint = difflib.get_close_matches(value, choices, n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise self.error(key, f"{value!r} is not one of {', '.join(choices)}{extra}")
+        return value
+
+    def boolean(self, key: str, default: Any = _REQUIRED) -> bool:
+        value = self._get(key, default, "true")
+        if self._absent(key, default):
+            return value
+        if not isinstance(value, bool):
+            raise self.error(key, f"expected true or false, got {_toml_type(value)} {value!r}")
+        return value
+
+    def point(self, key: str, default: Any = _REQUIRED) -> tuple[float, float]:
+        value = self._get(key, default, "[0.0, 0.0]")
+        if self._absent(key, default):
+            return value
+        if (
+            not isinstance(value, list)
+            or len(value) != 2
+            or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
+        ):
+            raise self.error(key, f"expected [north_m, east_m], two numbers, got {value!r}")
+        return (float(value[0]), float(value[1]))
+
+    def table(self, key: str, required: bool = False) -> _Table | None:
+        self.used.add(key)
+        if key not in self.data:
+            if required:
+                raise self.error(key, f"missing; add a [{self._child(key)}] table")
+            return None
+        return _Table(self.data[key], self._child(key), self.source)
+
+    def _child(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def finish(self, allowed_extra: tuple[str, ...] = ()) -> None:
+        unknown = sorted(set(self.data) - self.used - set(allowed_extra))
+        if unknown:
+            key = unknown[0]
+            allowed = sorted(self.used | set(allowed_extra))
+            hint = difflib.get_close_matches(key, allowed, n=1)
+            extra = f"; did you mean {hint[0]!r}?" if hint else ""
+            raise self.error(key, f"unknown key{extra}; allowed keys here: {', '.join(allowed)}")
+
+
+def _read_segment(t: _Table) -> LineSpec | ArcSpec:
+    kind = t.string("type", choices=("line", "arc"))
+    start = t.point("start")
+    end = t.point("end")
+    if kind == "line":
+        t.finish()
+        return LineSpec(start, end)
+    direction = t.string("direction", choices=("cw", "ccw"))
+    centre = t.point("centre", None)
+    t.finish()
+    return ArcSpec(start, end, direction, centre)
+
+
+def _read_path(t: _Table, shared: bool) -> PathSpec:
+    if not t.has("builder"):
+        raw = t._get("segments", _REQUIRED, '[{ type = "line", start = [0.0, 0.0], end = [0.0, 20.0] }]')
+        if not isinstance(raw, list) or not raw:
+            raise t.error(
+                "segments",
+                f"expected a non-empty array of segment tables, got {_toml_type(raw)} {raw!r}; or set "
+                f"builder = one of {', '.join(BUILDERS)}",
+            )
+        segs = tuple(
+            _read_segment(_Table(s, f"{t.where}.segments[{k}]", t.source)) for k, s in enumerate(raw)
+        )
+        t.finish()
+        return PathSpec("segments", segments=segs)
+    builder = t.string("builder", choices=BUILDERS)
+    common: dict[str, Any] = {
+        "swath_m": t.number("swath_m", example="20.0", above=0.0),
+        "n_segments": t.integer("segments", example="5", min_value=1),
+        "start_north_m": t.number("start_north_m", 0.0),
+        "start_east_m": t.number("start_east_m", 0.0),
+        "heading_deg": t.number("heading_deg", 90.0),
+        "first_turn": t.string("first_turn", "ccw", choices=("ccw", "cw")),
+    }
+    if builder in ("lawnmower", "racetrack"):
+        spec = PathSpec(
+            builder, arc_diameter_m=t.number("arc_diameter_m", example="20.0", above=0.0), **common
+        )
+    else:
+        spec = PathSpec(
+            builder,
+            min_arc_diameter_m=t.number("min_arc_diameter_m", example="25.0", above=0.0),
+            lateral_offset_m=t.number("lateral_offset_m", example="5.0", min_value=0.0),
+            # In the shared [path] table n and index come from the vehicle list.
+            n=1 if shared else t.integer("n", example="2", min_value=1),
+            index=1 if shared else t.integer("index", example="1", min_value=1),
+            **common,
+        )
+        if spec.index > spec.n:
+            raise t.error("index", f"{spec.index} is above n = {spec.n}; use 1..{spec.n}")
+    t.finish()
+    return spec
+
+
+def _read_guidance(t: _Table, vehicle_class: str) -> GuidanceSpec:
+    law = t.string("law", "cole2018", choices=tuple(GUIDANCE_LAWS))
+    gains_cls = GUIDANCE_LAWS[law][0]
+    base = DEFAULT_GUIDANCE[vehicle_class] if law == "cole2018" else gains_cls()
+    values: dict[str, Any] = {}
+    for f in fields(gains_cls):
+        if not t.has(f.name):
+            continue
+        if f.type in (bool, "bool"):
+            values[f.name] = t.boolean(f.name)
+        else:
+            values[f.name] = t.number(f.name, min_value=0.0)
+    t.finish(tuple(f.name for f in fields(gains_cls)))
+    gains = gains_cls(**{**{f.name: getattr(base, f.name) for f in fields(gains_cls)}, **values})
+    try:
+        law_obj = GUIDANCE_LAWS[law][1]
+        law_obj(gains)  # runs the law's own checks (e.g. lookahead > 0)
+    except GuidanceError as exc:
+        raise MissionError(f"{t.source}: {str(exc).replace(gains_cls.__name__, t.where)}") from None
+    return GuidanceSpec(law, gains)
+
+
+def _read_coordination(t: _Table | None, ids: tuple[str, ...], nominal: dict[str, float]) -> CoordinationSpec:
+    if t is None:
+        return CoordinationSpec(CoordinationGains(law="none"))
+    kwargs: dict[str, Any] = {
+        "law": t.string("law", choices=("none", "cole2018", "cole2018_modified", "tanh"))
+    }
+    for name in ("k_sync_mps", "k_s", "k_d", "k_i", "derivative_filter_s", "integral_limit_mps", "k_eps_mps"):
+        if t.has(name):
+            kwargs[name] = t.number(name, min_value=0.0)
+    if t.has("neighbour_timeout_s"):
+        kwargs["neighbour_timeout_s"] = t.number("neighbour_timeout_s", above=0.0, allow_inf=True)
+    if t.has("denominator"):
+        kwargs["denominator"] = t.string("denominator", choices=("gamma", "eps"))
+    if t.has("whole_path"):
+        kwargs["whole_path"] = t.string("whole_path", choices=("off", "count", "length"))
+    for name in ("same_segment", "include_self", "predict_neighbours"):
+        if t.has(name):
+            kwargs[name] = t.boolean(name)
+    if kwargs["law"] != "none" and "k_sync_mps" not in kwargs and kwargs["law"] != "tanh":
+        raise t.error(
+            "k_sync_mps",
+            "missing; add `k_sync_mps = <at most the smallest nominal speed>` (report: U_nominal)",
+        )
+    if kwargs["law"] == "tanh" and "k_eps_mps" not in kwargs:
+        raise t.error("k_eps_mps", "missing; add `k_eps_mps = <at most the smallest nominal speed>`")
+    topology = t.string("topology", "all", choices=("all", "ring", "line", "explicit"))
+    neighbours: dict[str, tuple[str, ...]] = {}
+    nt = t.table("neighbours", required=topology == "explicit")
+    if nt is not None:
+        if topology != "explicit":
+            raise t.error(
+                "neighbours", f'only used with topology = "explicit" (topology is {topology!r}); remove it'
+            )
+        for vid, lst in nt.data.items():
+            nt.used.add(vid)
+            if not isinstance(lst, list) or not all(isinstance(x, str) for x in lst):
+                raise nt.error(
+                    vid, f'expected an array of vehicle ids, got {lst!r}; e.g. {vid} = ["{ids[0]}"]'
+                )
+            neighbours[vid] = tuple(lst)
+    t.finish()
+    try:
+        gains = CoordinationGains(**kwargs)
+        make_topology(topology, ids, neighbours if topology == "explicit" else None)
+        validate_no_reverse(gains, nominal)
+    except CoordinationError as exc:
+        raise MissionError(f"{t.source}: {exc}") from None
+    return CoordinationSpec(gains, topology, types.MappingProxyType(neighbours))
+
+
+def _read_network(t: _Table | None) -> NetworkSpec:
+    if t is None:
+        return NetworkSpec()
+    lt = t.table("loss")
+    loss: dict[str, Any] = {"kind": "none"}
+    if lt is not None:
+        kind = lt.string("kind", choices=LOSS_MODELS)
+        loss = {"kind": kind}
+        if kind == "bernoulli":
+            loss["p"] = lt.number("p", example="0.1", min_value=0.0, max_value=1.0)
+        elif kind == "gilbert_elliott":
+            if lt.has("mean_loss_rate") or lt.has("mean_burst_length"):
+                loss["mean_loss_rate"] = lt.number(
+                    "mean_loss_rate", example="0.2", min_value=0.0, max_value=1.0
+                )
+                loss["mean_burst_length"] = lt.number("mean_burst_length", example="5.0", min_value=1.0)
+            else:
+                loss["p_good_to_bad"] = lt.number(
+                    "p_good_to_bad", example="0.05", min_value=0.0, max_value=1.0
+                )
+                loss["p_bad_to_good"] = lt.number("p_bad_to_good", example="0.5", above=0.0, max_value=1.0)
+                loss["loss_good"] = lt.number("loss_good", 0.0, min_value=0.0, max_value=1.0)
+                loss["loss_bad"] = lt.number("loss_bad", 1.0, min_value=0.0, max_value=1.0)
+        lt.finish()
+    spec = NetworkSpec(
+        loss=types.MappingProxyType(loss),
+        delay_ms=t.number("delay_ms", 0.0, min_value=0.0),
+        jitter_ms=t.number("jitter_ms", 0.0, min_value=0.0),
+        seed=t.integer("seed", 0, min_value=0),
+    )
+    t.finish()
+    return spec
+
+
+def _check_arcs(path: Path, v: VehicleSpec, where: str, source: str, limits: Mapping[str, float]) -> None:
+    d_min = limits[v.vehicle_class]
+    for k, seg in enumerate(path.segments):
+        if isinstance(seg, Arc) and seg.diameter_m < d_min - 1e-9:
+            raise MissionError(
+                f"{source}: {where}.path: segment {k} is an arc of diameter {seg.diameter_m:g} m, "
+                f"below the {v.vehicle_class} minimum turn diameter {d_min:g} m (report section 5.3); "
+                f"use arcs of at least {d_min:g} m, lower min_turn_diameter_m.{v.vehicle_class}, "
+                "or set allow_small_arcs = true for a deliberate turn-limit test"
+            )
+
+
+def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
+    """Validate a parsed TOML document and build the :class:`Mission`."""
+    top = _Table(data, "", source)
+    schema = top.integer("schema", SCHEMA)
+    if schema != SCHEMA:
+        raise top.error("schema", f"{schema} is not supported; this ground station reads schema = {SCHEMA}")
+    name = top.string("name", example='"my_mission"')
+    if not _NAME.match(name):
+        raise top.error("name", f"{name!r}: use letters, digits, '_' and '-' only (it is part of Zenoh keys)")
+    description = top.string("description", "")
+    duration_s = top.number("duration_s", example="600.0", above=0.0)
+    guidance_rate_hz = top.number("guidance_rate_hz", 10.0, above=0.0)
+    end_behaviour = top.string("end_behaviour", "hold", choices=END_BEHAVIOURS)
+    allow_small_arcs = top.boolean("allow_small_arcs", False)
+
+    ht = top.table("home", required=True)
+    assert ht is not None
+    home = Home(
+        ht.number("lat_deg", example="38.7", min_value=-90.0, max_value=90.0),
+        ht.number("lon_deg", example="-9.3", min_value=-180.0, max_value=180.0),
+        ht.number("alt_m", 0.0),
+        ht.number("heading_deg", 0.0),
+    )
+    ht.finish()
+
+    ct = top.table("clock")
+    if ct is None:
+        clock = ClockSpec()
+    else:
+        mode = ct.string("mode", "lockstep", choices=CLOCK_MODES)
+        speedup = ct.number("speedup", 1.0, above=0.0) if mode == "speedup" else 1.0
+        if mode != "speedup" and ct.has("speedup"):
+            raise ct.error("speedup", f'only used with mode = "speedup" (mode is {mode!r}); remove it')
+        ct.finish(("speedup",) if mode != "speedup" else ())
+        clock = ClockSpec(mode, speedup)
+
+    limits = dict(DEFAULT_MIN_TURN_DIAMETER_M)
+    lt = top.table("min_turn_diameter_m")
+    if lt is not None:
+        for cls in VEHICLE_CLASSES:
+            limits[cls] = lt.number(cls, limits[cls], above=0.0)
+        lt.finish()
+
+    shared_path_table = top.table("path")
+    shared_path = _read_path(shared_path_table, shared=True) if shared_path_table is not None else None
+
+    raw_vehicles = top._get("vehicles", _REQUIRED, "[...] (one [[vehicles]] table per vehicle)")
+    if not isinstance(raw_vehicles, list) or not raw_vehicles:
+        raise top.error(
+            "vehicles", f"expected one or more [[vehicles]] tables, got {_toml_type(raw_vehicles)}"
+        )
+    pending: list[tuple[_Table, dict[str, Any], PathSpec | None, str]] = []
+    seen_ids: dict[str, int] = {}
+    seen_instances: dict[int, str] = {}
+    for k, raw in enumerate(raw_vehicles):
+        vt = _Table(raw, f"vehicles[{k}]", source)
+        vid = vt.string("id", example='"asv1"')
+        if not _NAME.match(vid):
+            raise vt.error("id", f"{vid!r}: use letters, digits, '_' and '-' only (it is part of Zenoh keys)")
+        if vid in seen_ids:
+            raise vt.error(
+                "id", f"{vid!r} is already used by vehicles[{seen_ids[vid]}]; give every vehicle its own id"
+            )
+        seen_ids[vid] = k
+        vt.where = f"vehicles[{k}] ({vid})"
+        vclass = vt.string("class", choices=VEHICLE_CLASSES)
+        params = vt.string("params", "medusa" if vclass == "asv" else "quad-cole2018", example='"medusa"')
+        if not _NAME.match(params):
+            raise vt.error(
+                "params", f"{params!r} is not a parameter set name; use letters, digits, '_' and '-'"
+            )
+        speed = vt.number("nominal_speed_mps", example="0.5", above=0.0)
+        connection = vt.string("connection", "launch", example='"launch"')
+        if connection != "launch":
+            m = _CONNECTION.match(connection)
+            if m is None or not 1 <= int(m.group(3)) <= 65535:
+                raise vt.error(
+                    "connection",
+                    f'{connection!r} is not a valid connection; use "launch" (start a SITL) or a mavutil '
+                    "string udp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT "
+                    '(e.g. "tcp:127.0.0.1:5760"), port 1-65535',
+                )
+        instance = vt.integer("instance", k, min_value=0)
+        if instance in seen_instances:
+            raise vt.error(
+                "instance",
+                f"{instance} is already used by vehicle {seen_instances[instance]!r}; each needs its own",
+            )
+        seen_instances[instance] = vid
+        if vclass == "quad":
+            altitude = vt.number("altitude_m", example="10.0", above=0.0)
+        else:
+            if vt.has("altitude_m"):
+                raise vt.error("altitude_m", "an ASV stays on the surface; remove altitude_m")
+            altitude = None
+        pt = vt.table("path")
+        own_path = _read_path(pt, shared=False) if pt is not None else None
+        if own_path is None and shared_path is None:
+            raise vt.error(
+                "path", "missing; add a [vehicles.path] table or a top-level [path] shared by all vehicles"
+            )
+        info = {
+            "id": vid,
+            "class": vclass,
+            "params": params,
+            "speed": speed,
+            "connection": connection,
+            "instance": instance,
+            "altitude": altitude,
+        }
+        pending.append((vt, info, own_path, vt.where))
+
+    # The shared multi_lawnmower gives vehicle j (in file order among its users) the j-th lane.
+    users = [i for i, p in enumerate(pending) if p[2] is None]
+    vehicles: list[VehicleSpec] = []
+    paths: dict[str, Path] = {}
+    for i, (vt, info, own_path, where) in enumerate(pending):
+        spec = own_path
+        if spec is None:
+            assert shared_path is not None
+            spec = shared_path
+            if spec.builder == "multi_lawnmower":
+                spec = PathSpec(
+                    **{
+                        **{f.name: getattr(spec, f.name) for f in fields(PathSpec)},
+                        "n": len(users),
+                        "index": users.index(i) + 1,
+                    }
+                )
+        try:
+            path = spec.build()
+        except PathError as exc:
+            raise MissionError(f"{source}: {where}.path: {exc}") from None
+        st = vt.table("start")
+        if st is None:
+            start = StartPose(path.start[0], path.start[1], math.degrees(path.start_heading_rad))
+        else:
+            start = StartPose(
+                st.number("north_m", path.start[0]),
+                st.number("east_m", path.start[1]),
+                st.number("yaw_deg", math.degrees(path.start_heading_rad)),
+            )
+            st.finish()
+        vt.finish()
+        v = VehicleSpec(
+            info["id"],
+            info["class"],
+            info["params"],
+            info["speed"],
+            start,
+            info["altitude"],
+            info["connection"],
+            info["instance"],
+            spec,
+        )
+        if not allow_small_arcs:
+            _check_arcs(path, v, where, source, limits)
+        vehicles.append(v)
+        paths[v.id] = path
+
+    ids = tuple(v.id for v in vehicles)
+    gt = top.table("guidance")
+    guidance: dict[str, GuidanceSpec] = {
+        c: GuidanceSpec("cole2018", DEFAULT_GUIDANCE[c]) for c in VEHICLE_CLASSES
+    }
+    if gt is not None:
+        for cls in VEHICLE_CLASSES:
+            sub = gt.table(cls)
+            if sub is not None:
+                guidance[cls] = _read_guidance(sub, cls)
+        gt.finish()
+
+    coordination = _read_coordination(
+        top.table("coordination"), ids, {v.id: v.nominal_speed_mps for v in vehicles}
+    )
+    if coordination.gains.whole_path == "count":
+        counts = {len(p) for p in paths.values()}
+        if len(counts) > 1:
+            raise MissionError(
+                f'{source}: coordination.whole_path: "count" needs the same number of segments on every path '
+                f'(found {sorted(counts)}); use "length" or give every vehicle the same number of segments'
+            )
+    network = _read_network(top.table("network"))
+    top.finish()
+    return Mission(
+        name=name,
+        description=description,
+        source=source,
+        home=home,
+        vehicles=tuple(vehicles),
+        guidance=types.MappingProxyType(guidance),
+        coordination=coordination,
+        network=network,
+        clock=clock,
+        duration_s=duration_s,
+        guidance_rate_hz=guidance_rate_hz,
+        end_behaviour=end_behaviour,
+        allow_small_arcs=allow_small_arcs,
+        min_turn_diameter_m=types.MappingProxyType(limits),
+        _paths=types.MappingProxyType(paths),
+    )
+
+
+def load_mission(path: str | FsPath) -> Mission:
+    """Read and validate a mission file; every problem is a :class:`MissionError`."""
+    p = FsPath(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(
+            f"{p}: no such mission file; check the path (shipped missions are in missions/)"
+        ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MissionError(f"{p}: cannot read the mission file ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionError(f"{p}: not valid TOML: {exc}; fix the syntax at that line") from None
+    return parse_mission(data, str(p))
+
+
+def shipped_missions(root: str | FsPath | None = None) -> list[FsPath]:
+    """The mission files in ``missions/`` (next to the package in a checkout)."""
+    base = FsPath(root) if root is not None else FsPath(__file__).resolve().parent.parent / "missions"
+    return sorted(base.glob("*.toml"))

@@ -1,0 +1,196 @@
+"""Coordination laws: eq. 73-75, the ISR tanh law with prediction, the same-segment rule, whole-path
+gamma, topologies, and closed-loop behaviour on concentric arcs (the report's Fig. 24 set-up)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from groundstation.coordination import (
+    CoordinationError,
+    CoordinationGains,
+    Coordinator,
+    NeighbourState,
+    coordination_error,
+    make_topology,
+    v_corr_cole2018,
+    v_corr_tanh,
+    validate_no_reverse,
+)
+from groundstation.path import Arc, Path
+
+
+def test_eq73_mean_over_neighbours():
+    assert coordination_error(0.5, [0.4, 0.3]) == pytest.approx(0.15)
+    assert coordination_error(0.5, []) == 0.0
+
+
+def test_eq74_value_clip_and_code_variant():
+    v = v_corr_cole2018(0.05, 0.5, k_sync_mps=0.25, k_s=0.1)
+    assert v == pytest.approx(-0.25 * math.asin(0.05 / 0.6) * 2 / math.pi)
+    # At start-up gamma ~ 0: the report's argument eps / k_s = 5 is out of asin's domain; clipped to 1.
+    assert v_corr_cole2018(0.5, 0.0, 0.25, 0.1) == pytest.approx(-0.25)
+    assert v_corr_cole2018(-0.5, 0.0, 0.25, 0.1) == pytest.approx(0.25)
+    # The code's |eps| + k_s: argument 0.5 / 0.6, inside the domain without clipping.
+    assert v_corr_cole2018(0.5, 0.0, 0.25, 0.1, "eps") == pytest.approx(
+        -0.25 * math.asin(0.5 / 0.6) * 2 / math.pi
+    )
+    assert v_corr_tanh(0.3, 1.0) == pytest.approx(-math.tanh(0.3))
+
+
+def _ns(vid, gamma, segment=0, rate=0.0, t=0.0):
+    return NeighbourState(vid, segment, gamma, rate, t)
+
+
+def test_coordinator_laws_and_no_reverse_clamp():
+    c = Coordinator("a", CoordinationGains(law="cole2018", k_sync_mps=0.25, k_s=0.1), 0.25)
+    v = c.update(0, 0.5, 10.0, [_ns("b", 0.45), _ns("c", 0.35)], 0.1)
+    assert c.eps == pytest.approx(0.1)
+    assert v == pytest.approx(-0.25 * math.asin(0.1 / 0.6) * 2 / math.pi)
+    # eq. 75 with a huge K_I still cannot reverse the vehicle: v_corr >= -U_nominal.
+    g = CoordinationGains(
+        law="cole2018_modified", k_sync_mps=0.25, k_d=0.0, k_i=100.0, integral_limit_mps=10.0
+    )
+    c = Coordinator("a", g, 0.25)
+    for k in range(200):
+        v = c.update(0, 0.9, k * 0.1, [_ns("b", 0.1, t=k * 0.1)], 0.1)
+        assert v >= -0.25 - 1e-12
+    assert v == pytest.approx(-0.25)
+    with pytest.raises(
+        CoordinationError,
+        match=r"k_sync_mps = 0.5 m/s exceeds the nominal speed of vehicle 'a'.*set k_sync_mps <= 0.25",
+    ):
+        Coordinator("a", CoordinationGains(k_sync_mps=0.5), 0.25)
+    validate_no_reverse(CoordinationGains(k_sync_mps=0.25), {"a": 0.25})  # the report's k_sync = U is allowed
+    with pytest.raises(CoordinationError, match="k_eps_mps"):
+        validate_no_reverse(CoordinationGains(law="tanh", k_eps_mps=1.0), {"a": 0.5})
+
+
+def test_eq75_filtered_derivative_and_integral_clamp():
+    base = dict(law="cole2018_modified", k_sync_mps=0.0, k_i=0.0, k_d=1.0)
+    raw = Coordinator("a", CoordinationGains(**base, derivative_filter_s=0.0), 0.5)
+    filt = Coordinator("a", CoordinationGains(**base, derivative_filter_s=0.9), 0.5)
+    for c in (raw, filt):
+        c.update(0, 0.50, 0.0, [_ns("b", 0.50)], 0.1)  # primes the filter: no spike on the first sample
+        assert c.v_corr_mps == 0.0
+    # eps steps by 0.01 in one 0.1 s period: d(eps)/dt = 0.1 /s.
+    assert raw.update(0, 0.51, 0.1, [_ns("b", 0.50)], 0.1) == pytest.approx(-0.1)
+    assert filt.update(0, 0.51, 0.1, [_ns("b", 0.50)], 0.1) == pytest.approx(-0.1 * 0.1 / (0.9 + 0.1))
+    # Integral: K_I |int eps| is held at integral_limit_mps.
+    g = CoordinationGains(law="cole2018_modified", k_sync_mps=0.0, k_d=0.0, k_i=1.0, integral_limit_mps=0.05)
+    c = Coordinator("a", g, 0.5)
+    for k in range(1000):
+        v = c.update(0, 0.6, k * 0.1, [_ns("b", 0.5)], 0.1)
+    assert v == pytest.approx(-0.05)
+
+
+def test_tanh_with_neighbour_prediction_and_timeout():
+    g = CoordinationGains(law="tanh", k_eps_mps=0.5, neighbour_timeout_s=5.0)
+    c = Coordinator("a", g, 0.5)
+    # Neighbour at gamma 0.40 two seconds ago moving at 0.01 /s: predicted 0.42.
+    v = c.update(0, 0.50, 12.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1)
+    assert c.eps == pytest.approx(0.08)
+    assert v == pytest.approx(-0.5 * math.tanh(0.08))
+    # Older than the timeout: ignored, no correction.
+    assert c.update(0, 0.50, 20.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1) == 0.0
+    # Prediction is off by default for the asin laws.
+    c2 = Coordinator("a", CoordinationGains(k_sync_mps=0.5), 0.5)
+    c2.update(0, 0.50, 12.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1)
+    assert c2.eps == pytest.approx(0.10)
+
+
+def test_same_segment_rule_and_whole_path():
+    g = CoordinationGains(k_sync_mps=0.25)
+    c = Coordinator("a", g, 0.25)
+    # b has moved on to segment 1 (gamma 0.02): excluded, c on our segment counts.
+    c.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1), _ns("c", 0.95)], 0.1)
+    assert c.eps == pytest.approx(0.02)
+    # Nobody on our segment: no correction (a trailing vehicle is not told to slow down by 0.97 - 0.02).
+    assert c.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1) == 0.0 and not c.active
+    # Without the rule, the wrong comparison the report describes happens.
+    loose = Coordinator("a", CoordinationGains(k_sync_mps=0.25, same_segment=False), 0.25)
+    loose.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1)
+    assert loose.eps == pytest.approx(0.95)
+    # One gamma over the whole path (by count): a at 0.97 of segment 0 is just behind b at 0.02 of segment 1.
+    tables = {v: (0.0, 0.5, 1.0) for v in ("a", "b")}
+    whole = Coordinator(
+        "a", CoordinationGains(k_sync_mps=0.25, whole_path="count"), 0.25, progress_tables=tables
+    )
+    whole.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1)
+    assert whole.eps == pytest.approx(0.485 - 0.51)
+    assert whole.v_corr_mps > 0.0  # behind: speed up
+    with pytest.raises(CoordinationError, match="progress_tables"):
+        Coordinator("a", CoordinationGains(whole_path="length"), 0.25)
+
+
+def test_neighbour_set_and_include_self():
+    c = Coordinator("a", CoordinationGains(k_sync_mps=0.25), 0.25, neighbours=["b"])
+    c.update(0, 0.5, 0.0, [_ns("a", 0.0), _ns("b", 0.4), _ns("c", 0.0)], 0.1)  # self and c are ignored
+    assert c.eps == pytest.approx(0.1)
+    c_self = Coordinator("a", CoordinationGains(k_sync_mps=0.25, include_self=True), 0.25)
+    c_self.update(0, 0.5, 0.0, [_ns("b", 0.4)], 0.1)  # the report's code: mean over all, self included
+    assert c_self.eps == pytest.approx(0.05)
+
+
+def test_topologies():
+    ids = ["v1", "v2", "v3", "v4"]
+    all_ = make_topology("all", ids)
+    assert all_("v2") == ("v1", "v3", "v4")
+    ring = make_topology("ring", ids)
+    assert ring("v1") == ("v4", "v2") and ring("v4") == ("v3", "v1")
+    line = make_topology("line", ids)
+    assert line("v1") == ("v2",) and line("v3") == ("v2", "v4")
+    assert make_topology("ring", ["a", "b"])("a") == ("b",)
+    explicit = make_topology("explicit", ids, {"v1": ["v2"], "v2": ["v1"], "v3": [], "v4": ["v1", "v2"]})
+    assert explicit("v4") == ("v1", "v2") and explicit("v3") == ()
+    with pytest.raises(CoordinationError, match="neighbour 'v9' is not a vehicle id"):
+        make_topology("explicit", ids, {"v1": ["v9"], "v2": [], "v3": [], "v4": []})
+    with pytest.raises(CoordinationError, match="vehicle 'v4' is missing"):
+        make_topology("explicit", ids, {"v1": [], "v2": [], "v3": []})
+    with pytest.raises(CoordinationError, match="lists itself"):
+        make_topology("explicit", ids, {"v1": ["v1"], "v2": [], "v3": [], "v4": []})
+    with pytest.raises(CoordinationError, match="unknown; use one of all, ring, line, explicit"):
+        make_topology("star", ids)
+
+
+def _run_concentric(gains: CoordinationGains | None, t_end_s: float = 60.0):
+    """Fig. 24 kinematics: two vehicles on half circles of 20 and 16 m at U = 0.5 m/s; gamma' = (U + v)/L."""
+    lengths = [Path([Arc.from_endpoints((0.0, 0.0), (d, 0.0), -1)]).length_m for d in (20.0, 16.0)]
+    ids = ["q1", "q2"]
+    gamma = [0.0, 0.0]
+    coords = [Coordinator(v, gains, 0.5) for v in ids] if gains else None
+    dt = 0.1
+    worst_speed = math.inf
+    eps_log = []
+    for k in range(round(t_end_s / dt)):
+        t = k * dt
+        states = [NeighbourState(ids[i], 0, gamma[i], 0.5 / lengths[i], t) for i in range(2)]
+        v = [c.update(0, gamma[i], t, states, dt) for i, c in enumerate(coords)] if coords else [0.0, 0.0]
+        for i in range(2):
+            speed = 0.5 + v[i]
+            worst_speed = min(worst_speed, speed)
+            gamma[i] = min(1.0, gamma[i] + speed / lengths[i] * dt)
+        eps_log.append(gamma[0] - gamma[1])
+    return eps_log, worst_speed
+
+
+def test_closed_loop_concentric_arcs():
+    free, _ = _run_concentric(None)
+    eq74, slowest74 = _run_concentric(CoordinationGains(law="cole2018", k_sync_mps=0.5, k_s=0.1))
+    eq75, slowest75 = _run_concentric(
+        CoordinationGains(
+            law="cole2018_modified", k_sync_mps=0.5, k_s=0.1, k_d=5.0, k_i=1.0, integral_limit_mps=0.2
+        )
+    )
+    t40 = 400  # index of t = 40 s
+    # Uncoordinated, the vehicle on the shorter arc runs ahead: 40 s x 0.5 x (1/25.1 - 1/31.4) = 0.16.
+    assert free[t40] == pytest.approx(-0.16, abs=0.01)
+    # eq. 74 is proportional with a gain k_sync 2/pi / (|gamma| + k_s) that falls as gamma grows (a ~35 s
+    # time constant here), so an error remains (the report: it "remains high throughout"). Measured: 0.079.
+    assert 0.02 < abs(eq74[t40]) < 0.6 * abs(free[t40])
+    # eq. 75's integral removes most of it (the report: steady-state error "all but vanished"). Measured:
+    # 0.0017 at 40 s, within 0.01 from 10 s on.
+    assert abs(eq75[t40]) < abs(eq74[t40]) / 5
+    assert max(abs(e) for e in eq75[100:]) < 0.01
+    assert slowest74 >= 0.0 and slowest75 >= 0.0  # nobody reverses
