@@ -20,18 +20,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="fly/sail a mission file")
     run.add_argument("mission", type=Path)
-    run.add_argument("--attach", action="store_true",
-                     help="connect to running vehicles (the mission's connection strings) instead of launching SITLs")
+    run.add_argument(
+        "--attach",
+        action="store_true",
+        help="connect to running vehicles (the mission's connection strings) instead of launching SITLs",
+    )
     _clock_args(run)
     run.add_argument("--seed", type=int, help="network model seed (overrides the mission's)")
     run.add_argument("--out", type=Path, default=None, help="results directory (default runs/<mission>)")
     run.add_argument("--duration", type=float, metavar="S", help="override the mission duration [s]")
-    run.add_argument("--viewer", default=None,
-                     help="'spawn' (native viewer), 'web' (serve on 127.0.0.1) or a rerun+http:// URL")
-    run.add_argument("--port-base", default="5760",
-                     help="TCP port of instance 0 (instance i uses base+10i), or 'auto' for free ports")
-    run.add_argument("--kill", action="append", default=[], metavar="ID@T",
-                     help="test hook: kill vehicle ID's SITL at sim time T s (repeatable)")
+    run.add_argument(
+        "--viewer",
+        default=None,
+        help="'spawn' (native viewer), 'web' (serve on 127.0.0.1) or a rerun+http:// URL",
+    )
+    run.add_argument(
+        "--port-base",
+        default="5760",
+        help="TCP port of instance 0 (instance i uses base+10i), or 'auto' for free ports",
+    )
+    run.add_argument(
+        "--kill",
+        action="append",
+        default=[],
+        metavar="ID@T",
+        help="test hook: kill vehicle ID's SITL at sim time T s (repeatable)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress line")
 
     agent = sub.add_parser("agent", help="run one vehicle's agent alone (as on a companion computer)")
@@ -43,6 +57,23 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--out", type=Path, default=None)
     agent.add_argument("--duration", type=float, metavar="S")
     agent.add_argument("--quiet", action="store_true")
+    agent.add_argument(
+        "--port-base",
+        default="auto",
+        help="TCP port of instance 0 for a launched SITL (base+10i), or 'auto' (default)",
+    )
+    agent.add_argument(
+        "--bus-listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7451 (repeatable)",
+    )
+    agent.add_argument(
+        "--bus-connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint of another agent or a router (repeatable)",
+    )
 
     report = sub.add_parser("report", help="write PNG figures and a markdown summary for a run directory")
     report.add_argument("run_dir", type=Path)

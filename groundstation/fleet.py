@@ -48,9 +48,24 @@ class SitlSpec:
 
     def argv(self) -> list[str]:
         lat, lon, alt, hdg = self.home
-        args = [sys.executable, "-m", "sitl", "--vehicle", self.vclass, "--instance", str(self.instance),
-                "--home", f"{lat:.9f},{lon:.9f},{alt:.3f},{hdg:.3f}", "--tcp-port", str(self.tcp_port),
-                "--sysid", str(self.instance + 1), "--no-default-outs", *self.clock_args, *self.extra_args]
+        args = [
+            sys.executable,
+            "-m",
+            "sitl",
+            "--vehicle",
+            self.vclass,
+            "--instance",
+            str(self.instance),
+            "--home",
+            f"{lat:.9f},{lon:.9f},{alt:.3f},{hdg:.3f}",
+            "--tcp-port",
+            str(self.tcp_port),
+            "--sysid",
+            str(self.instance + 1),
+            "--no-udp",
+            *self.clock_args,
+            *self.extra_args,
+        ]
         if self.params:
             args += ["--params", self.params]
         if self.tlog is not None:
@@ -78,21 +93,31 @@ class Fleet:
             self._logs.append(out)
         else:
             out = subprocess.DEVNULL
-        proc = subprocess.Popen(spec.argv(), stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True, env=dict(os.environ))
+        proc = subprocess.Popen(
+            spec.argv(),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            env=dict(os.environ),
+        )
         self.procs[spec.vehicle_id] = proc
         deadline = time.monotonic() + ready_timeout_s
         while time.monotonic() < deadline:
             if proc.poll() is not None:
-                raise LaunchError(f"SITL for vehicle {spec.vehicle_id!r} exited with code {proc.returncode}; "
-                                  f"command: {' '.join(spec.argv())}")
+                raise LaunchError(
+                    f"SITL for vehicle {spec.vehicle_id!r} exited with code {proc.returncode}; "
+                    f"command: {' '.join(spec.argv())}"
+                )
             try:
                 with socket.create_connection(("127.0.0.1", spec.tcp_port), timeout=0.2):
                     return spec.connection
             except OSError:
                 time.sleep(0.05)
-        raise LaunchError(f"SITL for vehicle {spec.vehicle_id!r} not ready on TCP {spec.tcp_port} "
-                          f"after {ready_timeout_s:.0f} s")
+        raise LaunchError(
+            f"SITL for vehicle {spec.vehicle_id!r} not ready on TCP {spec.tcp_port} "
+            f"after {ready_timeout_s:.0f} s"
+        )
 
     def alive(self, vehicle_id: str) -> bool:
         proc = self.procs.get(vehicle_id)

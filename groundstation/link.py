@@ -68,15 +68,28 @@ class VehicleLink:
         self.timeout_s = timeout_s
         try:
             self.mav = mavutil.mavlink_connection(
-                connection, source_system=source_system, source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER,
-                dialect="ardupilotmega", autoreconnect=False,
+                connection,
+                source_system=source_system,
+                source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER,
+                dialect="ardupilotmega",
+                autoreconnect=False,
             )
         except Exception as exc:  # pymavlink raises assorted types for a bad or unreachable device
             raise LinkError(f"cannot open MAVLink connection {connection!r}: {exc}") from exc
         self.telemetry = VehicleTelemetry()
+        self.closed_reason: str | None = None
+        if hasattr(self.mav, "handle_eof"):
+            # pymavlink's TCP link prints and retries on a closed socket; a vehicle that has gone is
+            # reported once, as a LinkError, instead.
+            self.mav.handle_eof = lambda: self._peer_closed("connection closed by the vehicle")
+            self.mav.handle_disconnect = lambda: self._peer_closed("connection reset by the vehicle")
         self.target_system = 0
         self.target_component = 1
         self._acks: dict[int, int] = {}
+
+    def _peer_closed(self, why: str) -> None:
+        self.closed_reason = why
+        raise LinkError(f"{self.connection}: {why}")
 
     # ----------------------------------------------------------------- receiving
     def _handle(self, msg) -> None:
@@ -122,11 +135,19 @@ class VehicleLink:
             msg = self.mav.recv_match(blocking=False)
         return n
 
-    def wait(self, what: str, predicate: Callable[[VehicleTelemetry], bool], timeout_s: float | None = None,
-             *, poke: Callable[[], None] | None = None) -> None:
+    def wait(
+        self,
+        what: str,
+        predicate: Callable[[VehicleTelemetry], bool],
+        timeout_s: float | None = None,
+        *,
+        poke: Callable[[], None] | None = None,
+    ) -> None:
         """Pump until ``predicate(telemetry)`` holds; ``poke`` is called between reads (e.g. a clock tick)."""
         deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
         while not predicate(self.telemetry):
+            if self.closed_reason is not None:
+                raise LinkError(f"{self.connection}: {self.closed_reason} while waiting for {what}")
             if time.monotonic() > deadline:
                 raise LinkError(f"{self.connection}: timed out waiting for {what}")
             if poke is not None:
@@ -140,8 +161,11 @@ class VehicleLink:
 
     def wait_position_after(self, time_boot_ms: int, timeout_s: float | None = None) -> None:
         """Wait for LOCAL_POSITION_NED stamped at or after ``time_boot_ms`` (lockstep frame end)."""
-        self.wait(f"LOCAL_POSITION_NED at t >= {time_boot_ms} ms",
-                  lambda tel: tel.time_boot_ms >= time_boot_ms, timeout_s)
+        self.wait(
+            f"LOCAL_POSITION_NED at t >= {time_boot_ms} ms",
+            lambda tel: tel.time_boot_ms >= time_boot_ms,
+            timeout_s,
+        )
 
     # ----------------------------------------------------------------- commands
     @property
@@ -159,44 +183,81 @@ class VehicleLink:
         mapping = mavutil.mode_mapping_acm if self.is_copter else mavutil.mode_mapping_rover
         return mapping.get(self.telemetry.custom_mode, f"MODE({self.telemetry.custom_mode})")
 
-    def command(self, command: int, *params: float, timeout_s: float | None = None,
-                poke: Callable[[], None] | None = None) -> int:
+    def command(
+        self,
+        command: int,
+        *params: float,
+        timeout_s: float | None = None,
+        poke: Callable[[], None] | None = None,
+    ) -> int:
         """Send COMMAND_LONG and return the MAV_RESULT of its COMMAND_ACK."""
         p = list(params) + [0.0] * (7 - len(params))
         self._acks.pop(command, None)
         self.mav.mav.command_long_send(self.target_system, self.target_component, command, 0, *p)
-        self.wait(f"COMMAND_ACK for command {command}", lambda _tel: command in self._acks, timeout_s, poke=poke)
+        self.wait(
+            f"COMMAND_ACK for command {command}", lambda _tel: command in self._acks, timeout_s, poke=poke
+        )
         return self._acks.pop(command)
 
     def _require(self, result: int, what: str) -> None:
         if result != mavlink.MAV_RESULT_ACCEPTED:
             reasons = "; ".join(text for _sev, text in self.telemetry.statustext[-3:])
-            raise LinkError(f"{self.connection}: {what} refused (MAV_RESULT {result}){': ' + reasons if reasons else ''}")
+            raise LinkError(
+                f"{self.connection}: {what} refused (MAV_RESULT {result}){': ' + reasons if reasons else ''}"
+            )
 
     def set_mode(self, name: str, *, poke: Callable[[], None] | None = None) -> None:
         number = self.mode_number(name)
-        self._require(self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                   number, poke=poke), f"mode {name}")
-        self.wait(f"heartbeat in mode {name}", lambda tel: tel.custom_mode == number, poke=poke)
+        self._require(
+            self.command(
+                mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number, poke=poke
+            ),
+            f"mode {name}",
+        )
+        # ACCEPTED means the mode is in force (ArduPilot acknowledges after switching); the next
+        # heartbeat confirms it, but in lockstep that may be a whole second of sim time away.
+        self.telemetry.custom_mode = number
 
     def arm(self, *, force: bool = False, poke: Callable[[], None] | None = None) -> None:
-        self._require(self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196 if force else 0, poke=poke),
-                      "arming")
-        self.wait("armed heartbeat", lambda tel: tel.armed, poke=poke)
+        self._require(
+            self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196 if force else 0, poke=poke), "arming"
+        )
+        self.telemetry.armed = True
 
     def disarm(self, *, poke: Callable[[], None] | None = None) -> None:
         self._require(self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, poke=poke), "disarming")
 
     def takeoff(self, altitude_m: float, *, poke: Callable[[], None] | None = None) -> None:
-        self._require(self.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan,
-                                   altitude_m, poke=poke), "takeoff")
+        self._require(
+            self.command(
+                mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, altitude_m, poke=poke
+            ),
+            "takeoff",
+        )
 
     # ----------------------------------------------------------------- setpoints
-    def _setpoint(self, mask: int, pos: tuple[float, float, float], vel: tuple[float, float, float],
-                  yaw_rad: float, time_boot_ms: int = 0) -> None:
+    def _setpoint(
+        self,
+        mask: int,
+        pos: tuple[float, float, float],
+        vel: tuple[float, float, float],
+        yaw_rad: float,
+        time_boot_ms: int = 0,
+    ) -> None:
         self.mav.mav.set_position_target_local_ned_send(
-            time_boot_ms, self.target_system, self.target_component, mavlink.MAV_FRAME_LOCAL_NED, mask,
-            *pos, *vel, 0.0, 0.0, 0.0, yaw_rad, 0.0)
+            time_boot_ms,
+            self.target_system,
+            self.target_component,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            mask,
+            *pos,
+            *vel,
+            0.0,
+            0.0,
+            0.0,
+            yaw_rad,
+            0.0,
+        )
 
     def send_velocity_yaw(self, vn_mps: float, ve_mps: float, vd_mps: float, yaw_rad: float) -> None:
         self._setpoint(MASK_VELOCITY_YAW, (0.0, 0.0, 0.0), (vn_mps, ve_mps, vd_mps), yaw_rad)

@@ -1,0 +1,140 @@
+"""One vehicle's agent: path tracker + guidance + coordinator -> a velocity setpoint.
+
+Pure (no I/O): the runner feeds it telemetry and neighbour states and sends what it returns, so
+the same agent runs inside the ground station or alone on a companion computer.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from groundstation.coordination import Coordinator, NeighbourState
+from groundstation.guidance import Guidance, VehicleKinematics
+from groundstation.path import Path, PathTracker, TrackState, wrap_pi
+
+# Report section 4.4.4: the quadcopter flies with a fixed yaw reference (45 deg; its code used 30 deg) and
+# reaches any direction of travel through eq. 59, so all the yaw must do is stay constant. The agent keeps
+# the yaw the quadcopter has when path following starts (None below): commanding 45 deg from another
+# take-off yaw (the SITL starts at the path's heading) is a yaw step at the start of the first segment, and
+# with the report's rotor inertia that step throws the velocity off by ~0.7 m/s and the vehicle ~1 m off
+# the path. To fly the report's 45 deg exactly, start the quadcopter at yaw_deg = 45 in the mission.
+QUAD_YAW_RAD: float | None = None
+# Altitude hold while path following: climb-rate command = gain x altitude error, limited.
+ALT_GAIN_1PS = 0.8
+ALT_RATE_LIMIT_MPS = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """What the agent needs of one telemetry frame, in the mission's NED frame."""
+
+    t_s: float
+    north_m: float
+    east_m: float
+    down_m: float
+    vn_mps: float
+    ve_mps: float
+    yaw_rad: float
+
+    @property
+    def speed_mps(self) -> float:
+        return math.hypot(self.vn_mps, self.ve_mps)
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """The setpoint for one guidance period and the quantities behind it (logged)."""
+
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+    yaw_rad: float
+    heading_ref_rad: float
+    speed_ref_mps: float
+    v_corr_mps: float
+    eps: float
+    hold: bool  # past the end of the path: hold at the end point instead
+
+
+class VehicleAgent:
+    def __init__(
+        self,
+        vehicle_id: str,
+        vclass: str,
+        path: Path,
+        guidance: Guidance,
+        coordinator: Coordinator,
+        nominal_speed_mps: float,
+        *,
+        max_speed_mps: float,
+        altitude_m: float | None = None,
+    ) -> None:
+        self.vehicle_id = vehicle_id
+        self.vclass = vclass
+        self.path = path
+        self.tracker = PathTracker(path)
+        self.guidance = guidance
+        self.coordinator = coordinator
+        self.nominal_speed_mps = nominal_speed_mps
+        self.max_speed_mps = max_speed_mps
+        self.down_ref_m = -(altitude_m or 0.0)
+        self.track: TrackState | None = None
+        self.obs: Observation | None = None
+        self._prev: tuple[float, int, float] | None = None  # (t, segment, gamma) for gamma_rate
+        self.gamma_rate = 0.0
+        self._quad_yaw_rad = QUAD_YAW_RAD
+
+    @property
+    def finished(self) -> bool:
+        return self.track is not None and self.track.finished
+
+    def observe(self, obs: Observation) -> TrackState:
+        track = self.tracker.update(obs.north_m, obs.east_m)
+        if self._prev is not None and obs.t_s > self._prev[0]:
+            t0, seg0, g0 = self._prev
+            if seg0 == track.segment_index:
+                self.gamma_rate = (track.gamma - g0) / (obs.t_s - t0)
+        self._prev = (obs.t_s, track.segment_index, track.gamma)
+        self.track, self.obs = track, obs
+        if self._quad_yaw_rad is None:
+            self._quad_yaw_rad = obs.yaw_rad  # latched once: the yaw held for the whole mission
+        return track
+
+    def command(self, neighbour_states: Iterable[NeighbourState], dt_s: float) -> Command:
+        assert self.track is not None and self.obs is not None, "observe() first"
+        track, obs = self.track, self.obs
+        v_corr = self.coordinator.update(track.segment_index, track.gamma, obs.t_s, neighbour_states, dt_s)
+        eps = self.coordinator.eps
+        if track.finished:
+            end_n, end_e = self.path.end
+            return Command(
+                end_n,
+                end_e,
+                self.down_ref_m,
+                self._yaw(track.path_heading_rad),
+                track.path_heading_rad,
+                0.0,
+                v_corr,
+                eps,
+                hold=True,
+            )
+        speed_ref = min(max(self.nominal_speed_mps + v_corr, 0.0), self.max_speed_mps)
+        course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
+        kin = VehicleKinematics(obs.north_m, obs.east_m, obs.yaw_rad, obs.speed_mps, course)
+        out = self.guidance.update(track, kin, speed_ref, dt_s)
+        heading = out.heading_ref_rad
+        # eq. 59: the speed reference along the heading reference, as NED velocity.
+        vn = speed_ref * math.cos(heading)
+        ve = speed_ref * math.sin(heading)
+        vd = 0.0
+        if self.vclass == "quad":
+            err = self.down_ref_m - obs.down_m
+            vd = max(-ALT_RATE_LIMIT_MPS, min(ALT_RATE_LIMIT_MPS, ALT_GAIN_1PS * err))
+        return Command(vn, ve, vd, self._yaw(heading), heading, speed_ref, v_corr, eps, hold=False)
+
+    def _yaw(self, heading_rad: float) -> float:
+        if self.vclass == "quad" and self._quad_yaw_rad is not None:
+            return self._quad_yaw_rad
+        return wrap_pi(heading_rad)
