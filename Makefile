@@ -14,8 +14,13 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+DEMO_MISSION := missions/asv2_quad2_lawnmower_modified.toml
+DEMO_OUT := runs/asv2_quad2_lawnmower_modified
+
 demo: $(STAMP)
 	$(BIN)/python -m bench.demo
+	$(BIN)/groundstation run $(DEMO_MISSION) --lockstep --out $(DEMO_OUT)
+	$(BIN)/groundstation report $(DEMO_OUT)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
