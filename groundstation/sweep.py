@@ -1,0 +1,256 @@
+"""`groundstation sweep SPEC`: run a grid of missions varied over a base mission, tabulate the results.
+
+A sweep spec is TOML::
+
+    name = "loss_study"
+    base = "../missions/asv2_quad2_lawnmower_modified.toml"   # relative to the spec file
+    jobs = 2                        # parallel runs (default: one per core)
+    [set]                           # applied to every run (dotted keys into the mission file)
+    duration_s = 600.0
+    [grid]                          # every combination of these is one run
+    "network.loss" = [{kind = "none"}, {kind = "bernoulli", p = 0.3}]
+    "coordination.law" = ["cole2018", "cole2018_modified"]
+
+Dotted keys address the mission file's tables (``vehicles.0.nominal_speed_mps`` indexes the vehicle
+list). Runs are lockstep, each in its own process started with ``spawn`` (Zenoh and Rerun hang after
+``fork``) with its own SITLs on free ports, so they run side by side and repeat exactly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+class SweepError(ValueError):
+    """A malformed sweep spec: the message names the field and the fix."""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    name: str
+    base: Path
+    grid: tuple[tuple[str, tuple[Any, ...]], ...]
+    fixed: Mapping[str, Any]
+    jobs: int | None = None
+    record: bool = False
+
+
+def load_spec(path: Path) -> SweepSpec:
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise SweepError(f"{path}: cannot read the sweep spec ({exc})") from exc
+    allowed = {"name", "base", "grid", "set", "jobs", "record"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise SweepError(f"{path}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    if "base" not in data or not isinstance(data["base"], str):
+        raise SweepError(f'{path}: base = "path/to/mission.toml" is required (relative to the spec)')
+    base = (path.parent / data["base"]).resolve()
+    if not base.is_file():
+        raise SweepError(f"{path}: base mission {base} does not exist")
+    grid = data.get("grid", {})
+    if not isinstance(grid, dict) or not grid:
+        raise SweepError(
+            f'{path}: [grid] needs at least one key with a list of values, e.g. "network.seed" = [1, 2]'
+        )
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise SweepError(f"{path}: grid.{key} must be a non-empty list of values, got {values!r}")
+    jobs = data.get("jobs")
+    if jobs is not None and (not isinstance(jobs, int) or jobs < 1):
+        raise SweepError(f"{path}: jobs must be a whole number >= 1, got {jobs!r}")
+    return SweepSpec(
+        name=str(data.get("name", path.stem)),
+        base=base,
+        grid=tuple((k, tuple(v)) for k, v in grid.items()),
+        fixed=dict(data.get("set", {})),
+        jobs=jobs,
+        record=bool(data.get("record", False)),
+    )
+
+
+def set_dotted(data: dict, key: str, value: Any) -> None:
+    """Set ``a.b.0.c`` in nested tables/lists, creating tables on the way."""
+    parts = key.split(".")
+    node: Any = data
+    for i, part in enumerate(parts[:-1]):
+        if isinstance(node, list):
+            node = node[int(part)]
+            continue
+        if part not in node or not isinstance(node[part], dict | list):
+            node[part] = {}
+        node = node[part]
+        del i
+    last = parts[-1]
+    if isinstance(node, list):
+        node[int(last)] = copy.deepcopy(value)
+    else:
+        node[last] = copy.deepcopy(value)
+
+
+def points(spec: SweepSpec) -> list[dict[str, Any]]:
+    keys = [k for k, _ in spec.grid]
+    return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(v for _, v in spec.grid))]
+
+
+def _label(value: Any) -> str:
+    if isinstance(value, dict):
+        return " ".join(f"{k}={v}" for k, v in value.items())
+    return str(value)
+
+
+def row_from_summary(point: Mapping[str, Any], summary: Mapping[str, Any]) -> dict[str, Any]:
+    """One results row: the grid values and the run's headline figures."""
+    vehicles = summary["vehicles"].values()
+
+    def mean(key: str) -> float:
+        vals = [m[key] for m in vehicles if m[key] is not None and math.isfinite(m[key])]
+        return sum(vals) / len(vals) if vals else math.nan
+
+    links = summary["links"].values()
+    sent = sum(c["sent"] for c in links)
+    dropped = sum(c["dropped"] for c in links)
+    row = {k: _label(v) for k, v in point.items()}
+    row.update(
+        {
+            "all_segments_done": all(
+                m["completed_segments"] >= max(len(m["segment_completion_s"]), 1) for m in vehicles
+            ),
+            "min_completed_segments": min(m["completed_segments"] for m in vehicles),
+            "max_arc_spread_s": summary["max_arc_completion_spread_s"],
+            "max_line_spread_s": summary["max_line_completion_spread_s"],
+            "rms_eps": mean("rms_eps"),
+            "rms_e_line_m": mean("rms_cross_track_line_m"),
+            "rms_e_arc_m": mean("rms_cross_track_arc_m"),
+            "max_abs_v_corr_mps": max(m["max_abs_v_corr_mps"] for m in vehicles),
+            "dropped_pct": 100.0 * dropped / sent if sent else 0.0,
+            "lost": ",".join(summary["lost"]) or "-",
+        }
+    )
+    return row
+
+
+def _run_point(args: tuple[str, dict, str, bool]) -> dict:
+    """Worker: one mission run (in a spawned process)."""
+    base_text, data, out_dir, record = args
+    from groundstation.mission import parse_mission
+    from groundstation.runner import MissionRun, RunOptions
+
+    mission = parse_mission(data, source=base_text)
+    opts = RunOptions(clock="lockstep", port_base=None, out_dir=Path(out_dir), quiet=True, record=record)
+    return MissionRun(mission, opts).run()
+
+
+def run_sweep(
+    spec: SweepSpec, out_dir: Path, jobs: int | None = None, *, progress: bool = True
+) -> list[dict]:
+    base = tomllib.loads(spec.base.read_text())
+    grid_points = points(spec)
+    work = []
+    for k, point in enumerate(grid_points):
+        data = copy.deepcopy(base)
+        for key, value in spec.fixed.items():
+            set_dotted(data, key, value)
+        for key, value in point.items():
+            set_dotted(data, key, value)
+        data["name"] = f"{base.get('name', 'mission')}-{spec.name}-{k:03d}"
+        work.append((str(spec.base), data, str(out_dir / f"run{k:03d}"), spec.record))
+    # Validate every point before starting anything, so a typo costs nothing.
+    from groundstation.mission import parse_mission
+
+    for (_src, data, _out, _rec), point in zip(work, grid_points, strict=True):
+        parse_mission(copy.deepcopy(data), source=f"{spec.base} with {point}")
+    n_jobs = max(1, min(jobs or spec.jobs or (os.cpu_count() or 1), len(work)))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summaries: list[dict | None] = [None] * len(work)
+    t0 = time.monotonic()
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(n_jobs) as pool:
+        for done, (k, summary) in enumerate(_imap_indexed(pool, work), start=1):
+            summaries[k] = summary
+            if progress:
+                _progress(done, len(work), time.monotonic() - t0)
+    if progress:
+        print(file=sys.stderr)
+    rows = [row_from_summary(p, s) for p, s in zip(grid_points, summaries, strict=True) if s is not None]
+    write_tables(rows, out_dir, spec.name)
+    return rows
+
+
+def _imap_indexed(pool, work: list) -> Iterable[tuple[int, dict]]:
+    results = [pool.apply_async(_run_point, (w,)) for w in work]
+    pending = set(range(len(results)))
+    while pending:
+        for k in sorted(pending):
+            if results[k].ready():
+                pending.discard(k)
+                yield k, results[k].get()
+        time.sleep(0.05)
+
+
+def _progress(done: int, total: int, elapsed_s: float) -> None:
+    width = 30
+    filled = int(width * done / total)
+    eta = elapsed_s / done * (total - done)
+    print(
+        f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs, {elapsed_s:.0f} s, "
+        f"~{eta:.0f} s left",
+        end="",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return "nan" if not math.isfinite(value) else f"{value:.4g}"
+    return str(value)
+
+
+def write_tables(rows: list[dict], out_dir: Path, name: str) -> tuple[Path, Path]:
+    csv_path = out_dir / "results.csv"
+    md_path = out_dir / "results.md"
+    if not rows:
+        csv_path.write_text("")
+        md_path.write_text(f"# {name}\n\nno runs\n")
+        return csv_path, md_path
+    fields = list(rows[0])
+    with open(csv_path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+    lines = [f"# Sweep {name}", "", "| " + " | ".join(fields) + " |", "|" + "---|" * len(fields)]
+    lines += ["| " + " | ".join(_fmt(r[k]) for k in fields) + " |" for r in rows]
+    md_path.write_text("\n".join(lines) + "\n")
+    return csv_path, md_path
+
+
+def sweep_from_args(args: argparse.Namespace) -> int:
+    from groundstation.mission import MissionError
+
+    try:
+        spec = load_spec(args.spec)
+        out = args.out or Path("runs") / f"sweep-{spec.name}"
+        rows = run_sweep(spec, out, args.jobs)
+    except (SweepError, MissionError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print((out / "results.md").read_text())
+    print(f"results: {out}/results.csv, {out}/results.md ({len(rows)} runs)")
+    print(json.dumps({"runs": len(rows)}))
+    return 0
