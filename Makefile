@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean venv
+.PHONY: demo test lint bench results clean venv
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -31,6 +31,13 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m bench.steps_per_second
+	$(BIN)/python -m bench.bus_latency
+	$(BIN)/python -m bench.recorder_overhead
+
+# Regenerates docs/results.md (report tables beside ours) and docs/loss-study.md (+ figure).
+results: $(STAMP)
+	$(BIN)/python -m bench.reproduce
+	$(BIN)/python -m bench.loss_study
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -175,9 +175,19 @@ def run_sweep(
 
     for (_src, data, _out, _rec), point in zip(work, grid_points, strict=True):
         parse_mission(copy.deepcopy(data), source=f"{spec.base} with {point}")
-    n_jobs = max(1, min(jobs or spec.jobs or (os.cpu_count() or 1), len(work)))
     out_dir.mkdir(parents=True, exist_ok=True)
-    summaries: list[dict | None] = [None] * len(work)
+    summaries = run_many(work, jobs or spec.jobs, progress=progress)
+    rows = [row_from_summary(p, s) for p, s in zip(grid_points, summaries, strict=True)]
+    write_tables(rows, out_dir, spec.name)
+    return rows
+
+
+def run_many(
+    work: list[tuple[str, dict, str, bool]], jobs: int | None = None, *, progress: bool = True
+) -> list[dict]:
+    """Run (source, mission data, out dir, record) items in spawned worker processes; summaries in order."""
+    n_jobs = max(1, min(jobs or (os.cpu_count() or 1), len(work)))
+    summaries: list[dict] = [{}] * len(work)
     t0 = time.monotonic()
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(n_jobs) as pool:
@@ -187,9 +197,7 @@ def run_sweep(
                 _progress(done, len(work), time.monotonic() - t0)
     if progress:
         print(file=sys.stderr)
-    rows = [row_from_summary(p, s) for p, s in zip(grid_points, summaries, strict=True) if s is not None]
-    write_tables(rows, out_dir, spec.name)
-    return rows
+    return summaries
 
 
 def _imap_indexed(pool, work: list) -> Iterable[tuple[int, dict]]:

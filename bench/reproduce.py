@@ -1,0 +1,263 @@
+"""Regenerate docs/results.md: the report's result tables beside ours, through the full stack.
+
+`make results` runs this (and the packet-loss study, bench/loss_study.py). Every scenario is a shipped
+mission file run in lockstep (SITL processes, MAVLink, Zenoh), in parallel worker processes; ASV
+scenarios are run with both ASV parameter sets, `medusa` (ISR) and `medusa-cole2018` (the report's code).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from groundstation.mission import parse_mission
+from groundstation.path import Arc
+from groundstation.sweep import run_many
+
+REPO = Path(__file__).resolve().parent.parent
+MISSIONS = REPO / "missions"
+
+# Report Tables 9 and 10: arc diameter [m] -> (e_max [m], e_RMS [m]).
+TABLE9 = {16.0: (0.1555, 0.1037), 12.0: (0.1969, 0.1495), 8.0: (0.4229, 0.3121), 4.0: (0.8014, 0.5025)}
+TABLE10 = {4.0: (0.0963, 0.0378), 3.0: (0.1164, 0.0460), 2.0: (0.1674, 0.0551), 1.0: (0.2417, 0.0638)}
+# Why our numbers differ where they do (one line each in the output).
+WHY = {
+    "table9": "our ASV follows the arc with retuned SI guidance gains and curvature feed-forward "
+    "(docs/path-following.md); the report's code had an arc cross-track sign bug off Y = 0 and "
+    "degree-valued gains (seed-code.md 5)",
+    "table10": "the quad's guidance gains are retuned in SI radians with curvature feed-forward; the "
+    "report measured over the whole run including the position hold (seed-code.md 7)",
+    "fig18": "the report's 4.5 mm is read off Fig. 18; our quad's velocity loop and 10 Hz guidance "
+    "set the floor",
+    "coop": "the report's figures are read off plots of one run; ours come from the same set-up in "
+    "lockstep with the coordination law as written in the report (eq. 74/75, k_s = 0.1)",
+}
+PARAM_SETS = ("medusa", "medusa-cole2018")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    key: str
+    mission: str
+    title: str
+    report: str  # what the report says, in words or numbers
+
+
+COOPERATIVE = (
+    Scenario(
+        "quad2_lines",
+        "quad2_parallel_lines",
+        "2 quads, parallel lines (Fig. 23)",
+        "coordination reached quickly and kept",
+    ),
+    Scenario(
+        "quad2_arcs",
+        "quad2_concentric_arcs",
+        "2 quads, concentric arcs 20/16 m (Fig. 24)",
+        "equal gamma gradients; UAV2's eps stays high",
+    ),
+    Scenario("asv2", "asv2_lawnmower", "2 ASVs lawnmower (Fig. 25/26)", "good; no drift"),
+    Scenario(
+        "asv_quad",
+        "asv_quad_lawnmower",
+        "ASV + quad lawnmower (Fig. 27/28)",
+        "v_corr settles in ~50 s on lines",
+    ),
+    Scenario("quad4", "quad4_lawnmower", "4 quads lawnmower (Fig. 29/30)", "v_corr spikes at arc ends"),
+    Scenario(
+        "asv2_quad2_original",
+        "asv2_quad2_lawnmower_original",
+        "2 ASVs + 2 quads, eq. 74 (Fig. 31/32)",
+        "arcs completed within 2 s",
+    ),
+    Scenario(
+        "asv2_quad2_modified",
+        "asv2_quad2_lawnmower_modified",
+        "2 ASVs + 2 quads, eq. 75 (Fig. 33/34)",
+        "arcs completed within 0.05 s; max abs(v_corr) 0.025 m/s",
+    ),
+)
+
+
+def _load(name: str) -> dict:
+    return tomllib.loads((MISSIONS / f"{name}.toml").read_text())
+
+
+def _with_asv_params(data: dict, params: str) -> dict:
+    data = copy.deepcopy(data)
+    for v in data["vehicles"]:
+        if v.get("class") == "asv":
+            v["params"] = params
+    return data
+
+
+def _has_asv(data: dict) -> bool:
+    return any(v.get("class") == "asv" for v in data["vehicles"])
+
+
+def _diameters(data: dict) -> dict[str, float]:
+    mission = parse_mission(copy.deepcopy(data), source="reproduce")
+    out = {}
+    for vid, path in mission.paths().items():
+        arcs = [s for s in path.segments if isinstance(s, Arc)]
+        out[vid] = round(arcs[0].diameter_m, 3) if arcs else math.nan
+    return out
+
+
+def _f(x, digits: int = 4) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{digits}f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "results.md")
+    ap.add_argument("--runs", type=Path, default=REPO / "runs" / "reproduce")
+    ap.add_argument("--jobs", type=int, default=None)
+    args = ap.parse_args(argv)
+
+    work, labels = [], []
+
+    def add(label: tuple, data: dict) -> None:
+        labels.append(label)
+        work.append((label[0], data, str(args.runs / "-".join(label)), False))
+
+    for params in PARAM_SETS:
+        add(("table9", params), _with_asv_params(_load("table9_asv_arcs"), params))
+        add(("asv_lawnmower", params), _with_asv_params(_load("asv_lawnmower"), params))
+    add(("table10", "quad"), _load("table10_quad_arcs"))
+    add(("quad_lawnmower", "quad"), _load("quad_lawnmower"))
+    for sc in COOPERATIVE:
+        data = _load(sc.mission)
+        for params in PARAM_SETS if _has_asv(data) else ("quad",):
+            add((sc.key, params), _with_asv_params(data, params) if params != "quad" else data)
+    t0 = time.monotonic()
+    results = dict(zip(labels, run_many(work, args.jobs), strict=True))
+    wall = time.monotonic() - t0
+
+    lines = [
+        "# Results: the report's figures beside ours",
+        "",
+        "Regenerated by `make results` (bench/reproduce.py) from the shipped mission files, every run "
+        "in lockstep through SITL processes, MAVLink and the Zenoh bus. "
+        f"{len(work)} runs took {wall:.0f} s of wall time on this machine.",
+        "",
+    ]
+    differ: list[str] = []
+
+    lines += [
+        "## Table 9: ASV minimum arc diameter (0.5 m/s)",
+        "",
+        "| d_arc [m] | report e_max | report e_RMS | "
+        + " | ".join(f"{p} e_max | {p} e_RMS" for p in PARAM_SETS)
+        + " |",
+        "|---|---|---|" + "---|---|" * 2,
+    ]
+    diam9 = _diameters(_load("table9_asv_arcs"))
+    for vid, d in sorted(diam9.items(), key=lambda kv: -kv[1]):
+        rep = TABLE9.get(d, (math.nan, math.nan))
+        cells = [f"{d:g}", _f(rep[0]), _f(rep[1])]
+        for p in PARAM_SETS:
+            m = results[("table9", p)]["vehicles"][vid]
+            cells += [_f(m["max_cross_track_arc_m"]), _f(m["rms_cross_track_arc_m"])]
+            if p == "medusa" and m["rms_cross_track_arc_m"] > rep[1] * 1.1:
+                differ.append(
+                    f"- Table 9, d = {d:g} m, e_RMS {m['rms_cross_track_arc_m']:.4f} m vs "
+                    f"{rep[1]} m: {WHY['table9']}."
+                )
+        lines.append("| " + " | ".join(cells) + " |")
+
+    lines += [
+        "",
+        "## Table 10: quadcopter minimum arc diameter (0.5 m/s)",
+        "",
+        "| d_arc [m] | report e_max | report e_RMS | ours e_max | ours e_RMS |",
+        "|---|---|---|---|---|",
+    ]
+    diam10 = _diameters(_load("table10_quad_arcs"))
+    for vid, d in sorted(diam10.items(), key=lambda kv: -kv[1]):
+        rep = TABLE10.get(d, (math.nan, math.nan))
+        m = results[("table10", "quad")]["vehicles"][vid]
+        lines.append(
+            f"| {d:g} | {_f(rep[0])} | {_f(rep[1])} | {_f(m['max_cross_track_arc_m'])} | "
+            f"{_f(m['rms_cross_track_arc_m'])} |"
+        )
+        if m["rms_cross_track_arc_m"] > rep[1] * 1.1:
+            differ.append(
+                f"- Table 10, d = {d:g} m, e_RMS {m['rms_cross_track_arc_m']:.4f} m vs {rep[1]} m: "
+                f"{WHY['table10']}."
+            )
+
+    lines += [
+        "",
+        "## Single-vehicle lawnmowers (Figs. 17-20)",
+        "",
+        "| vehicle | set | max abs(e) lines [m] | max abs(e) arcs [m] | RMS e [m] | segment ends [s] "
+        "| report |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    q = results[("quad_lawnmower", "quad")]["vehicles"]["quad1"]
+    lines.append(
+        f"| quad | quad-cole2018 | {_f(q['max_cross_track_line_m'])} | {_f(q['max_cross_track_arc_m'])} | "
+        f"{_f(q['rms_cross_track_m'])} | {', '.join(f'{t:.0f}' for t in q['segment_completion_s'])} | "
+        "arcs max 0.0045 m; ends 80/205/290/410 s |"
+    )
+    if q["max_cross_track_arc_m"] > 0.0045 * 1.1:
+        differ.append(
+            f"- Fig. 18, quad arc max abs(e) {q['max_cross_track_arc_m']:.4f} m vs 0.0045 m: {WHY['fig18']}."
+        )
+    for p in PARAM_SETS:
+        a = results[("asv_lawnmower", p)]["vehicles"]["asv1"]
+        lines.append(
+            f"| ASV | {p} | {_f(a['max_cross_track_line_m'])} | {_f(a['max_cross_track_arc_m'])} | "
+            f"{_f(a['rms_cross_track_m'])} | {', '.join(f'{t:.0f}' for t in a['segment_completion_s'])} | "
+            "an order of magnitude above the quad's |"
+        )
+
+    lines += [
+        "",
+        "## Cooperative path following (Figs. 23-34)",
+        "",
+        "arc / line spread: time between the first and the last vehicle completing a segment (max over "
+        "segments); RMS eps: mean over vehicles of the RMS coordination error.",
+        "",
+        "| scenario | ASV set | segments done (min) | max arc spread [s] | max line spread [s] | RMS eps | "
+        "max abs(v_corr) [m/s] | report |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for sc in COOPERATIVE:
+        for label, s in results.items():
+            if label[0] != sc.key:
+                continue
+            vs = s["vehicles"].values()
+            rms_eps = sum(m["rms_eps"] for m in vs) / len(vs)
+            lines.append(
+                f"| {sc.title} | {label[1] if label[1] != 'quad' else '-'} | "
+                f"{min(m['completed_segments'] for m in vs)} | {_f(s['max_arc_completion_spread_s'], 2)} | "
+                f"{_f(s['max_line_completion_spread_s'], 2)} | {_f(rms_eps)} | "
+                f"{_f(max(m['max_abs_v_corr_mps'] for m in vs))} | {sc.report} |"
+            )
+    spread_mod = results[("asv2_quad2_modified", "medusa")]["max_arc_completion_spread_s"]
+    if spread_mod > 0.05:
+        differ.append(f"- Fig. 33, arc completion spread {spread_mod:.2f} s vs 0.05 s: {WHY['coop']}.")
+    vmax = max(
+        m["max_abs_v_corr_mps"] for m in results[("asv2_quad2_modified", "medusa")]["vehicles"].values()
+    )
+    if vmax > 0.025 * 1.1:
+        differ.append(
+            f"- Fig. 34, max abs(v_corr) {vmax:.3f} m/s vs 0.025 m/s: {WHY['coop']}; the spike comes "
+            "when vehicles re-enter coordination after a segment change."
+        )
+    lines += ["", "## Where our numbers differ from the report's", ""] + (differ or ["- none beyond 10 %"])
+    lines += ["", "Packet-loss study: docs/loss-study.md (bench/loss_study.py)."]
+    args.out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {args.out} ({len(work)} runs, {wall:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
