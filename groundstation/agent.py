@@ -24,6 +24,10 @@ QUAD_YAW_RAD: float | None = None
 # Altitude hold while path following: climb-rate command = gain x altitude error, limited.
 ALT_GAIN_1PS = 0.8
 ALT_RATE_LIMIT_MPS = 1.0
+# Rise of the speed reference [m/s^2]: the speed reference starts at the vehicle's speed and climbs at
+# most this fast. A step from hover to 0.5 m/s overshoots the quadcopter's velocity loop by ~35 %, and on
+# a 1 m arc that overshoot alone carries it 0.3 m outside; decreases (v_corr braking) are not limited.
+SPEED_RAMP_MPS2: dict[str, float] = {"asv": math.inf, "quad": 0.5}
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,6 +89,7 @@ class VehicleAgent:
         self._prev: tuple[float, int, float] | None = None  # (t, segment, gamma) for gamma_rate
         self.gamma_rate = 0.0
         self._quad_yaw_rad = QUAD_YAW_RAD
+        self._speed_cmd_mps: float | None = None  # the ramped speed reference of the last period
 
     @property
     def finished(self) -> bool:
@@ -121,6 +126,9 @@ class VehicleAgent:
                 hold=True,
             )
         speed_ref = min(max(self.nominal_speed_mps + v_corr, 0.0), self.max_speed_mps)
+        prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
+        speed_ref = min(speed_ref, prev + SPEED_RAMP_MPS2.get(self.vclass, math.inf) * dt_s)
+        self._speed_cmd_mps = speed_ref
         course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
         kin = VehicleKinematics(obs.north_m, obs.east_m, obs.yaw_rad, obs.speed_mps, course)
         out = self.guidance.update(track, kin, speed_ref, dt_s)

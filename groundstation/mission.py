@@ -38,9 +38,15 @@ SCHEMA = 1
 VEHICLE_CLASSES = ("asv", "quad")
 # Report section 5.3: ASV d_arc,min = 10 m, quadcopter 3 m.
 DEFAULT_MIN_TURN_DIAMETER_M: Mapping[str, float] = types.MappingProxyType({"asv": 10.0, "quad": 3.0})
-# Report section 5.2: K_Pe, K_Ie per class.
+# Eq. 62-63 gains per class in SI radians (docs/path-following.md): the report's section 5.2 values (ASV
+# K_Pe 5, K_Ie 0.2; quadcopter 10, 1) were tuned for its code's degree form and saturate the asin at
+# |e| > U/K_Pe (2.5-5 cm) here. Linearised, e'' + K_Pe e' + K_Ie e = 0: K_Pe [1/s] sits below each inner
+# loop's bandwidth, and the curvature feed-forward time is the inner loop's lag on an arc.
 DEFAULT_GUIDANCE: Mapping[str, Cole2018Gains] = types.MappingProxyType(
-    {"asv": Cole2018Gains(k_p_e=5.0, k_i_e=0.2), "quad": Cole2018Gains(k_p_e=10.0, k_i_e=1.0)}
+    {
+        "asv": Cole2018Gains(k_p_e=0.5, k_i_e=0.04, curvature_ff_time_s=2.7),
+        "quad": Cole2018Gains(k_p_e=2.0, k_i_e=1.0, curvature_ff_time_s=0.15),
+    }
 )
 CLOCK_MODES = ("realtime", "speedup", "lockstep")
 END_BEHAVIOURS = ("hold", "land")

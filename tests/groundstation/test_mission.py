@@ -61,9 +61,10 @@ def test_report_scenarios_carry_the_report_figures():
     asv = load_mission(MISSIONS / "asv_lawnmower.toml")
     p = asv.paths()["asv1"]
     assert len(p) == 5 and p.length_m == pytest.approx(3 * 25 + math.pi * 25)
-    assert asv.guidance["asv"].gains.k_p_e == 5.0 and asv.guidance["asv"].gains.k_i_e == 0.2
+    # SI radian gains (docs/path-following.md), not the report's degree-form 5 / 0.2.
+    assert asv.guidance["asv"].gains.k_p_e == 0.5 and asv.guidance["asv"].gains.k_i_e == 0.04
     quad = load_mission(MISSIONS / "quad_lawnmower.toml")
-    assert quad.vehicles[0].altitude_m == 10.0 and quad.guidance["quad"].gains.k_p_e == 10.0
+    assert quad.vehicles[0].altitude_m == 10.0 and quad.guidance["quad"].gains.k_p_e == 2.0
     lines = load_mission(MISSIONS / "quad2_parallel_lines.toml")
     assert [type(s) for s in lines.paths()["quad2"].segments] == [Line]
     assert lines.vehicle("quad1").start.north_m == -0.05
