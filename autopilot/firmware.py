@@ -739,6 +739,7 @@ _ASV_ALIASES = {
     "command_quantum_pct": "CMD_QUANT",
     "speed_ref_filter_s": "SPD_FILT",
     "ff_mass_kg": "FF_MASS",
+    "command_dead_zone_pct": "CMD_DZ",
 }
 
 

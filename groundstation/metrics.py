@@ -55,10 +55,13 @@ def _max_abs(values: Sequence[float]) -> float:
 
 
 def completion_times(samples: Sequence[Sample]) -> list[float]:
-    """Sim time at which each segment was left (segment index increased), in order."""
+    """Sim time at which each segment was completed, in order: the segment index increased, or the
+    vehicle reached the end of its last segment (its samples turn to "end")."""
     times: list[float] = []
     for prev, cur in zip(samples, samples[1:], strict=False):
         for _ in range(cur.segment - prev.segment):
+            times.append(cur.t_s)
+        if cur.segment_kind == "end" and prev.segment_kind != "end":
             times.append(cur.t_s)
     return times
 

@@ -55,7 +55,8 @@ def test_demo_completes_every_segment(demo_runs):
 
 
 def test_arc_completion_spread_without_loss(demo_runs):
-    # Report Fig. 33: "maximum delay ... completing arc sections at 0.05 s"; our bound 0.5 s.
+    # Report Fig. 33: "maximum delay ... completing arc sections at 0.05 s"; our bound 0.5 s
+    # (completion times are resolved to the 0.1 s guidance period).
     assert demo_runs["clean"]["max_arc_completion_spread_s"] <= 0.5
 
 
@@ -78,7 +79,7 @@ def test_results_files_written(demo_runs):
     header = (out / "timeseries.csv").read_text().splitlines()[0]
     assert header.startswith("t_s,vehicle,vclass,north_m,east_m,down_m")
     rows = (out / "timeseries.csv").read_text().count("\n") - 1
-    assert rows == 4 * 6001  # four vehicles, 600 s at 10 Hz plus t = 0
+    assert rows == 4 * 6601  # four vehicles, 660 s at 10 Hz plus t = 0
     assert json.loads((out / "summary.json").read_text())["mission"] == "asv2_quad2_lawnmower_modified"
     assert (out / "run.rrd").stat().st_size > 10_000
 
