@@ -30,6 +30,33 @@ MASK_POSITION_YAW = _IGNORE_VEL | _IGNORE_ACC | _IGNORE_YAW_RATE
 # Every field ignored: in lockstep it advances the vehicle's clock one frame and changes nothing.
 MASK_TICK = _IGNORE_POS | _IGNORE_VEL | _IGNORE_ACC | _IGNORE_YAW | _IGNORE_YAW_RATE
 
+# What ``VehicleTelemetry`` is built from, and how often it is needed (s; -1 = off); HEARTBEAT,
+# COMMAND_ACK and STATUSTEXT are not streams. Everything else a vehicle streams by default (GPS,
+# SYS_STATUS, VFR_HUD, ...) costs the vehicle an encode and this side a parse per message and
+# is not read here: ``use_streams(GROUND_STATION_STREAMS)`` switches it off (docs/performance.md).
+UNUSED_STREAMS = (
+    "SYS_STATUS",
+    "GPS_RAW_INT",
+    "NAV_CONTROLLER_OUTPUT",
+    "POSITION_TARGET_LOCAL_NED",
+    "GLOBAL_POSITION_INT",
+    "VFR_HUD",
+    "SYSTEM_TIME",
+    "BATTERY_STATUS",
+    "SERVO_OUTPUT_RAW",
+)
+
+
+def ground_station_streams(frame_s: float) -> dict[str, float]:
+    """Stream intervals [s] for a ground station running one guidance frame every ``frame_s``:
+    position and attitude once a frame, landed state once a second, the rest off."""
+    intervals = {"LOCAL_POSITION_NED": frame_s, "ATTITUDE": frame_s, "EXTENDED_SYS_STATE": 1.0}
+    intervals.update({name: -1.0 for name in UNUSED_STREAMS})
+    return intervals
+
+
+_READ_CHUNK_B = 65536
+
 
 class LinkError(RuntimeError):
     """A vehicle did not answer as expected within its bound."""
@@ -86,6 +113,8 @@ class VehicleLink:
         self.target_system = 0
         self.target_component = 1
         self._acks: dict[int, int] = {}
+        # Chunked reads need a socket-like connection whose recv(n) returns what has arrived.
+        self._chunked = isinstance(self.mav, mavutil.mavtcp | mavutil.mavudp)
 
     def _peer_closed(self, why: str) -> None:
         self.closed_reason = why
@@ -126,6 +155,15 @@ class VehicleLink:
 
     def pump(self, *, block_s: float = 0.0) -> int:
         """Read what has arrived (waiting up to ``block_s`` for the first message); returns the count."""
+        if not self._chunked:
+            return self._pump_by_message(block_s)
+        n = self._read_available()
+        if n == 0 and block_s > 0.0:
+            self.mav.select(block_s)
+            n = self._read_available()
+        return n
+
+    def _pump_by_message(self, block_s: float) -> int:
         n = 0
         msg = self.mav.recv_match(blocking=block_s > 0.0, timeout=block_s if block_s > 0.0 else None)
         while msg is not None:
@@ -134,6 +172,39 @@ class VehicleLink:
                 n += 1
             msg = self.mav.recv_match(blocking=False)
         return n
+
+    def _read_available(self) -> int:
+        """Everything the socket holds, read in large chunks and parsed in one go. pymavlink's
+        ``recv_match`` reads each message with two ``recv`` calls of the exact length; on a lockstep
+        link that is most of this side's receive cost. Messages go through ``post_message`` as
+        there, so mavutil's own state (``messages``, sequence and loss counters) stays right."""
+        mav = self.mav
+        n = 0
+        for _ in range(64):  # bounded: a vehicle flooding the link cannot starve the others
+            data = mav.recv(_READ_CHUNK_B)
+            if not data:
+                break
+            if mav.first_byte:
+                mav.auto_mavlink_version(data)
+            msgs = mav.mav.parse_buffer(data)
+            if not msgs:
+                continue
+            for msg in msgs:
+                mav.post_message(msg)
+                if msg.get_type() != "BAD_DATA":
+                    self._handle(msg)
+                    n += 1
+        return n
+
+    def use_streams(self, intervals_s: dict[str, float], *, poke: Callable[[], None] | None = None) -> None:
+        """SET_MESSAGE_INTERVAL for each stream (interval in s; <= 0 = off). A vehicle that refuses
+        one (an older firmware) keeps its default for it; nothing else depends on the answer."""
+        for name, interval in intervals_s.items():
+            msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}", None)
+            if msg_id is None:
+                raise ValueError(f"use_streams: {name!r} is not a MAVLink message name")
+            us = -1.0 if interval <= 0 else interval * 1e6
+            self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), us, poke=poke)
 
     def wait(
         self,

@@ -38,26 +38,8 @@ from groundstation.link import LinkError, VehicleLink
 from groundstation.mission import Mission, MissionError, VehicleSpec, load_mission
 from groundstation.netmodel import LinkModel, parse_loss
 from groundstation.path import Arc
+from groundstation.report import EVENTS_FIELDS, TIMESERIES_FIELDS
 
-CSV_FIELDS = (
-    "t_s",
-    "vehicle",
-    "vclass",
-    "north_m",
-    "east_m",
-    "down_m",
-    "yaw_rad",
-    "roll_rad",
-    "pitch_rad",
-    "segment",
-    "gamma",
-    "cross_track_m",
-    "eps",
-    "v_corr_mps",
-    "speed_ref_mps",
-    "speed_mps",
-    "heading_ref_rad",
-)
 # Top speeds the guidance may ask for (the ASV's thrusters top out near 1 m/s in the report, section 4.1.3).
 MAX_SPEED_MPS = {"asv": 1.0, "quad": 3.0}
 TAKEOFF_TOLERANCE_M = 0.3
@@ -460,7 +442,8 @@ class MissionRun:
             d = m.to_dict()
             d["class"] = v.spec.vehicle_class
             per_vehicle[v.id] = d
-            completions[v.id] = m.segment_completion_s
+            if v.lost_at_s is None:  # spreads are between the vehicles that carried on
+                completions[v.id] = m.segment_completion_s
         spread = metrics.completion_spread(completions)
         any_path = next(iter(self.vehicles.values())).agent.path
         arc_spread = [s for k, s in enumerate(spread) if k < len(any_path) and isinstance(any_path[k], Arc)]
@@ -490,13 +473,13 @@ class MissionRun:
         out = self.out_dir
         out.mkdir(parents=True, exist_ok=True)
         with open(out / "timeseries.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+            w = csv.DictWriter(f, fieldnames=TIMESERIES_FIELDS)
             w.writeheader()
             for row in self.rows:
                 w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
         with open(out / "events.csv", "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(("t_s", "vehicle", "kind", "text"))
+            w.writerow(EVENTS_FIELDS)
             for t, vid, kind, text in self.events:
                 w.writerow((f"{t:.3f}", vid, kind, text))
         (out / "summary.json").write_text(
@@ -672,12 +655,21 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
     )
 
 
-def run_from_args(args: argparse.Namespace) -> int:
+def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
+    """Load, run and summarise; every expected failure is one line naming the cause, exit code 2."""
     try:
         mission = load_mission(args.mission)
         opts = _options_from_args(args, mission)
         for vid in opts.kills:
             mission.vehicle(vid)
+        if agent is not None:
+            mission.vehicle(agent)
+            opts.only = (agent,)
+            if args.connect:
+                opts.connect = {agent: args.connect}
+            opts.bus_listen = tuple(args.bus_listen or ())
+            opts.bus_connect = tuple(args.bus_connect or ())
+            opts.out_dir = args.out or Path("runs") / f"{mission.name}-{agent}"
         run = MissionRun(mission, opts)
         summary = run.run()
     except (MissionError, RunError, LinkError, LaunchError) as exc:
@@ -685,24 +677,12 @@ def run_from_args(args: argparse.Namespace) -> int:
         return 2
     print_summary(summary, run.out_dir)
     return 0
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    return _run_and_report(args)
 
 
 def agent_from_args(args: argparse.Namespace) -> int:
     """One agent alone: its own vehicle link and bus session; the others run in other processes."""
-    try:
-        mission = load_mission(args.mission)
-        opts = _options_from_args(args, mission)
-        mission.vehicle(args.vehicle)
-        opts.only = (args.vehicle,)
-        if args.connect:
-            opts.connect = {args.vehicle: args.connect}
-        opts.bus_listen = tuple(args.bus_listen or ())
-        opts.bus_connect = tuple(args.bus_connect or ())
-        opts.out_dir = args.out or Path("runs") / f"{mission.name}-{args.vehicle}"
-        run = MissionRun(mission, opts)
-        summary = run.run()
-    except (MissionError, RunError, LinkError, LaunchError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print_summary(summary, run.out_dir)
-    return 0
+    return _run_and_report(args, agent=args.vehicle)

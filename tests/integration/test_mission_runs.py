@@ -85,15 +85,14 @@ def test_results_files_written(demo_runs):
 
 
 def test_vehicle_killed_mid_mission(tmp_path):
-    data = _demo_data()
-    data["duration_s"] = 250.0
-    s = _run(data, tmp_path, kills={"quad2": 60.0})
-    assert s["lost"] == {"quad2": pytest.approx(60.0, abs=0.2)}
-    assert s["vehicles"]["quad2"]["lost_at_s"] == pytest.approx(60.0, abs=0.2)
+    s = _run(_demo_data(), tmp_path, kills={"quad2": 120.0})
+    assert s["lost"] == {"quad2": pytest.approx(120.0, abs=0.2)}
+    assert s["vehicles"]["quad2"]["lost_at_s"] == pytest.approx(120.0, abs=0.2)
     for vid in ("asv1", "asv2", "quad1"):
         assert s["vehicles"][vid]["lost_at_s"] is None
-        # the others carry on along the path after the loss (first line done at ~80 s)
-        assert s["vehicles"][vid]["completed_segments"] >= 2, vid
+        assert s["vehicles"][vid]["completed_segments"] == 5, f"{vid} did not finish after quad2 was lost"
+    # the three survivors stay coordinated among themselves
+    assert s["max_arc_completion_spread_s"] <= 0.5
     events = (tmp_path / "events.csv").read_text()
     assert "quad2" in events and "lost" in events
 
