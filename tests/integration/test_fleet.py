@@ -10,19 +10,11 @@ Budget: about 10 s.
 
 from __future__ import annotations
 
-import importlib.util
 import socket
-import sys
 import time
-from pathlib import Path
 
-if "sitl_helpers" not in sys.modules:
-    _spec = importlib.util.spec_from_file_location("sitl_helpers",
-                                                   Path(__file__).with_name("sitl_helpers.py"))
-    assert _spec is not None and _spec.loader is not None
-    sys.modules["sitl_helpers"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["sitl_helpers"])
-h = sys.modules["sitl_helpers"]
+from tests.integration import sitl_helpers as h
+
 mavlink = h.mavlink
 
 FLEET = ("asv", "asv", "quad", "quad")  # instance i -> system id i + 1

@@ -17,26 +17,17 @@ Deterministic: the corpus is a pure function of SEED. Budget: < 60 s wall on 2 b
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import random
 import select
 import socket
 import struct
-import sys
 import time
 from collections.abc import Iterator
-from pathlib import Path
-
-if "sitl_helpers" not in sys.modules:
-    _spec = importlib.util.spec_from_file_location("sitl_helpers",
-                                                   Path(__file__).with_name("sitl_helpers.py"))
-    assert _spec is not None and _spec.loader is not None
-    sys.modules["sitl_helpers"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["sitl_helpers"])
-h = sys.modules["sitl_helpers"]
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+
+from tests.integration import sitl_helpers as h
 
 SEED = 20261214
 N_PACKETS = 100_000

@@ -11,7 +11,6 @@ Budget: about 5 s wall per vehicle.
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import socket
 import subprocess
@@ -21,13 +20,8 @@ from pathlib import Path
 
 import pytest
 
-if "sitl_helpers" not in sys.modules:
-    _spec = importlib.util.spec_from_file_location("sitl_helpers",
-                                                   Path(__file__).with_name("sitl_helpers.py"))
-    assert _spec is not None and _spec.loader is not None
-    sys.modules["sitl_helpers"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["sitl_helpers"])
-h = sys.modules["sitl_helpers"]
+from tests.integration import sitl_helpers as h
+
 mavlink = h.mavlink
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")

@@ -4,18 +4,10 @@ RTL, and setpoints that must be ignored. All bounds are in sim time."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
-if "sitl_helpers" not in sys.modules:
-    _spec = importlib.util.spec_from_file_location(
-        "sitl_helpers", Path(__file__).with_name("sitl_helpers.py")
-    )
-    sys.modules["sitl_helpers"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["sitl_helpers"])
-h = sys.modules["sitl_helpers"]
+from tests.integration import sitl_helpers as h
+
 mavlink = h.mavlink
 FRAME_S = 0.1
 

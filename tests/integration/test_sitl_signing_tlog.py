@@ -5,7 +5,6 @@ vehicle that survives garbage."""
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import math
 import os
 import random
@@ -15,13 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-if "sitl_helpers" not in sys.modules:
-    _spec = importlib.util.spec_from_file_location(
-        "sitl_helpers", Path(__file__).with_name("sitl_helpers.py")
-    )
-    sys.modules["sitl_helpers"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["sitl_helpers"])
-h = sys.modules["sitl_helpers"]
+from tests.integration import sitl_helpers as h
+
 mavlink = h.mavlink
 
 from autopilot.mavlink_endpoint import signing_key_from_text  # noqa: E402
