@@ -27,15 +27,17 @@ TABLE9 = {16.0: (0.1555, 0.1037), 12.0: (0.1969, 0.1495), 8.0: (0.4229, 0.3121),
 TABLE10 = {4.0: (0.0963, 0.0378), 3.0: (0.1164, 0.0460), 2.0: (0.1674, 0.0551), 1.0: (0.2417, 0.0638)}
 # Why our numbers differ where they do (one line each in the output).
 WHY = {
-    "table9": "our ASV follows the arc with retuned SI guidance gains and curvature feed-forward "
-    "(docs/path-following.md); the report's code had an arc cross-track sign bug off Y = 0 and "
-    "degree-valued gains (seed-code.md 5)",
-    "table10": "the quad's guidance gains are retuned in SI radians with curvature feed-forward; the "
-    "report measured over the whole run including the position hold (seed-code.md 7)",
-    "fig18": "the report's 4.5 mm is read off Fig. 18; our quad's velocity loop and 10 Hz guidance "
-    "set the floor",
-    "coop": "the report's figures are read off plots of one run; ours come from the same set-up in "
-    "lockstep with the coordination law as written in the report (eq. 74/75, k_s = 0.1)",
+    "table9": "ours is lower: the path follower runs the report's eq. 62-63 with gains retuned for radians "
+    "(K_Pe 0.5, K_Ie 0.04 as bandwidths) and curvature feed-forward (docs/path-following.md), where the "
+    "report's degree-tuned gains and its code's arc cross-track sign bug off Y = 0 (seed-code.md 5) "
+    "left the ASV swinging about the arc",
+    "table10": "ours is lower: quad guidance gains retuned for radians (K_Pe 2, K_Ie 1) with curvature "
+    "feed-forward and a speed ramp; the report's gains saturate |psi_c| <= 1 at 2.5 cm and its "
+    "figure includes the end-of-path position hold (seed-code.md 7)",
+    "fig18": "ours is lower: same retuned guidance; the report's 4.5 mm is read off Fig. 18",
+    "coop": "our cooperative missions run eq. 75 as the report's code did (|eps| + 0.01, average over all "
+    "vehicles, docs/coordination.md); the largest correction comes at the start, when all vehicles "
+    "have gamma near 0 and the quadcopters have just reached altitude",
 }
 PARAM_SETS = ("medusa", "medusa-cole2018")
 
@@ -164,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         for p in PARAM_SETS:
             m = results[("table9", p)]["vehicles"][vid]
             cells += [_f(m["max_cross_track_arc_m"]), _f(m["rms_cross_track_arc_m"])]
-            if p == "medusa" and m["rms_cross_track_arc_m"] > rep[1] * 1.1:
+            if p == "medusa" and abs(m["rms_cross_track_arc_m"] - rep[1]) > 0.1 * rep[1]:
                 differ.append(
                     f"- Table 9, d = {d:g} m, e_RMS {m['rms_cross_track_arc_m']:.4f} m vs "
                     f"{rep[1]} m: {WHY['table9']}."
@@ -186,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
             f"| {d:g} | {_f(rep[0])} | {_f(rep[1])} | {_f(m['max_cross_track_arc_m'])} | "
             f"{_f(m['rms_cross_track_arc_m'])} |"
         )
-        if m["rms_cross_track_arc_m"] > rep[1] * 1.1:
+        if abs(m["rms_cross_track_arc_m"] - rep[1]) > 0.1 * rep[1]:
             differ.append(
                 f"- Table 10, d = {d:g} m, e_RMS {m['rms_cross_track_arc_m']:.4f} m vs {rep[1]} m: "
                 f"{WHY['table10']}."
@@ -206,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{_f(q['rms_cross_track_m'])} | {', '.join(f'{t:.0f}' for t in q['segment_completion_s'])} | "
         "arcs max 0.0045 m; ends 80/205/290/410 s |"
     )
-    if q["max_cross_track_arc_m"] > 0.0045 * 1.1:
+    if abs(q["max_cross_track_arc_m"] - 0.0045) > 0.1 * 0.0045:
         differ.append(
             f"- Fig. 18, quad arc max abs(e) {q['max_cross_track_arc_m']:.4f} m vs 0.0045 m: {WHY['fig18']}."
         )
@@ -247,11 +249,11 @@ def main(argv: list[str] | None = None) -> int:
     vmax = max(
         m["max_abs_v_corr_mps"] for m in results[("asv2_quad2_modified", "medusa")]["vehicles"].values()
     )
-    if vmax > 0.025 * 1.1:
-        differ.append(
-            f"- Fig. 34, max abs(v_corr) {vmax:.3f} m/s vs 0.025 m/s: {WHY['coop']}; the spike comes "
-            "when vehicles re-enter coordination after a segment change."
-        )
+    if abs(vmax - 0.025) > 0.1 * 0.025:
+        differ.append(f"- Fig. 34, max abs(v_corr) {vmax:.3f} m/s vs 0.025 m/s: {WHY['coop']}.")
+    spread_orig = results[("asv2_quad2_original", "medusa")]["max_arc_completion_spread_s"]
+    if spread_orig > 2.0:
+        differ.append(f"- Fig. 31, arc completion spread {spread_orig:.2f} s vs within 2 s: {WHY['coop']}.")
     lines += ["", "## Where our numbers differ from the report's", ""] + (differ or ["- none beyond 10 %"])
     lines += ["", "Packet-loss study: docs/loss-study.md (bench/loss_study.py)."]
     args.out.write_text("\n".join(lines) + "\n")

@@ -24,6 +24,7 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,6 +84,12 @@ class _Vehicle:
     @property
     def id(self) -> str:
         return self.spec.id
+
+    @property
+    def mav(self) -> VehicleLink:
+        """The vehicle's link (set by bring-up before anything uses it)."""
+        assert self.link is not None, "not connected yet"
+        return self.link
 
     @property
     def live(self) -> bool:
@@ -199,24 +206,24 @@ class MissionRun:
         return v.spec.start.north_m, v.spec.start.east_m
 
     def _observation(self, v: _Vehicle) -> Observation:
-        tel = v.link.telemetry  # type: ignore[union-attr]
+        tel = v.mav.telemetry
         n0, e0 = self._offset(v)
         return Observation(
             self.t_s, tel.north_m + n0, tel.east_m + e0, tel.down_m, tel.vn_mps, tel.ve_mps, tel.yaw_rad
         )
 
     def _hold_setpoint(self, v: _Vehicle) -> None:
-        tel = v.link.telemetry  # type: ignore[union-attr]
-        v.link.send_position_yaw(tel.north_m, tel.east_m, tel.down_m, tel.yaw_rad)  # type: ignore[union-attr]
+        tel = v.mav.telemetry
+        v.mav.send_position_yaw(tel.north_m, tel.east_m, tel.down_m, tel.yaw_rad)
 
-    def _frame(self, senders: dict[str, callable]) -> None:
+    def _frame(self, senders: dict[str, Callable[[], None]]) -> None:
         """Send each vehicle its setpoint for this frame, then wait for (lockstep) or pace to the next."""
         lockstep = self.opt.clock == "lockstep"
         for vid, send in senders.items():
             v = self.vehicles[vid]
             if not v.live:
                 continue
-            v.sent_at_ms = v.link.telemetry.time_boot_ms  # type: ignore[union-attr]
+            v.sent_at_ms = v.mav.telemetry.time_boot_ms
             send()
         if lockstep:
             for vid in senders:
@@ -224,7 +231,7 @@ class MissionRun:
                 if not v.live:
                     continue
                 try:
-                    v.link.wait_position_after(v.sent_at_ms + self.frame_ms, TELEMETRY_TIMEOUT_S)  # type: ignore
+                    v.mav.wait_position_after(v.sent_at_ms + self.frame_ms, TELEMETRY_TIMEOUT_S)
                 except LinkError as exc:
                     self._lose(v, str(exc))
         else:
@@ -235,7 +242,7 @@ class MissionRun:
             for v in self.vehicles.values():
                 if v.live:
                     try:
-                        v.link.pump()  # type: ignore[union-attr]
+                        v.mav.pump()
                     except LinkError as exc:
                         self._lose(v, str(exc))
                         continue
@@ -256,8 +263,8 @@ class MissionRun:
             conn = self._connection_for(v)
             v.link = VehicleLink(conn)
         for v in self.vehicles.values():
-            v.link.wait_heartbeat(20.0)  # type: ignore[union-attr]
-            self.event(v.id, "connect", f"connected (sysid {v.link.target_system})")  # type: ignore
+            v.mav.wait_heartbeat(20.0)
+            self.event(v.id, "connect", f"connected (sysid {v.mav.target_system})")
         # GUIDED, then armed, retried once a second of sim time while the vehicles' position
         # estimate and pre-arm checks are not ready (as ArduPilot's are not at boot).
         pending = set(self.vehicles)
@@ -265,50 +272,48 @@ class MissionRun:
         for frame in range(int(60.0 / self.dt_s)):
             if frame % int(1.0 / self.dt_s) == 1:
                 for vid in sorted(pending):
-                    link = self.vehicles[vid].link
+                    link = self.vehicles[vid].mav
                     try:
-                        if link.mode_name() != "GUIDED":  # type: ignore[union-attr]
-                            link.set_mode("GUIDED")  # type: ignore[union-attr]
+                        if link.mode_name() != "GUIDED":
+                            link.set_mode("GUIDED")
                             self.event(vid, "mode", "GUIDED")
-                        link.arm()  # type: ignore[union-attr]
+                        link.arm()
                         pending.discard(vid)
                         self.event(vid, "arm", "armed")
                     except LinkError as exc:
                         last = str(exc)
             if not pending:
                 break
-            self._frame({vid: v.link.send_tick for vid, v in self.vehicles.items()})  # type: ignore
+            self._frame({vid: v.mav.send_tick for vid, v in self.vehicles.items()})
         if pending:
             raise RunError(f"vehicles {sorted(pending)} did not arm within 60 s of sim time: {last}")
         quads = [v for v in self.vehicles.values() if v.spec.vehicle_class == "quad"]
         for v in quads:
-            v.link.takeoff(v.spec.altitude_m or 10.0)  # type: ignore[union-attr]
+            v.mav.takeoff(v.spec.altitude_m or 10.0)
             self.event(v.id, "takeoff", f"taking off to {v.spec.altitude_m or 10.0:.1f} m")
         for _ in range(int(120.0 / self.dt_s)):
             climbing = [
                 v
                 for v in quads
-                if abs(-v.link.telemetry.down_m - (v.spec.altitude_m or 10.0))  # type: ignore
-                > TAKEOFF_TOLERANCE_M
+                if abs(-v.mav.telemetry.down_m - (v.spec.altitude_m or 10.0)) > TAKEOFF_TOLERANCE_M
             ]
             if not climbing:
                 break
             senders = {}
             for vid, v in self.vehicles.items():
                 senders[vid] = (
-                    v.link.send_tick
+                    v.mav.send_tick
                     if v.spec.vehicle_class == "quad"
-                    # type: ignore
                     else (lambda v=v: self._hold_setpoint(v))
                 )
             self._frame(senders)
         else:
             raise RunError("quadcopters did not reach their altitude within 120 s of sim time")
-        self._t0_ms = {vid: v.link.telemetry.time_boot_ms for vid, v in self.vehicles.items()}  # type: ignore
+        self._t0_ms = {vid: v.mav.telemetry.time_boot_ms for vid, v in self.vehicles.items()}
 
     # ----------------------------------------------------------------- mission loop
     def _command_sender(self, v: _Vehicle, cmd: Command):
-        link = v.link
+        link = v.mav
         n0, e0 = self._offset(v)
         if cmd.hold:
             return lambda: link.send_position_yaw(cmd.vn_mps - n0, cmd.ve_mps - e0, cmd.vd_mps, cmd.yaw_rad)
@@ -324,7 +329,7 @@ class MissionRun:
                 self.t_s, track.segment_index, kind, track.cross_track_error_m, cmd.v_corr_mps, cmd.eps
             )
         )
-        tel = v.link.telemetry  # type: ignore[union-attr]
+        tel = v.mav.telemetry
         row = {
             "t_s": round(self.t_s, 6),
             "vehicle": v.id,
@@ -420,7 +425,7 @@ class MissionRun:
                 continue
             try:
                 if v.spec.vehicle_class == "quad" and self.mission.end_behaviour == "land":
-                    v.link.command(21)  # type: ignore[union-attr]  # MAV_CMD_NAV_LAND
+                    v.mav.command(21)  # type: ignore[union-attr]  # MAV_CMD_NAV_LAND
                     self.event(v.id, "land", "landing")
             except LinkError as exc:
                 self.event(v.id, "error", str(exc))
@@ -562,7 +567,7 @@ class MissionRun:
         for v in self.vehicles.values():
             if v.live:
                 try:
-                    v.link.set_mode("LOITER")  # type: ignore[union-attr]
+                    v.mav.set_mode("LOITER")
                 except LinkError:
                     pass
 
