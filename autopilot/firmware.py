@@ -192,19 +192,18 @@ class Firmware:
         n = self.nav
         if n is None:
             return False
-        return all(
-            math.isfinite(v)
-            for v in (
-                n.north_m,
-                n.east_m,
-                n.down_m,
-                n.vn_mps,
-                n.ve_mps,
-                n.vd_mps,
-                n.roll_rad,
-                n.pitch_rad,
-                n.yaw_rad,
-            )
+        # Called every physics step: a chain of calls, not a generator (a third of the cost).
+        isfinite = math.isfinite
+        return (
+            isfinite(n.north_m)
+            and isfinite(n.east_m)
+            and isfinite(n.down_m)
+            and isfinite(n.vn_mps)
+            and isfinite(n.ve_mps)
+            and isfinite(n.vd_mps)
+            and isfinite(n.roll_rad)
+            and isfinite(n.pitch_rad)
+            and isfinite(n.yaw_rad)
         )
 
     def prearm_failures(self) -> list[str]:

@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="test hook: kill vehicle ID's SITL at sim time T s (repeatable)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.add_argument("--no-record", action="store_true", help="no Rerun recording (batch runs)")
 
     agent = sub.add_parser("agent", help="run one vehicle's agent alone (as on a companion computer)")
     agent.add_argument("mission", type=Path)

@@ -33,7 +33,7 @@ MASK_TICK = _IGNORE_POS | _IGNORE_VEL | _IGNORE_ACC | _IGNORE_YAW | _IGNORE_YAW_
 # What ``VehicleTelemetry`` is built from, and how often it is needed (s; -1 = off); HEARTBEAT,
 # COMMAND_ACK and STATUSTEXT are not streams. Everything else a vehicle streams by default (GPS,
 # SYS_STATUS, VFR_HUD, ...) costs the vehicle an encode and this side a parse per message and
-# is not read here: ``use_streams(GROUND_STATION_STREAMS)`` switches it off (docs/performance.md).
+# is not read here: ``use_streams(ground_station_streams(frame_s))`` switches it off (docs/performance.md).
 UNUSED_STREAMS = (
     "SYS_STATUS",
     "GPS_RAW_INT",

@@ -35,7 +35,7 @@ from groundstation.coordination import Coordinator
 from groundstation.coordstate import CoordState
 from groundstation.fleet import Fleet, LaunchError, SitlSpec, free_tcp_port, home_of
 from groundstation.guidance import make_guidance
-from groundstation.link import LinkError, VehicleLink
+from groundstation.link import LinkError, VehicleLink, ground_station_streams
 from groundstation.mission import Mission, MissionError, VehicleSpec, load_mission
 from groundstation.netmodel import LinkModel, parse_loss
 from groundstation.path import Arc
@@ -264,6 +264,9 @@ class MissionRun:
             v.link = VehicleLink(conn)
         for v in self.vehicles.values():
             v.mav.wait_heartbeat(20.0)
+            # Only the streams the loop reads (position, attitude, landed state): less to encode,
+            # send and parse every frame; the numbers are unchanged.
+            v.mav.use_streams(ground_station_streams(self.dt_s))
             self.event(v.id, "connect", f"connected (sysid {v.mav.target_system})")
         # GUIDED, then armed, retried once a second of sim time while the vehicles' position
         # estimate and pre-arm checks are not ready (as ArduPilot's are not at boot).
@@ -657,6 +660,7 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
         kills=kills,
         quiet=args.quiet,
         duration_s=args.duration,
+        record=not getattr(args, "no_record", False),
     )
 
 

@@ -16,6 +16,12 @@ from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink_endpoint import signing_key_from_text
 
 SIGNING_ENV = "COOPSIM_SIGNING_KEY"
+# A directory: each SITL process profiles itself (cProfile) and writes <dir>/sitl-<sysid>-<pid>.prof
+# when it stops (bench/mission_wall_time.py --profile).
+PROFILE_ENV = "COOPSIM_PROFILE"
+# A directory: each SITL process writes its --stats JSON to <dir>/stats-<sysid>-<pid>.json on exit,
+# for launchers (the ground station) that do not pass --stats themselves.
+STATS_ENV = "COOPSIM_STATS"
 
 
 def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
@@ -98,6 +104,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sysid", type=int, help="MAVLink system id (default instance+1)")
     p.add_argument("--tlog", metavar="FILE", help="write a telemetry log (both directions) to FILE")
     p.add_argument(
+        "--stats",
+        metavar="FILE",
+        help="on exit (SIGTERM/SIGINT), write timing statistics as JSON to FILE: frames, late frames, "
+        "worst lateness (docs/performance.md)",
+    )
+    p.add_argument(
         "--signing-key-file",
         metavar="FILE",
         help=f"MAVLink 2 signing key: 64 hex digits or a passphrase (SHA-256); or env {SIGNING_ENV}",
@@ -178,9 +190,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
     print(runner.ready_line(), flush=True)
-    runner.run()
+    profile_dir = os.environ.get(PROFILE_ENV)
+    if profile_dir:
+        _run_profiled(runner, profile_dir)
+    else:
+        runner.run()
+    if args.stats:
+        runner.write_stats(args.stats)
+    stats_dir = os.environ.get(STATS_ENV)
+    if stats_dir:
+        os.makedirs(stats_dir, exist_ok=True)
+        runner.write_stats(os.path.join(stats_dir, f"stats-{config.resolved_sysid}-{os.getpid()}.json"))
     print("stopped", flush=True)
     return 0
+
+
+def _run_profiled(runner: object, profile_dir: str) -> None:
+    import cProfile
+
+    profiler = cProfile.Profile()
+    try:
+        profiler.runcall(runner.run)  # type: ignore[attr-defined]
+    finally:
+        os.makedirs(profile_dir, exist_ok=True)
+        sysid = runner.config.resolved_sysid  # type: ignore[attr-defined]
+        profiler.dump_stats(os.path.join(profile_dir, f"sitl-{sysid}-{os.getpid()}.prof"))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 class PacedClock:
@@ -58,3 +58,44 @@ def frame_steps(frame_s: float, physics_dt_s: float) -> int:
             f"{physics_dt_s * 1000:g} ms; use a multiple of {physics_dt_s * 1000:g}"
         )
     return n
+
+
+@dataclass
+class DeadlineStats:
+    """Missed deadlines of a paced clock: a step is *late* when it starts more than
+    ``threshold_s`` (one physics step of wall time) after the wall time it fell due at."""
+
+    threshold_s: float
+    steps_timed: int = 0
+    late_steps: int = 0
+    worst_lateness_s: float = 0.0
+    worst_at_sim_s: float = 0.0
+    rebases: int = 0  # times the clock gave up catching up (more than 0.25 s x speed-up behind)
+    busy_s: float = 0.0  # wall time spent in physics + firmware + telemetry
+    late_by_ms: dict[str, int] = field(default_factory=dict)  # histogram of late steps, "<=1", "<=10"...
+    # Late steps per whole second of sim time, and the sim times of rebases (the first 1000): a
+    # bench can judge a window (a flight) apart from the process's start-up.
+    late_per_sim_s: dict[int, int] = field(default_factory=dict)
+    rebase_at_sim_s: list[float] = field(default_factory=list)
+
+    def record(self, lateness_s: float, sim_s: float) -> None:
+        self.steps_timed += 1
+        if lateness_s > self.threshold_s:
+            self.late_steps += 1
+            ms = lateness_s * 1000.0
+            key = "<=1" if ms <= 1 else "<=10" if ms <= 10 else "<=100" if ms <= 100 else ">100"
+            self.late_by_ms[key] = self.late_by_ms.get(key, 0) + 1
+            second = int(sim_s)
+            self.late_per_sim_s[second] = self.late_per_sim_s.get(second, 0) + 1
+        if lateness_s > self.worst_lateness_s:
+            self.worst_lateness_s = lateness_s
+            self.worst_at_sim_s = sim_s
+
+    def rebased(self, sim_s: float) -> None:
+        self.rebases += 1
+        if len(self.rebase_at_sim_s) < 1000:
+            self.rebase_at_sim_s.append(sim_s)
+
+    @property
+    def late_fraction(self) -> float:
+        return self.late_steps / self.steps_timed if self.steps_timed else 0.0

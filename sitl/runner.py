@@ -7,16 +7,17 @@ that fell due (paced clocks) or, in lockstep, those of the frame at its end (doc
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from autopilot.firmware import Firmware, make_firmware
 from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink_endpoint import EndpointConfig, MavlinkEndpoint
 from autopilot.nav import NavState
-from sitl.clock import LockstepClock, PacedClock, frame_steps
+from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
 from sitl.environment import Current, Wind
 from sitl.vehicle import SimVehicle, make_vehicle
 
@@ -118,6 +119,9 @@ class SitlRunner:
         self._stop = False
         self._last_frame_wall = time.monotonic()
         self._step_errors = 0
+        # Paced: a step is late when it starts more than one physics step (wall) after it fell due.
+        self.deadlines = DeadlineStats(self.dt_s / self.clock.speedup if self.clock else self.dt_s)
+        self._run_wall_s = 0.0
 
     @property
     def sim_time_s(self) -> float:
@@ -158,14 +162,17 @@ class SitlRunner:
     def frame(self) -> None:
         """Lockstep: one frame of physics, then the frame's telemetry ending in LOCAL_POSITION_NED."""
         assert self.lockstep is not None
+        start = time.monotonic()
         for _ in range(self.lockstep.steps_per_frame):
             self.step()
         self.frames += 1
         self.endpoint.end_frame(self.sim_time_s)
         self._last_frame_wall = time.monotonic()
+        self.deadlines.busy_s += self._last_frame_wall - start
 
     def run(self) -> None:
         """Serve until ``stop()`` (a signal handler calls it)."""
+        wall0 = time.monotonic()
         self.endpoint.tick(0.0)
         self.endpoint.poll(0.0)
         try:
@@ -175,6 +182,30 @@ class SitlRunner:
                 self._run_paced()
         finally:
             self.endpoint.close()
+            self._run_wall_s = time.monotonic() - wall0
+
+    def stats(self) -> dict:
+        """Timing statistics of the run so far (docs/performance.md defines a late step)."""
+        c = self.config
+        return {
+            "vehicle": c.vehicle,
+            "sysid": c.resolved_sysid,
+            "clock": "lockstep" if c.lockstep else "paced",
+            "speedup": None if c.lockstep else c.speedup,
+            "physics_dt_s": self.dt_s,
+            "steps": self.steps,
+            "frames": self.frames,
+            "sim_time_s": self.sim_time_s,
+            "run_wall_s": self._run_wall_s,
+            "cpu_s": time.process_time(),  # this process's user + system CPU so far
+            "step_errors": self._step_errors,
+            **asdict(self.deadlines),
+            "late_fraction": self.deadlines.late_fraction,
+        }
+
+    def write_stats(self, path: str) -> None:
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(self.stats(), f, indent=1)
 
     def _run_lockstep(self) -> None:
         while not self._stop:
@@ -190,16 +221,24 @@ class SitlRunner:
         assert clock is not None
         dt = self.dt_s
         batch = max(1, int(_BATCH_WALL_S * clock.speedup / dt))
+        deadlines = self.deadlines
+        monotonic = time.monotonic
+        # Sim time 0 falls due when the loop starts, not when the process started.
+        clock.rebase(self.sim_time_s, monotonic())
         while not self._stop:
-            now = time.monotonic()
+            now = monotonic()
             due = clock.sim_due_s(now)
             n = 0
             while (self.steps + 1) * dt <= due + 1e-12 and n < batch:
+                start = monotonic()
+                deadlines.record(start - clock.wall_at((self.steps + 1) * dt), self.sim_time_s)
                 self.step()
                 self.endpoint.tick(self.sim_time_s)
+                deadlines.busy_s += monotonic() - start
                 n += 1
-            if n == batch and clock.sim_due_s(time.monotonic()) - self.sim_time_s > 0.25 * clock.speedup:
+            if n == batch and clock.sim_due_s(monotonic()) - self.sim_time_s > 0.25 * clock.speedup:
                 # The CPU cannot keep this pace: run as fast as it can without a catch-up burst.
-                clock.rebase(self.sim_time_s, time.monotonic())
+                clock.rebase(self.sim_time_s, monotonic())
+                deadlines.rebased(self.sim_time_s)
             wait = clock.wall_at((self.steps + 1) * dt) - time.monotonic()
             self.endpoint.poll(min(max(wait, 0.0), 0.05))
