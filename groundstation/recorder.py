@@ -63,6 +63,9 @@ URL_SCHEMES = ("rerun+http://", "rerun+https://", "rerun://")
 # the quadcopter ~0.5 m across. Heading arrows scale with the scene so they stay visible on 100 m paths.
 HULL_HALF_SIZES_M = {"asv": (0.52, 0.25, 0.12), "quad": (0.25, 0.25, 0.06)}
 _MIN_ARROW_M = 2.0
+# Line radii in UI points (the SDK stores them negative): planned path thin, travelled trail bold.
+PATH_RADIUS_UI = float(rr.components.Radius.ui_points(0.75))
+TRAIL_RADIUS_UI = float(rr.components.Radius.ui_points(2.25))
 _SERVER_START_TIMEOUT_S = 15.0
 
 
@@ -319,14 +322,24 @@ class RunRecorder:
         whole_run = rrb.VisibleTimeRange(
             TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
         )
+        # Without an explicit x range the 0.41 web viewer opened each plot on a ~50 s window around the
+        # cursor, so a file opened at the end of the run showed only its last seconds: show the whole run.
+        everything = rrb.TimeRangeBoundary.infinite()
+        run_axis = rrb.TimeAxis(view_range=rrb.TimeRange(start=everything, end=everything))
+
+        def plot(name: str, origin: str) -> rrb.TimeSeriesView:
+            return rrb.TimeSeriesView(
+                name=name, origin=origin, axis_x=run_axis, plot_legend=rrb.Corner2D.RightBottom
+            )
+
         series = [
-            rrb.TimeSeriesView(name="Cross-track error [m]", origin="/metrics/cross_track_m"),
-            rrb.TimeSeriesView(name="Coordination state gamma [-]", origin="/metrics/gamma"),
-            rrb.TimeSeriesView(name="Correction speed v_corr [m/s]", origin="/metrics/v_corr_mps"),
-            rrb.TimeSeriesView(name="Speed: reference vs measured [m/s]", origin="/metrics/speed_mps"),
+            plot("Cross-track error [m]", "/metrics/cross_track_m"),
+            plot("Coordination state gamma [-]", "/metrics/gamma"),
+            plot("Correction speed v_corr [m/s]", "/metrics/v_corr_mps"),
+            plot("Speed: reference vs measured [m/s]", "/metrics/speed_mps"),
         ]
         if "quad" in self.vehicles.values():
-            series.append(rrb.TimeSeriesView(name="Quadcopter altitude [m]", origin="/metrics/altitude_m"))
+            series.append(plot("Quadcopter altitude [m]", "/metrics/altitude_m"))
         return rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(
@@ -339,8 +352,11 @@ class RunRecorder:
                 rrb.Vertical(*series),
                 column_shares=[3, 2],
             ),
-            rrb.TimePanel(state="expanded"),
-            collapse_panels=False,
+            # Side panels collapsed and a compact time panel: the five plots need the height for their
+            # legends (4 vehicles); every panel can be opened from the viewer's top bar.
+            rrb.BlueprintPanel(state="collapsed"),
+            rrb.SelectionPanel(state="collapsed"),
+            rrb.TimePanel(state="collapsed"),
         )
 
     # --------------------------------------------------------------------------------------- worker
@@ -400,8 +416,12 @@ class RunRecorder:
                 ),
                 static=True,
             )
-            rec.log(f"{base}/trail", rr.LineStrips3D([], colors=[rgb], radii=[arrow_m / 80.0]), static=True)
-            light = tuple(int(c + 0.55 * (255 - c)) for c in rgb)
+            # Trail: full colour, 3x as wide as the light planned path, in screen points (visible at any zoom;
+            # with centimetre tracking errors the two coincide). Static colour and radius only: a static
+            # `strips` (even empty) shadows the temporal segments and the viewer draws no trail at all.
+            trail_style = rr.LineStrips3D.from_fields(colors=[rgb], radii=[TRAIL_RADIUS_UI])
+            rec.log(f"{base}/trail", trail_style, static=True)
+            light = _light(rgb)
             for prefix in ("metrics/cross_track_m", "metrics/gamma", "metrics/eps", "metrics/v_corr_mps"):
                 rec.log(
                     f"{prefix}/{vid}", rr.SeriesLines(colors=[rgb], names=[vid], widths=[1.5]), static=True
@@ -443,16 +463,16 @@ class RunRecorder:
                 xs, ys = [p[0] for p in enu], [p[1] for p in enu]
                 extent = max(extent, max(xs) - min(xs), max(ys) - min(ys))
 
+        light = {vid: _light(self._colours[vid]) for vid in strips}
+
         def job() -> None:
             self._log_static(scale_m=extent)  # marker sizes follow the scene's size
             for vid, enu in strips.items():
-                rgb = self._colours[vid]
                 for rec in self._streams:
                     rec.log(
                         f"world/vehicles/{vid}/path",
-                        rr.LineStrips3D(
-                            [enu], colors=[rgb], radii=[max(0.05, extent / 600.0)], labels=[f"{vid} path"]
-                        ),
+                        # No label: a path label sits mid-path on top of the vehicles' own labels.
+                        rr.LineStrips3D([enu], colors=[light[vid]], radii=[PATH_RADIUS_UI]),
                         static=True,
                     )
 
@@ -638,6 +658,11 @@ class RunRecorder:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def _light(rgb: tuple[int, int, int]) -> tuple[int, int, int]:
+    """The vehicle's colour mixed 55 % toward white: references (planned path, speed ref)."""
+    return tuple(int(c + 0.55 * (255 - c)) for c in rgb)  # type: ignore[return-value]
 
 
 def _sim_time_ns(times_s: list[float]) -> np.ndarray:

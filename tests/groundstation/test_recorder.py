@@ -329,8 +329,25 @@ def test_url_viewer_gets_the_same_data_as_the_file(tmp_path, recorded):
     assert gamma_rows(file_store) == 600
     assert gamma_rows(streamed) == 600
     assert [r.recording_id for r in agg_reader.recordings()] == ["test-url"]
-    # same entities, rows and chunking as the file-only recording of the same run
-    assert file_store.summary() == RrdReader(str(recorded[0] / "run.rrd")).store().summary()
+    # same entities and rows as the file-only recording of the same run, and the same chunking of the
+    # batched columns (send_columns); chunks of single log() calls (events, recording properties) are
+    # merged by the SDK's time-based batcher and so may differ under load.
+    assert _layout(file_store.summary()) == _layout(RrdReader(str(recorded[0] / "run.rrd")).store().summary())
+
+
+def _layout(summary: str) -> dict[tuple[str, bool], tuple[int, int | None]]:
+    """(entity, static) -> (total rows, number of chunks for /metrics and /world columns, else None)."""
+    rows: dict[tuple[str, bool], int] = {}
+    chunks: dict[tuple[str, bool], int] = {}
+    for line in summary.splitlines():
+        parts = line.split()
+        entity = parts[0]
+        fields = dict(p.split("=", 1) for p in parts[1:3])
+        key = (entity, fields["static"] == "True")
+        rows[key] = rows.get(key, 0) + int(fields["rows"])
+        chunks[key] = chunks.get(key, 0) + 1
+    batched = ("/metrics", "/world")
+    return {k: (rows[k], chunks[k] if k[0].startswith(batched) else None) for k in rows}
 
 
 def test_web_viewer_served_on_loopback_and_stopped(tmp_path):
