@@ -114,7 +114,25 @@ class Guidance(Protocol):
     def reset(self) -> None: ...
 
 
-class Cole2018Guidance:
+class _IntegratingLaw:
+    """The memory an integrating law keeps: its integral [m s or m], cleared on a segment switch when
+    the gains ask (``reset_integral_on_switch``), so one segment's offset does not bias the next."""
+
+    def __init__(self) -> None:
+        self.integral = 0.0
+        self._segment: int | None = None
+
+    def reset(self) -> None:
+        self.integral = 0.0
+        self._segment = None
+
+    def _on_segment(self, segment_index: int, reset_on_switch: bool) -> None:
+        if reset_on_switch and self._segment is not None and segment_index != self._segment:
+            self.integral = 0.0
+        self._segment = segment_index
+
+
+class Cole2018Guidance(_IntegratingLaw):
     """Report eq. 62-63 (see the module docstring)."""
 
     name = "cole2018"
@@ -124,32 +142,25 @@ class Cole2018Guidance:
             _check_positive(gains, f)
         for f in ("k_i_e", "curvature_ff_time_s"):
             _check_positive(gains, f, allow_zero=True)
+        super().__init__()
         self.gains = gains
-        self.integral_m_s = 0.0
-        self._segment: int | None = None
-
-    def reset(self) -> None:
-        self.integral_m_s = 0.0
-        self._segment = None
 
     def update(
         self, track: Any, vehicle: VehicleKinematics, speed_ref_mps: float, dt_s: float
     ) -> GuidanceOutput:
         g = self.gains
-        if g.reset_integral_on_switch and self._segment is not None and track.segment_index != self._segment:
-            self.integral_m_s = 0.0
-        self._segment = track.segment_index
+        self._on_segment(track.segment_index, g.reset_integral_on_switch)
         u_ref = max(speed_ref_mps, g.min_speed_mps)
         e = track.cross_track_error_m
-        candidate = self.integral_m_s + e * dt_s
+        candidate = self.integral + e * dt_s  # [m s]
         if g.k_i_e > 0.0:
             limit = u_ref / g.k_i_e
             candidate = min(limit, max(-limit, candidate))
         psi_c = -(g.k_p_e * e + g.k_i_e * candidate) / u_ref  # eq. 63
         if abs(psi_c) <= 1.0 or (psi_c > 0.0) != (e < 0.0):
-            self.integral_m_s = candidate  # conditional integration: hold while saturated the same way
+            self.integral = candidate  # conditional integration: hold while saturated the same way
         else:
-            psi_c = -(g.k_p_e * e + g.k_i_e * self.integral_m_s) / u_ref
+            psi_c = -(g.k_p_e * e + g.k_i_e * self.integral) / u_ref
         psi_c = min(1.0, max(-1.0, psi_c))  # |psi_c| <= 1
         psi = track.path_heading_rad + math.asin(psi_c)  # eq. 62, added to the path heading
         if g.compensate_sideslip and vehicle.course_rad is not None:
@@ -178,7 +189,7 @@ class LosGuidance:
         return GuidanceOutput(wrap_pi(psi), max(0.0, speed_ref_mps))
 
 
-class IlosGuidance:
+class IlosGuidance(_IntegratingLaw):
     name = "ilos"
 
     def __init__(self, gains: IlosGains) -> None:
@@ -186,28 +197,22 @@ class IlosGuidance:
         _check_positive(gains, "integral_limit_m")
         for f in ("kappa", "curvature_ff_time_s"):
             _check_positive(gains, f, allow_zero=True)
+        super().__init__()
         self.gains = gains
-        self.y_int_m = 0.0
-        self._segment: int | None = None
-
-    def reset(self) -> None:
-        self.y_int_m = 0.0
-        self._segment = None
 
     def update(
         self, track: Any, vehicle: VehicleKinematics, speed_ref_mps: float, dt_s: float
     ) -> GuidanceOutput:
         g = self.gains
-        if g.reset_integral_on_switch and self._segment is not None and track.segment_index != self._segment:
-            self.y_int_m = 0.0
-        self._segment = track.segment_index
+        self._on_segment(track.segment_index, g.reset_integral_on_switch)
         e = track.cross_track_error_m
         delta = g.lookahead_m
-        psi = track.path_heading_rad - math.atan((e + g.kappa * self.y_int_m) / delta)
+        y_int = self.integral  # [m]
+        psi = track.path_heading_rad - math.atan((e + g.kappa * y_int) / delta)
         psi += _feed_forward(track.curvature_1pm, max(speed_ref_mps, 0.0), g.curvature_ff_time_s)
         # MSS ILOSpsi: the update shrinks as the LOS angle saturates, which limits windup by itself.
-        self.y_int_m += dt_s * delta * e / (delta * delta + (e + g.kappa * self.y_int_m) ** 2)
-        self.y_int_m = min(g.integral_limit_m, max(-g.integral_limit_m, self.y_int_m))
+        y_int += dt_s * delta * e / (delta * delta + (e + g.kappa * y_int) ** 2)
+        self.integral = min(g.integral_limit_m, max(-g.integral_limit_m, y_int))
         return GuidanceOutput(wrap_pi(psi), max(0.0, speed_ref_mps))
 
 

@@ -135,9 +135,9 @@ def test_cole2018_saturates_at_90_degrees_and_integral_is_bounded():
     for _ in range(10000):
         out = g.update(far, VehicleKinematics(0.0, 50.0, 0.0, 0.5), 0.5, DT_S)
     assert out.heading_ref_rad == pytest.approx(-math.pi / 2)  # |psi_c| <= 1: asin(-1), straight at the line
-    assert abs(g.integral_m_s) <= 0.5 / 0.2 + 1e-12  # K_Ie |int e| / U <= 1
+    assert abs(g.integral) <= 0.5 / 0.2 + 1e-12  # K_Ie |int e| / U <= 1
     # Conditional integration: saturated the whole time, so it never grew.
-    assert g.integral_m_s == 0.0
+    assert g.integral == 0.0
     # Negative speed references are clipped; a stopped vehicle does not divide by zero.
     out = g.update(far, VehicleKinematics(0.0, 50.0, 0.0, 0.0), -0.2, DT_S)
     assert out.speed_ref_mps == 0.0 and math.isfinite(out.heading_ref_rad)
