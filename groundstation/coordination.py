@@ -70,6 +70,9 @@ class CoordinationGains:
     derivative_filter_s: float = 0.5
     integral_limit_mps: float = 0.1
     k_eps_mps: float = 0.25
+    # tanh law: eps is divided by this before tanh. 1 is the ISR form (gamma in path-length units);
+    # with the report's per-segment gamma (0..1) errors are ~0.01, so ~0.01 puts them in tanh's knee.
+    tanh_eps_scale: float = 1.0
     predict_neighbours: bool | None = None  # None: on for tanh, off otherwise
     same_segment: bool = True
     whole_path: str = "off"  # "off" | "count" | "length"
@@ -102,6 +105,10 @@ class CoordinationGains:
                 raise CoordinationError(f"coordination.{name} = {value!r}: must be a finite number >= 0")
         if self.law in ("cole2018", "cole2018_modified") and self.k_s <= 0.0 and self.denominator == "eps":
             raise CoordinationError("coordination.k_s = 0 with denominator 'eps' divides 0 by 0; use k_s > 0")
+        if not (math.isfinite(self.tanh_eps_scale) and self.tanh_eps_scale > 0.0):
+            raise CoordinationError(
+                f"coordination.tanh_eps_scale = {self.tanh_eps_scale!r}: must be a finite number > 0"
+            )
         if not self.neighbour_timeout_s > 0.0:
             raise CoordinationError(
                 f"coordination.neighbour_timeout_s = {self.neighbour_timeout_s!r}: must be > 0 (inf = never)"
@@ -152,9 +159,9 @@ def v_corr_cole2018(
     return -k_sync_mps * math.asin(arg) * 2.0 / math.pi
 
 
-def v_corr_tanh(eps: float, k_eps_mps: float) -> float:
-    """ISR CPF: v_c = -k_eps tanh(eps)."""
-    return -k_eps_mps * math.tanh(eps)
+def v_corr_tanh(eps: float, k_eps_mps: float, eps_scale: float = 1.0) -> float:
+    """ISR CPF: v_c = -k_eps tanh(eps / eps_scale) (eps_scale = 1 is the ISR stack's form)."""
+    return -k_eps_mps * math.tanh(eps / eps_scale)
 
 
 # --- topologies ----------------------------------------------------------------------------------------
@@ -312,7 +319,7 @@ class Coordinator:
         self.eps = eps
         self.active = True
         if g.law == "tanh":
-            v = v_corr_tanh(eps, g.k_eps_mps)
+            v = v_corr_tanh(eps, g.k_eps_mps, g.tanh_eps_scale)
         else:
             v = v_corr_cole2018(eps, own, g.k_sync_mps, g.k_s, g.denominator)  # eq. 74
         lo, hi = -self.nominal_speed_mps, self.max_speed_up_mps

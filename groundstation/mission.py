@@ -511,6 +511,8 @@ def _read_coordination(t: _Table | None, ids: tuple[str, ...], nominal: dict[str
     for name in ("k_sync_mps", "k_s", "k_d", "k_i", "derivative_filter_s", "integral_limit_mps", "k_eps_mps"):
         if t.has(name):
             kwargs[name] = t.number(name, min_value=0.0)
+    if t.has("tanh_eps_scale"):
+        kwargs["tanh_eps_scale"] = t.number("tanh_eps_scale", above=0.0)
     if t.has("neighbour_timeout_s"):
         kwargs["neighbour_timeout_s"] = t.number("neighbour_timeout_s", above=0.0, allow_inf=True)
     if t.has("denominator"):

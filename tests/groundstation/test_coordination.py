@@ -194,3 +194,13 @@ def test_closed_loop_concentric_arcs():
     assert abs(eq75[t40]) < abs(eq74[t40]) / 5
     assert max(abs(e) for e in eq75[100:]) < 0.01
     assert slowest74 >= 0.0 and slowest75 >= 0.0  # nobody reverses
+
+
+def test_tanh_eps_scale_puts_per_segment_errors_in_the_knee():
+    from groundstation.coordination import v_corr_tanh
+
+    # ISR form: eps = 0.005 of a segment asks for almost nothing
+    assert v_corr_tanh(0.005, 0.25) == pytest.approx(-0.25 * math.tanh(0.005))
+    assert v_corr_tanh(0.005, 0.25, 0.01) == pytest.approx(-0.25 * math.tanh(0.5))
+    with pytest.raises(CoordinationError, match="tanh_eps_scale"):
+        CoordinationGains(law="tanh", tanh_eps_scale=0.0)
