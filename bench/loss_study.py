@@ -26,11 +26,10 @@ FINDINGS = """## What it shows
   the gaps. Without prediction the same 30 % loss slows the whole fleet (docs/coordination.md).
 - eq. 75 (modified) keeps every arc completion within one guidance period (0.0 s) at every loss
   level; eq. 74 (original) keeps 1.8-1.9 s, the report's "within 2 s".
-- tanh with k_eps = 0.25 m/s is far too weak here (arc spread 51 s, RMS eps 0.07): the ISR law was
-  designed for a gamma measured in path length, while the report's gamma is normalised per segment
-  (0-1), so even an error of 7 % of a segment asks for only 0.017 m/s, and the ASVs' slower start is
-  never caught up. Scaling eps (tanh(eps / 0.01)) would make it comparable to the code's eq. 74; this
-  study reports the law as configured (a follow-up).
+- tanh (ISR) with k_eps = 0.25 m/s and eps scaled by 0.01 (`tanh_eps_scale`: the ISR law expects a
+  gamma in path length, the report's is per segment) sits between the two: arc spread 0.8-0.9 s,
+  RMS eps 0.0011, at every loss level. Unscaled (tanh(eps)), the same law asked for ~1 mm/s per
+  0.5 % of a segment and the fleet drifted to a 51 s spread (docs/coordination.md).
 """
 
 
