@@ -140,6 +140,7 @@ class MissionRun:
             )
             self.vehicles[vid] = _Vehicle(spec, agent)
         self.neighbours = neighbours
+        self.polylines = self._paths_polylines()  # for the recording and paths.json
 
     # ----------------------------------------------------------------- events
     def event(self, vehicle: str | None, kind: str, text: str) -> None:
@@ -493,7 +494,7 @@ class MissionRun:
         (out / "summary.json").write_text(
             json.dumps(summary, indent=2, sort_keys=True, default=_json_default)
         )
-        (out / "paths.json").write_text(json.dumps(self._paths_polylines(), indent=1))
+        (out / "paths.json").write_text(json.dumps(self.polylines, indent=1))
 
     def _paths_polylines(self) -> dict[str, list[list[float]]]:
         out = {}
@@ -532,9 +533,7 @@ class MissionRun:
                 {vid: v.spec.vehicle_class for vid, v in self.vehicles.items()},
                 viewer=self.opt.viewer,
             )
-            self.recorder.log_paths(
-                {vid: [tuple(p) for p in pts] for vid, pts in self._paths_polylines().items()}
-            )
+            self.recorder.log_paths({vid: [tuple(p) for p in pts] for vid, pts in self.polylines.items()})
         wall0 = time.monotonic()
         try:
             with CoordinationBus(config, agents=()) as bus:

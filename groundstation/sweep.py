@@ -22,7 +22,6 @@ import argparse
 import copy
 import csv
 import itertools
-import json
 import math
 import multiprocessing
 import os
@@ -88,14 +87,13 @@ def set_dotted(data: dict, key: str, value: Any) -> None:
     """Set ``a.b.0.c`` in nested tables/lists, creating tables on the way."""
     parts = key.split(".")
     node: Any = data
-    for i, part in enumerate(parts[:-1]):
+    for part in parts[:-1]:
         if isinstance(node, list):
             node = node[int(part)]
             continue
         if part not in node or not isinstance(node[part], dict | list):
             node[part] = {}
         node = node[part]
-        del i
     last = parts[-1]
     if isinstance(node, list):
         node[int(last)] = copy.deepcopy(value)
@@ -260,5 +258,4 @@ def sweep_from_args(args: argparse.Namespace) -> int:
         return 2
     print((out / "results.md").read_text())
     print(f"results: {out}/results.csv, {out}/results.md ({len(rows)} runs)")
-    print(json.dumps({"runs": len(rows)}))
     return 0
