@@ -145,6 +145,8 @@ def test_agents_in_one_process_hear_only_their_neighbours() -> None:
         assert set(v1.neighbour_states()) == {"v2"}
         assert set(v2.neighbour_states()) == {"v1", "v3"}
         assert set(v3.neighbour_states()) == {"v2"}
+        # liveliness tokens travel on their own: wait (bounded) rather than read at once
+        assert bus.wait_alive(["v1", "v2", "v3"], timeout_s=5.0), bus.alive()
         assert bus.alive() == {"v1", "v2", "v3"}
         assert ("v3", "v1") not in bus.counters().links
 

@@ -141,6 +141,10 @@ async def _client(url: str, scenario: str) -> None:
         await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, LEG_YAW_DEG))
         await _first(tel.subscribe_heading(), lambda x: _angle_deg(x.heading_deg, LEG_YAW_DEG) < 2.0, 30.0,
                      f"heading {LEG_YAW_DEG} deg")
+        # Reaching the heading is not the end of the turn: the yaw rate (and, with the report's large
+        # rotor inertia, its gyroscopic coupling into roll and pitch) takes a few more seconds of sim
+        # time to die out; a leg started earlier overshoots in speed.
+        await asyncio.sleep(1.0)  # wall seconds: 5 s of sim time at --speedup 5
         start = (await tel.position_velocity_ned()).position
         legs = []
         for vn, ve in ((0.0, V_EAST_MPS), (V_NORTH_MPS, 0.0)):
