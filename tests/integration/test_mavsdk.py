@@ -4,7 +4,9 @@ MAVSDK 4.x is not the gRPC MAVSDK-Python: there is no ``mavsdk_server`` and no g
 C++ library (``mavsdk/lib/libcmavsdk.so``) runs inside the client process (mavlink-anchors.md 4.1).
 So the client runs in its own process, this very file run as a script, and is stopped by PID like
 the vehicle. It listens with ``udpin://127.0.0.1:P`` while the SITL is started with
-``--out udp:127.0.0.1:P`` and speed-up 5, and prints one ``RESULT {json}`` line per milestone.
+``--out udp:127.0.0.1:P`` and speed-up 5, and appends one JSON line per milestone to a results file
+of its own (``--results FILE``). Its stdout is not a channel: libmavsdk writes its own log lines
+there, and they can land in the middle of ours.
 
 MAVSDK reads the heartbeat's autopilot (ARDUPILOTMEGA) and type (QUADROTOR) and so maps its
 Offboard mode to ArduCopter GUIDED (4), arms, takes off with NAV_TAKEOFF after switching to GUIDED,
@@ -54,8 +56,12 @@ def _angle_deg(a: float, b: float) -> float:
     return abs((a - b + 180.0) % 360.0 - 180.0)
 
 
+_RESULTS: list[str] = []  # the results file, set by main()
+
+
 def _result(step: str, **fields: object) -> None:
-    print("RESULT " + json.dumps({"step": step, **fields}), flush=True)
+    with open(_RESULTS[0], "a", encoding="utf-8") as f:
+        f.write(json.dumps({"step": step, **fields}) + "\n")
 
 
 async def _first(stream, cond, timeout_s: float, what: str):
@@ -174,7 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--url", required=True)
     ap.add_argument("--scenario", choices=("fly", "offboard-stop", "boat"), default="fly")
     ap.add_argument("--timeout-s", type=float, default=120.0)
+    ap.add_argument("--results", required=True, help="file to append one JSON line per milestone to")
     args = ap.parse_args(argv)
+    _RESULTS[:] = [args.results]
     try:
         asyncio.run(asyncio.wait_for(_client(args.url, args.scenario), args.timeout_s))
     except Exception as exc:  # noqa: BLE001 - reported to the test, which fails on it
@@ -185,13 +193,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 # ---------------------------------------------------------------- the tests (pytest process)
-def _run_client(processes, sitl, udp_port: int, scenario: str, wall_s: float) -> tuple[dict, list]:
+def _run_client(processes, sitl, udp_port: int, scenario: str, wall_s: float,
+                results_path: Path) -> tuple[dict, list]:
     """Run the client while our own pymavlink client watches the vehicle; returns the client's
     results by step and every vehicle message seen."""
     watcher = h.connect(sitl.url, source_system=251)
     client = processes.python(str(Path(__file__)), "--url", f"udpin://127.0.0.1:{udp_port}",
-                              "--scenario", scenario, "--timeout-s", str(wall_s))
-    results: dict[str, dict] = {}
+                              "--scenario", scenario, "--timeout-s", str(wall_s),
+                              "--results", str(results_path))
     seen: list = []
     log: list[str] = []
     deadline = time.monotonic() + wall_s + 10.0
@@ -210,23 +219,24 @@ def _run_client(processes, sitl, udp_port: int, scenario: str, wall_s: float) ->
                 break
             buf += chunk
             *lines, buf = buf.split(b"\n")
-            for raw in lines:
-                line = raw.decode("utf-8", "replace")
-                log.append(line)
-                if line.startswith("RESULT "):
-                    item = json.loads(line[len("RESULT "):])
-                    results[item["step"]] = item
+            log.extend(raw.decode("utf-8", "replace") for raw in lines)
     rc = processes.stop(client)
     watcher.close()
+    results: dict[str, dict] = {}
+    if results_path.exists():
+        for line in results_path.read_text(encoding="utf-8").splitlines():
+            item = json.loads(line)
+            results[item["step"]] = item
     assert "error" not in results, results["error"]["error"] + "\n" + "\n".join(log[-40:])
     assert "done" in results and rc == 0, f"client rc={rc}:\n" + "\n".join(log[-40:])
     return results, seen
 
 
-def test_mavsdk_arms_takes_off_flies_offboard_velocities_and_lands(processes):
+def test_mavsdk_arms_takes_off_flies_offboard_velocities_and_lands(processes, tmp_path):
     udp_port = h.free_port(socket.SOCK_DGRAM)
     sitl = h.start_sitl(processes, "quad", "--speedup", "5", udp_out=[udp_port], ready_timeout_s=READY_S)
-    r, seen = _run_client(processes, sitl, udp_port, "fly", wall_s=90.0)
+    r, seen = _run_client(processes, sitl, udp_port, "fly", wall_s=90.0,
+                          results_path=tmp_path / "mavsdk-results.jsonl")
 
     c = r["connected"]
     assert (c["sysid"], c["autopilot"], c["vehicle"]) == (sitl.sysid, "ARDUPILOT", "MULTICOPTER")
@@ -263,11 +273,12 @@ def test_mavsdk_arms_takes_off_flies_offboard_velocities_and_lands(processes):
     assert any(abs(m.vx - V_NORTH_MPS) < 1e-3 and abs(m.vy) < 1e-3 for m in targets)
 
 
-def test_mavsdk_drives_the_asv_in_offboard_and_stops_it_in_hold(processes):
+def test_mavsdk_drives_the_asv_in_offboard_and_stops_it_in_hold(processes, tmp_path):
     """MAVSDK's Rover mapping: Offboard = GUIDED (15), velocity + yaw = speed and heading, stop = HOLD."""
     udp_port = h.free_port(socket.SOCK_DGRAM)
     sitl = h.start_sitl(processes, "asv", "--speedup", "5", udp_out=[udp_port], ready_timeout_s=READY_S)
-    r, seen = _run_client(processes, sitl, udp_port, "boat", wall_s=60.0)
+    r, seen = _run_client(processes, sitl, udp_port, "boat", wall_s=60.0,
+                          results_path=tmp_path / "mavsdk-results.jsonl")
     # MAVSDK 4.1.0 files MAV_TYPE_SURFACE_BOAT under GENERIC (its Vehicle enum has no boat); its mode
     # tables still key on the heartbeat type, so the modes below are Rover's.
     assert r["connected"]["autopilot"] == "ARDUPILOT" and r["connected"]["vehicle"] in ("GENERIC", "ROVER")
@@ -282,11 +293,12 @@ def test_mavsdk_drives_the_asv_in_offboard_and_stops_it_in_hold(processes):
     assert beats[-1].custom_mode == h.ROVER["HOLD"] and not beats[-1].base_mode & ARMED
 
 
-def test_mavsdk_offboard_stop_switches_the_quad_to_brake(processes):
+def test_mavsdk_offboard_stop_switches_the_quad_to_brake(processes, tmp_path):
     """offboard.stop() is MAVSDK's "Hold", which MAVSDK 4.1.0 sends to ArduCopter as BRAKE (17)."""
     udp_port = h.free_port(socket.SOCK_DGRAM)
     sitl = h.start_sitl(processes, "quad", "--speedup", "5", udp_out=[udp_port], ready_timeout_s=READY_S)
-    r, seen = _run_client(processes, sitl, udp_port, "offboard-stop", wall_s=40.0)
+    r, seen = _run_client(processes, sitl, udp_port, "offboard-stop", wall_s=40.0,
+                          results_path=tmp_path / "mavsdk-results.jsonl")
     assert r["offboard"]["mode"] == "OFFBOARD"  # offboard.start(): GUIDED
     beats = [m for m in seen if m.get_type() == "HEARTBEAT"]
     assert any(m.custom_mode == h.COPTER["GUIDED"] for m in beats)
