@@ -6,12 +6,10 @@ Budget: this file and test_netmodel.py together stay under 60 s on 2 cores (meas
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
 import signal
-import socket
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -23,25 +21,17 @@ import zenoh
 from groundstation.bus import BusConfig, BusError, CoordinationBus, state_key
 from groundstation.coordstate import CoordState, CoordStateError, decode, encode
 from groundstation.netmodel import BernoulliLoss, LinkModel, NetModel
+from tests.groundstation import bus_peer
+from tests.support import free_port
 
 HERE = Path(__file__).resolve().parent
 PEER_SCRIPT = HERE / "bus_peer.py"
-_spec = importlib.util.spec_from_file_location("bus_peer", PEER_SCRIPT)
-assert _spec is not None and _spec.loader is not None
-bus_peer = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bus_peer)
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @contextmanager
 def _pair(mission: str, **config) -> Iterator[tuple[CoordinationBus, CoordinationBus]]:
     """Two sessions in this process: A listens on a free loopback port, B connects to it."""
-    endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     with CoordinationBus(BusConfig(mission, listen=(endpoint,), **config)) as a:
         with CoordinationBus(BusConfig(mission, connect=(endpoint,), **config)) as b:
             yield a, b
@@ -223,7 +213,7 @@ def test_wait_for_skips_model_drops_and_times_out_on_silence() -> None:
 
 
 def test_garbage_on_the_state_key_is_counted_and_dropped() -> None:
-    endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     with CoordinationBus(BusConfig("t-garbage", listen=(endpoint,))) as bus:
         gs = bus.agent("gs")
         cfg = BusConfig("t-garbage", connect=(endpoint,)).zenoh_config()
@@ -267,7 +257,7 @@ def _peer_args(mission: str, endpoint: str, vehicle: str, *extra: str) -> list[s
 
 
 def test_state_from_another_process_arrives_exactly(processes) -> None:
-    endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     n = 50
     with CoordinationBus(BusConfig("t-proc", listen=(endpoint,))) as bus:
         gs = bus.agent("gs")
@@ -287,7 +277,7 @@ def test_state_from_another_process_arrives_exactly(processes) -> None:
 def test_vanished_process_leaves_alive_within_its_lease(processes, how: signal.Signals) -> None:
     # Killed: its TCP link closes at once. Hung (SIGSTOP, socket still open): only the lease expiry tells.
     lease_ms = 1000
-    endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     with CoordinationBus(BusConfig("t-kill", listen=(endpoint,), lease_ms=lease_ms)) as bus:
         bus.agent("gs")
         proc = processes.python(*_peer_args("t-kill", endpoint, "v3", "--hold", "--lease-ms", str(lease_ms)))
@@ -304,7 +294,7 @@ def test_vanished_process_leaves_alive_within_its_lease(processes, how: signal.S
 
 def test_process_that_never_closes_its_bus_still_exits(processes) -> None:
     # The worst case for zenoh-rerun.md pitfall 1: data flowed both ways, then exit without close().
-    endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     with CoordinationBus(BusConfig("t-exit", listen=(endpoint,))) as bus:
         gs = bus.agent("gs")
         proc = processes.python(
@@ -321,7 +311,7 @@ def test_process_that_never_closes_its_bus_still_exits(processes) -> None:
 
 def test_agent_processes_in_client_mode_hear_each_other_through_the_ground_station(processes) -> None:
     # Star: the ground station's peer session routes between vehicle processes in client mode.
-    endpoint = f"tcp/127.0.0.1:{_free_tcp_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     n = 10
     with CoordinationBus(BusConfig("t-star", listen=(endpoint,))) as bus:
         procs = {

@@ -8,7 +8,6 @@ streams to ``rerun --serve-grpc --save`` (a headless aggregator).
 from __future__ import annotations
 
 import csv
-import importlib.util
 import math
 import os
 import signal
@@ -24,10 +23,7 @@ import pyarrow as pa
 import pytest
 
 from groundstation.recorder import RunRecorder, enu_flu_quaternion_xyzw
-
-_spec = importlib.util.spec_from_file_location("synthetic_run", Path(__file__).with_name("synthetic_run.py"))
-synthetic_run = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(synthetic_run)
+from tests.groundstation import synthetic_run
 
 POSE_RATE_HZ = 2.0
 

@@ -7,7 +7,7 @@ import csv
 import pytest
 
 from groundstation.sweep import SweepError, load_spec, points, run_sweep, set_dotted
-from tests.conftest import REPO
+from tests.support import REPO
 
 
 def test_set_dotted_creates_tables_and_indexes_lists():

@@ -1,16 +1,6 @@
 """Reusable helpers for tests that drive a SITL vehicle process over MAVLink (pymavlink).
 
-Load it from a test module like this (pytest runs with ``--import-mode=importlib``, so sibling
-modules are not importable by name)::
-
-    import importlib.util, sys
-    from pathlib import Path
-    if "sitl_helpers" not in sys.modules:
-        _path = Path(__file__).with_name("sitl_helpers.py")
-        _spec = importlib.util.spec_from_file_location("sitl_helpers", _path)
-        sys.modules["sitl_helpers"] = importlib.util.module_from_spec(_spec)
-        _spec.loader.exec_module(sys.modules["sitl_helpers"])
-    h = sys.modules["sitl_helpers"]
+Import it normally: ``from tests.integration import sitl_helpers as h``.
 
 Every wait has two bounds: a sim-time bound (what the assertion is about, read from the
 vehicle's time_boot_ms) and a wall-time bound (so a stuck process fails the test instead of
@@ -19,7 +9,6 @@ hanging it). Times are never asserted on.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import re
@@ -29,21 +18,12 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[2]
-_conftest_spec = importlib.util.spec_from_file_location(
-    "coopsim_tests_conftest", REPO / "tests" / "conftest.py"
-)
-assert _conftest_spec is not None and _conftest_spec.loader is not None
-_conftest = importlib.util.module_from_spec(_conftest_spec)
-_conftest_spec.loader.exec_module(_conftest)
-free_port = _conftest.free_port
-free_port_block = _conftest.free_port_block
+from tests.support import REPO, free_port, free_port_block  # noqa: E402,F401 - re-exported to tests
 
 mavlink = mavutil.mavlink
 GCS_SYSID = 255

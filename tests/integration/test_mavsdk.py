@@ -2,7 +2,7 @@
 
 MAVSDK 4.x is not the gRPC MAVSDK-Python: there is no ``mavsdk_server`` and no gRPC port, the
 C++ library (``mavsdk/lib/libcmavsdk.so``) runs inside the client process (mavlink-anchors.md 4.1).
-So the client runs in its own process, this very file run as a script, and is stopped by PID like
+So the client runs in its own process, this very module run with ``python -m``, and is stopped by PID like
 the vehicle. It listens with ``udpin://127.0.0.1:P`` while the SITL is started with
 ``--out udp:127.0.0.1:P`` and speed-up 5, and appends one JSON line per milestone to a results file
 of its own (``--results FILE``). Its stdout is not a channel: libmavsdk writes its own log lines
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import importlib.util
 import json
 import math
 import os
@@ -29,13 +28,8 @@ import sys
 import time
 from pathlib import Path
 
-if "sitl_helpers" not in sys.modules:
-    _spec = importlib.util.spec_from_file_location("sitl_helpers",
-                                                   Path(__file__).with_name("sitl_helpers.py"))
-    assert _spec is not None and _spec.loader is not None
-    sys.modules["sitl_helpers"] = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(sys.modules["sitl_helpers"])
-h = sys.modules["sitl_helpers"]
+from tests.integration import sitl_helpers as h
+
 mavlink = h.mavlink
 
 HOME = (38.6936, -9.22, 0.0)  # the SITL's default home (autopilot.geodetic.DEFAULT_HOME)
@@ -198,7 +192,7 @@ def _run_client(processes, sitl, udp_port: int, scenario: str, wall_s: float,
     """Run the client while our own pymavlink client watches the vehicle; returns the client's
     results by step and every vehicle message seen."""
     watcher = h.connect(sitl.url, source_system=251)
-    client = processes.python(str(Path(__file__)), "--url", f"udpin://127.0.0.1:{udp_port}",
+    client = processes.python("-m", "tests.integration.test_mavsdk", "--url", f"udpin://127.0.0.1:{udp_port}",
                               "--scenario", scenario, "--timeout-s", str(wall_s),
                               "--results", str(results_path))
     seen: list = []

@@ -17,7 +17,7 @@ import pytest
 
 from groundstation.mission import parse_mission
 from groundstation.runner import MissionRun, RunOptions
-from tests.conftest import REPO, free_port
+from tests.support import REPO, free_port
 
 DEMO = REPO / "missions" / "asv2_quad2_lawnmower_modified.toml"
 
