@@ -18,7 +18,7 @@ memory off. Peers do not forward for other peers when gossip is off, so several 
 connect to each other (full mesh), or run ``mode="client"`` against one peer/router that they all connect to.
 
 Threads: two daemon threads drain FIFO subscribers (data, liveliness). No Python callback is handed to
-Zenoh, so no Zenoh thread holds up the interpreter at exit (zenoh-rerun.md pitfall 1), and an atexit hook
+Zenoh, so no Zenoh thread holds up the interpreter at exit (zenoh-and-rerun.md pitfall 1), and an atexit hook
 closes any bus left open: otherwise a drain thread woken during interpreter finalisation aborts the process.
 """
 
