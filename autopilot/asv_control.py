@@ -119,9 +119,9 @@ class AsvController:
 
     @classmethod
     def from_params(cls, name: str = "medusa") -> AsvController:
-        from autopilot import paramfile
+        from autopilot import PARAMS_DIR, paramfile
 
-        return cls(paramfile.load(AsvGains, "autopilot", name))
+        return cls(paramfile.load(AsvGains, PARAMS_DIR, name))
 
     @property
     def speed_ref_filtered_mps(self) -> float | None:

@@ -1185,14 +1185,14 @@ def _quad_setpoint_factory() -> Callable[..., Any]:
 def make_firmware(kind: str, params: str | None = None, home: Home | None = None) -> Firmware:
     """The firmware for vehicle ``kind`` ("asv" or "quad") with controller parameter set ``params``
     (``autopilot/params/<name>.toml``; default medusa / quad-cole2018)."""
-    from autopilot import paramfile
+    from autopilot import PARAMS_DIR, paramfile
     from autopilot.geodetic import DEFAULT_HOME
 
     home = home or DEFAULT_HOME
     if kind == "asv":
         from autopilot.asv_control import AsvController, AsvGains
 
-        gains = paramfile.load(AsvGains, "autopilot", params or "medusa")
+        gains = paramfile.load(AsvGains, PARAMS_DIR, params or "medusa")
         return AsvFirmware(home, gains, AsvController, top_speed_mps=gains.speed_max_mps)
     if kind == "quad":
         from autopilot.quad_control import QuadController, load_config

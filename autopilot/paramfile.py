@@ -1,13 +1,14 @@
 """Load parameter sets (TOML data files) into frozen dataclasses, with errors that name the field.
 
 Used by ``autopilot`` for controller gains and by ``sitl`` for physics, so each vehicle's numbers
-live in one data file per package instead of literals in code.
+live in one data file per package instead of literals in code. Each package passes its own folder
+(``autopilot.PARAMS_DIR``, ``sitl.PARAMS_DIR``): this module never looks a package up by name, so
+it cannot pull ``sitl`` into the firmware.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 import tomllib
 import types
@@ -88,24 +89,19 @@ def from_mapping(cls: type[T], data: dict[str, Any], where: str) -> T:
     return cls(**kwargs)
 
 
-def param_dir(package: str) -> Path:
-    """The folder holding ``package``'s parameter files."""
-    module = importlib.import_module(package)
-    return Path(module.__file__).resolve().parent / "params"
+def available(params_dir: Path) -> list[str]:
+    """Names of the parameter sets in ``params_dir``."""
+    return sorted(p.stem for p in params_dir.glob("*.toml"))
 
 
-def available(package: str) -> list[str]:
-    """Names of the parameter sets shipped with ``package``."""
-    return sorted(p.stem for p in param_dir(package).glob("*.toml"))
-
-
-def load(cls: type[T], package: str, name: str) -> T:
-    """Load parameter set ``name`` (file ``<package>/params/<name>.toml``) into ``cls``."""
-    path = param_dir(package) / f"{name}.toml"
+def load(cls: type[T], params_dir: Path, name: str) -> T:
+    """Load parameter set ``name`` (file ``<params_dir>/<name>.toml``) into ``cls``."""
+    path = params_dir / f"{name}.toml"
     if not path.is_file():
+        # Named as the package sees it (sitl/params), not by the absolute path of this checkout.
+        where = f"{params_dir.parent.name}/{params_dir.name}"
         raise ParamError(
-            f"parameter set {name!r} not found in {package}/params; "
-            f"available: {', '.join(available(package))}"
+            f"parameter set {name!r} not found in {where}; available: {', '.join(available(params_dir))}"
         )
     return load_file(cls, path)
 

@@ -31,7 +31,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from autopilot import paramfile
+from autopilot import PARAMS_DIR, paramfile
 from autopilot.nav import NavState
 from autopilot.pid import Pid, PidGains
 
@@ -103,7 +103,7 @@ class QuadConfig:
 
 def load_config(name: str = "quad-cole2018") -> QuadConfig:
     """Load ``autopilot/params/<name>.toml``."""
-    return paramfile.load(QuadConfig, "autopilot", name)
+    return paramfile.load(QuadConfig, PARAMS_DIR, name)
 
 
 @dataclass(frozen=True)

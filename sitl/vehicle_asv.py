@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from autopilot import paramfile
 from autopilot.nav import NavState
 from autopilot.pid import wrap_pi
+from sitl import PARAMS_DIR
 from sitl.asv import AsvParams, allocate, derivatives
 from sitl.environment import Current
 from sitl.integrator import rk4_step
@@ -68,7 +69,7 @@ class SimAsv:
         yaw_rad: float = 0.0,
     ) -> SimAsv:
         """Build from parameter set ``sitl/params/<name>.toml`` (``medusa`` or ``medusa-cole2018``)."""
-        params = paramfile.load(AsvParams, "sitl", name)
+        params = paramfile.load(AsvParams, PARAMS_DIR, name)
         return cls(
             params,
             physics_dt_s=physics_dt_s,

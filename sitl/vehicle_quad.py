@@ -7,6 +7,7 @@ from collections.abc import Sequence
 
 from autopilot import paramfile
 from autopilot.nav import NavState
+from sitl import PARAMS_DIR
 from sitl.environment import Wind
 from sitl.integrator import rk4_step
 from sitl.quad import QuadParams, derivatives
@@ -83,7 +84,7 @@ class SimQuad:
         motor_lag: bool | None = None,
     ) -> SimQuad:
         """Build from parameter set ``sitl/params/<name>.toml``; ``motor_lag`` None = as the file says."""
-        params = paramfile.load(QuadParams, "sitl", name)
+        params = paramfile.load(QuadParams, PARAMS_DIR, name)
         return cls(params, physics_dt_s=physics_dt_s, wind=wind, north_m=north_m, east_m=east_m,
                    down_m=down_m, yaw_rad=yaw_rad, motor_lag=motor_lag)
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from autopilot import paramfile
+from autopilot import PARAMS_DIR, paramfile
 from autopilot.asv_control import AsvController, AsvGains, CommandQuantiser, mix, pct_to_thrust, thrust_to_pct
 from autopilot.nav import NavState
 from autopilot.paramfile import ParamError
@@ -141,9 +141,9 @@ def test_rise_time_measurement() -> None:
 
 def test_gain_sets_load() -> None:
     for name in ("medusa", "medusa-cole2018"):
-        g = paramfile.load(AsvGains, "autopilot", name)
+        g = paramfile.load(AsvGains, PARAMS_DIR, name)
         assert g.heading.kp > 0.0 and g.speed.kp > 0.0 and g.speed_max_mps == 1.0
-    assert paramfile.load(AsvGains, "autopilot", "medusa-cole2018").arm_m == 0.25
+    assert paramfile.load(AsvGains, PARAMS_DIR, "medusa-cole2018").arm_m == 0.25
 
 
 @pytest.mark.parametrize(
@@ -155,7 +155,7 @@ def test_gain_sets_load() -> None:
     ],
 )
 def test_malformed_gain_file_names_the_field(tmp_path: Path, old: str, new: str, field: str) -> None:
-    text = (paramfile.param_dir("autopilot") / "medusa.toml").read_text()
+    text = (PARAMS_DIR / "medusa.toml").read_text()
     assert old in text
     path = tmp_path / "bad.toml"
     path.write_text(text.replace(old, new, 1))

@@ -10,6 +10,7 @@ import pytest
 
 from autopilot import paramfile
 from autopilot.paramfile import ParamError
+from sitl import PARAMS_DIR
 from sitl.asv import AsvParams, derivatives, kinetic_energy_j
 from sitl.environment import Current
 from sitl.vehicle import make_vehicle
@@ -54,7 +55,7 @@ def test_kinetic_energy_decays_monotonically_without_input(name: str) -> None:
 
 def test_kinetic_energy_rate_equals_power_of_damping() -> None:
     """dT/dt = u tau_x + r tau_psi - (d_u u^2 + d_v v^2 + d_r r^2), to 1e-12 relative."""
-    p = paramfile.load(AsvParams, "sitl", "medusa")
+    p = paramfile.load(AsvParams, PARAMS_DIR, "medusa")
     x = [0.0, 0.0, 0.3, 0.8, -0.2, 0.4]
     tau_x, tau_psi = 12.0, -1.5
     dx = derivatives(p, x, tau_x, tau_psi, Current())
@@ -160,19 +161,19 @@ def test_make_vehicle_builds_the_asv() -> None:
 
 
 def test_parameter_sets_load_with_the_published_values() -> None:
-    isr = paramfile.load(AsvParams, "sitl", "medusa")
+    isr = paramfile.load(AsvParams, PARAMS_DIR, "medusa")
     assert (isr.mass_kg, isr.iz_kgm2, isr.arm_m) == (30.0, 4.14, 0.15)
     assert (isr.m_u_kg, isr.m_v_kg, isr.m_r_kgm2) == (50.0, 60.0, 4.64)
     assert (isr.y_v_kgps, isr.x_uu_kgpm, isr.y_vv_kgpm, isr.n_rr_kgm2) == (-55.1, -27.5, -101.0, -6.23)
     assert isr.thruster.delay_s == 0.345 and isr.thruster.dead_zone_pct == 8.6
-    cole = paramfile.load(AsvParams, "sitl", "medusa-cole2018")
+    cole = paramfile.load(AsvParams, PARAMS_DIR, "medusa-cole2018")
     assert (cole.mass_kg, cole.iz_kgm2, cole.arm_m) == (17.0, 1.0, 0.25)
     assert (cole.m_u_kg, cole.m_v_kg) == (37.0, 47.0) and abs(cole.m_r_kgm2 - 9.69) < 1e-12
     assert cole.m_u_kg - cole.m_v_kg == -10.0  # m_uv of the report's code
 
 
 def _write_variant(tmp_path: Path, old: str, new: str) -> Path:
-    text = (paramfile.param_dir("sitl") / "medusa.toml").read_text()
+    text = (PARAMS_DIR / "medusa.toml").read_text()
     assert old in text
     path = tmp_path / "bad.toml"
     path.write_text(text.replace(old, new))
@@ -200,7 +201,7 @@ def test_unknown_parameter_set_lists_the_available_ones() -> None:
 
 
 def test_params_are_frozen() -> None:
-    p = paramfile.load(AsvParams, "sitl", "medusa")
+    p = paramfile.load(AsvParams, PARAMS_DIR, "medusa")
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.mass_kg = 1.0  # type: ignore[misc]
 

@@ -9,6 +9,7 @@ import pytest
 
 from autopilot import paramfile
 from autopilot.quad_control import QuadController, QuadSetpoint, load_config, mix
+from sitl import PARAMS_DIR
 from sitl.environment import Wind
 from sitl.quad import QuadParams, control_inputs, derivatives, rotation_body_to_ned
 from sitl.vehicle import make_vehicle
@@ -19,7 +20,7 @@ G = 9.81
 
 @pytest.fixture(scope="module")
 def params() -> QuadParams:
-    return paramfile.load(QuadParams, "sitl", "quad-cole2018")
+    return paramfile.load(QuadParams, PARAMS_DIR, "quad-cole2018")
 
 
 def _run(quad: SimQuad, rotors: list[float], seconds: float) -> None:
@@ -35,7 +36,7 @@ def test_parameters_are_the_reports(params: QuadParams) -> None:
     assert inertia == (0.05, 0.05, 0.24, 0.044)
     assert (params.rotor_speed_min_radps, params.rotor_speed_max_radps) == (0.0, 925.0)
     with pytest.raises(paramfile.ParamError, match="quad-cole2018"):
-        paramfile.load(QuadParams, "sitl", "no-such-quad")
+        paramfile.load(QuadParams, PARAMS_DIR, "no-such-quad")
 
 
 def test_hover_thrust_equals_weight(params: QuadParams) -> None:

@@ -7,6 +7,7 @@ import math
 import pytest
 
 from autopilot import paramfile
+from sitl import PARAMS_DIR
 from sitl.asv import AsvParams
 from sitl.thruster import Thruster, ThrusterParams, shape_command, thrust_n
 
@@ -16,7 +17,7 @@ POLE_RADPS = 7.2115
 
 @pytest.fixture(scope="module")
 def tp() -> ThrusterParams:
-    return paramfile.load(AsvParams, "sitl", "medusa").thruster
+    return paramfile.load(AsvParams, PARAMS_DIR, "medusa").thruster
 
 
 def step_response(tp: ThrusterParams, dt_s: float, command_pct: float, duration_s: float):
