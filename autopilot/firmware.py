@@ -1147,7 +1147,7 @@ _QUAD_ALIASES = {
 
 
 def _quad_setpoint_factory() -> Callable[..., Any]:
-    from autopilot.quad_control import QuadSetpoint
+    from autopilot.control.quad import QuadSetpoint
 
     def make(
         *,
@@ -1190,12 +1190,12 @@ def make_firmware(kind: str, params: str | None = None, home: Home | None = None
 
     home = home or DEFAULT_HOME
     if kind == "asv":
-        from autopilot.asv_control import AsvController, AsvGains
+        from autopilot.control.asv import AsvController, AsvGains
 
         gains = paramfile.load(AsvGains, PARAMS_DIR, params or "medusa")
         return AsvFirmware(home, gains, AsvController, top_speed_mps=gains.speed_max_mps)
     if kind == "quad":
-        from autopilot.quad_control import QuadController, load_config
+        from autopilot.control.quad import QuadController, load_config
 
         config = load_config(params or "quad-cole2018")
         airframe = config.airframe

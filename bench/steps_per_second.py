@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 import time
 
-from autopilot.asv_control import AsvController
-from autopilot.quad_control import QuadController, QuadSetpoint, load_config
+from autopilot.control.asv import AsvController
+from autopilot.control.quad import QuadController, QuadSetpoint, load_config
 from sitl.vehicle import make_vehicle
 
 

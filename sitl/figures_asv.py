@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from autopilot.asv_control import AsvController, signed_ground_speed_mps
+from autopilot.control.asv import AsvController, signed_ground_speed_mps
 from sitl.vehicle_asv import SimAsv
 
 HEADING_STEP_RAD = math.radians(10.0)

@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from autopilot.control.quad import QuadController, QuadSetpoint, load_config
 from autopilot.nav import NavState
 from autopilot.pid import wrap_pi
-from autopilot.quad_control import QuadController, QuadSetpoint, load_config
 from sitl.vehicle_quad import SimQuad
 
 DT_S = 0.01

@@ -1,4 +1,4 @@
-"""ASV inner loops (autopilot.asv_control) on the simulated MEDUSA: report Fig. 7 / 8 figures."""
+"""ASV inner loops (autopilot.control.asv) on the simulated MEDUSA: report Fig. 7 / 8 figures."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from autopilot import PARAMS_DIR, paramfile
-from autopilot.asv_control import AsvController, AsvGains, CommandQuantiser, mix, pct_to_thrust, thrust_to_pct
+from autopilot.control.asv import AsvController, AsvGains, CommandQuantiser, mix, pct_to_thrust, thrust_to_pct
 from autopilot.nav import NavState
 from autopilot.paramfile import ParamError
 from sitl.environment import Current

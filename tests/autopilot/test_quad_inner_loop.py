@@ -1,4 +1,4 @@
-"""Quadcopter inner loops (autopilot/quad_control.py) on the default model, against the report's
+"""Quadcopter inner loops (autopilot/control/quad.py) on the default model, against the report's
 figures (section 4.4: Fig. 10-13)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import math
 import pytest
 
 from autopilot import paramfile
-from autopilot.quad_control import QuadAirframe, QuadController, QuadSetpoint, load_config, mix, yaw_headroom
+from autopilot.control.quad import QuadAirframe, QuadController, QuadSetpoint, load_config, mix, yaw_headroom
 from sitl.figures_quad import simulate, step_response_figures
 from sitl.vehicle_quad import SimQuad
 

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from autopilot import paramfile
-from autopilot.quad_control import QuadController, QuadSetpoint, load_config, mix
+from autopilot.control.quad import QuadController, QuadSetpoint, load_config, mix
 from sitl import PARAMS_DIR
 from sitl.environment import Wind
 from sitl.quad import QuadParams, control_inputs, derivatives, rotation_body_to_ned

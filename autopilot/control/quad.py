@@ -141,6 +141,45 @@ class QuadSetpoint:
                 raise ValueError(f"QuadSetpoint.{f.name} must be finite, got {value!r}")
 
 
+class SetpointCache:
+    """Builds the ``QuadSetpoint`` for what the firmware asks: a position or a velocity, an altitude
+    or a climb rate, a yaw angle or a yaw rate (None = not asked). Holding, the same setpoint
+    repeats step after step, so the last one is reused: its validation is not free."""
+
+    def __init__(self) -> None:
+        self._last_fields: dict[str, object] | None = None
+        self._last: QuadSetpoint | None = None
+
+    def make(
+        self,
+        *,
+        north_m: float | None = None,
+        east_m: float | None = None,
+        vn_mps: float | None = None,
+        ve_mps: float | None = None,
+        down_m: float | None = None,
+        vd_mps: float | None = None,
+        yaw_rad: float | None = None,
+        yaw_rate_radps: float | None = None,
+    ) -> QuadSetpoint:
+        kw: dict[str, object] = {}
+        if north_m is not None:
+            kw.update(horizontal="position", north_m=north_m, east_m=east_m)
+        else:
+            kw.update(horizontal="velocity", vn_mps=vn_mps or 0.0, ve_mps=ve_mps or 0.0)
+        if down_m is not None:
+            kw.update(vertical="altitude", down_m=down_m)
+        else:
+            kw.update(vertical="climb_rate", vd_mps=vd_mps or 0.0)
+        if yaw_rate_radps is not None:
+            kw.update(yaw_mode="rate", yaw_rate_radps=yaw_rate_radps)
+        else:
+            kw.update(yaw_mode="angle", yaw_rad=yaw_rad or 0.0)
+        if kw != self._last_fields:
+            self._last_fields, self._last = kw, QuadSetpoint(**kw)  # type: ignore[arg-type]
+        return self._last  # type: ignore[return-value]
+
+
 def mix(
     airframe: QuadAirframe, u1: float, u2: float, u3: float, u4: float
 ) -> tuple[float, float, float, float]:
@@ -204,6 +243,10 @@ class QuadController:
         self._modes: tuple[str, str, str] | None = None
         self.last_u: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         self.last_rotor_speeds: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def with_gains(self, gains: QuadGains) -> QuadController:
+        """A fresh controller with ``gains`` on the same airframe (a parameter changed)."""
+        return QuadController(gains, self.airframe)
 
     def reset(self) -> None:
         """Forget integrators and derivative history (on arming, mode changes by the caller)."""

@@ -123,6 +123,10 @@ class AsvController:
 
         return cls(paramfile.load(AsvGains, PARAMS_DIR, name))
 
+    def with_gains(self, gains: AsvGains) -> AsvController:
+        """A fresh controller with ``gains`` (a parameter changed); raises ValueError if refused."""
+        return AsvController(gains)
+
     @property
     def speed_ref_filtered_mps(self) -> float | None:
         """The filtered speed reference the loop tracks now (None before the first update)."""
