@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from autopilot.geodetic import DEFAULT_HOME, Home
-from autopilot.mavlink_endpoint import signing_key_from_text
+from autopilot.mavlink.signing import signing_key_from_text
 
 SIGNING_ENV = "COOPSIM_SIGNING_KEY"
 # A directory: each SITL process profiles itself (cProfile) and writes <dir>/sitl-<sysid>-<pid>.prof

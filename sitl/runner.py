@@ -13,9 +13,10 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field
 
-from autopilot.firmware import Firmware, make_firmware
+from autopilot.firmware import make_firmware
+from autopilot.firmware.base import Firmware
 from autopilot.geodetic import DEFAULT_HOME, Home
-from autopilot.mavlink_endpoint import EndpointConfig, MavlinkEndpoint
+from autopilot.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 from autopilot.nav import NavState
 from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
 from sitl.environment import Current, Wind

@@ -18,7 +18,7 @@ from tests.integration import sitl_helpers as h
 
 mavlink = h.mavlink
 
-from autopilot.mavlink_endpoint import signing_key_from_text  # noqa: E402
+from autopilot.mavlink.signing import signing_key_from_text  # noqa: E402
 
 PASSPHRASE = "coopsim test passphrase"
 

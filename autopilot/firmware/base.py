@@ -1,0 +1,416 @@
+"""What every vehicle class's firmware shares: arming and pre-arm checks, the mode switch, guided
+setpoints and their timeout, telemetry state, the battery model and the update loop. Pure logic,
+no I/O.
+
+The MAVLink endpoint calls the command and setpoint methods with decoded fields and reads the
+telemetry properties; the SITL runner calls ``update(nav, dt_s)`` every physics step and applies
+the actuator commands it returns. Every time is simulation time (``NavState.time_s``), so a run
+is repeatable. Semantics follow ArduPilot Rover (boat) and Copter where they are documented
+(docs/reference/ardupilot.md §1.2 and §2). A family (``rover``, ``copter``) subclasses ``Firmware``
+with its mode table (``Mode`` objects numbered by an ``IntEnum``), parameters and control laws.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.firmware.commands import ACCEPTED, COMMON, FAILED, UNSUPPORTED, CommandHandler
+from autopilot.firmware.mode import Mode
+from autopilot.firmware.setpoints import (
+    GLOBAL_ABSOLUTE_FRAMES,
+    GLOBAL_RELATIVE_FRAMES,
+    LOCAL_FRAMES,
+    GuidedTarget,
+    Refusal,
+    decode,
+    global_to_ned,
+)
+from autopilot.geodetic import Home
+from autopilot.nav import NavState
+from autopilot.parameters import ParameterTable, ParamSpec
+
+if TYPE_CHECKING:
+    from autopilot.firmware.profiles import OutputScaling
+
+# A real vehicle needs GPS lock and EKF convergence before it may arm; SITL's take about this long.
+EKF_READY_AFTER_S = 2.0
+STATUSTEXT_REPEAT_S = 2.0  # the same refusal is reported at most this often (sim time)
+
+# Sensor bits reported in SYS_STATUS: present and enabled always, healthy once the EKF is up.
+_SENSORS_BASE = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+)
+_SENSOR_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+_SENSOR_AHRS = mavlink.MAV_SYS_STATUS_AHRS
+_SENSOR_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+_SENSOR_Z = mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+_ALL_GLOBAL_FRAMES = GLOBAL_RELATIVE_FRAMES | GLOBAL_ABSOLUTE_FRAMES
+
+
+@dataclass(frozen=True, slots=True)
+class NavOutput:
+    """What NAV_CONTROLLER_OUTPUT reports: the guidance the firmware is following."""
+
+    nav_bearing_rad: float = 0.0
+    target_bearing_rad: float = 0.0
+    wp_dist_m: float = 0.0
+    alt_error_m: float = 0.0
+    speed_error_mps: float = 0.0
+
+
+def _common_specs() -> list[ParamSpec]:
+    specs = [
+        ParamSpec("GUID_TIMEOUT", 3.0, 0.1, 5.0, description="s without a velocity setpoint before stopping"),
+        ParamSpec("ARMING_CHECK", 1, 0, 1, integer=True, description="1 = run pre-arm checks, 0 = skip"),
+        ParamSpec("BATT_CAPACITY", 5000, 100, 100_000, integer=True, description="battery capacity, mAh"),
+    ]
+    # Stream rates per link and group, Hz (ArduPilot SRn_; see autopilot.mavlink.streams.STREAM_GROUPS).
+    defaults = {"EXT_STAT": 2, "RC_CHAN": 2, "POSITION": 10, "EXTRA1": 10, "EXTRA2": 4, "EXTRA3": 1}
+    for link in range(4):
+        for group, hz in defaults.items():
+            specs.append(
+                ParamSpec(
+                    f"SR{link}_{group}",
+                    hz,
+                    0,
+                    50,
+                    integer=True,
+                    description=f"link {link} {group} stream rate, Hz",
+                )
+            )
+    return specs
+
+
+class Firmware:
+    """What every vehicle class shares. A family sets the class attributes below, its parameters
+    and its control laws; its modes do the rest."""
+
+    mav_type = mavlink.MAV_TYPE_GENERIC
+    # Mode number (the family's IntEnum member) -> the class of that mode.
+    mode_classes: Mapping[IntEnum, type[Mode]] = {}
+    boot_mode: IntEnum  # the mode at power-on
+    guided_mode: IntEnum  # the mode external control flies in (GUIDED)
+    rtl_mode: IntEnum  # what MAV_CMD_NAV_RETURN_TO_LAUNCH switches to
+    commands: Mapping[int, CommandHandler] = COMMON
+    arm_text: str  # the STATUSTEXT on arming, as the ArduPilot vehicle says it
+    disarm_text: str
+    base_mode_flags = 0  # HEARTBEAT base_mode bits this vehicle always reports
+    output_scaling: OutputScaling  # actuator commands -> SERVO_OUTPUT_RAW and VFR_HUD throttle
+
+    def __init__(self, home: Home, extra_specs: list[ParamSpec]) -> None:
+        self.home = home
+        self.params = ParameterTable(_common_specs() + extra_specs)
+        self.armed = False
+        self.modes: dict[int, Mode] = {number: cls(self, number) for number, cls in self.mode_classes.items()}
+        self.flight_mode: Mode = self.modes[self.boot_mode]
+        self.time_s = 0.0
+        self.nav: NavState | None = None
+        self.target: GuidedTarget | None = None
+        self.nav_output = NavOutput()
+        self.speed_override_mps: float | None = None  # DO_CHANGE_SPEED
+        self.outbox: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for STATUSTEXT
+        self.events: list[str] = []  # "home" when home is set (the endpoint sends HOME_POSITION)
+        self._last_text_s: dict[str, float] = {}
+        self._ekf_was_ready = False
+        self.battery_consumed_mah = 0.0
+        self.battery_current_a = 0.0
+        self.actuators: tuple[float, ...] = ()
+
+    # ---------------------------------------------------------------- messages
+    def say(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO, *, key: str | None = None) -> None:
+        """Queue a STATUSTEXT; with ``key`` it is rate-limited to one per STATUSTEXT_REPEAT_S."""
+        if key is not None:
+            last = self._last_text_s.get(key)
+            if last is not None and self.time_s - last < STATUSTEXT_REPEAT_S:
+                return
+            self._last_text_s[key] = self.time_s
+        self.outbox.append((severity, text[:50]))
+
+    # ---------------------------------------------------------------- state
+    @property
+    def mode(self) -> IntEnum:
+        """The current mode's number (HEARTBEAT custom_mode)."""
+        return self.flight_mode.number
+
+    @property
+    def mode_name(self) -> str:
+        return self.flight_mode.name
+
+    @property
+    def ekf_ready(self) -> bool:
+        return self.time_s >= EKF_READY_AFTER_S and self._nav_finite()
+
+    def _nav_finite(self) -> bool:
+        n = self.nav
+        if n is None:
+            return False
+        # Called every physics step: a chain of calls, not a generator (a third of the cost).
+        isfinite = math.isfinite
+        return (
+            isfinite(n.north_m)
+            and isfinite(n.east_m)
+            and isfinite(n.down_m)
+            and isfinite(n.vn_mps)
+            and isfinite(n.ve_mps)
+            and isfinite(n.vd_mps)
+            and isfinite(n.roll_rad)
+            and isfinite(n.pitch_rad)
+            and isfinite(n.yaw_rad)
+        )
+
+    def prearm_failures(self) -> list[str]:
+        """Reasons the vehicle may not arm now; empty when ready."""
+        if self.params.get("ARMING_CHECK") == 0:
+            return []
+        reasons = []
+        if self.nav is not None and not self._nav_finite():
+            reasons.append("navigation state not finite")
+        elif not self.ekf_ready:
+            reasons.append("EKF not ready (waiting for GPS)")
+        if not self.flight_mode.allows_arming:
+            reasons.append("Mode not armable")
+        return reasons
+
+    def base_mode(self) -> int:
+        flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | self.base_mode_flags
+        if self.armed:
+            flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        mode = self.flight_mode
+        if mode.is_autopilot:
+            flags |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+        if mode.has_manual_input:
+            flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+        return flags
+
+    def system_status(self) -> int:
+        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+
+    def landed_state(self) -> int:
+        return mavlink.MAV_LANDED_STATE_ON_GROUND
+
+    def vtol_state(self) -> int:
+        return mavlink.MAV_VTOL_STATE_UNDEFINED
+
+    def sensors(self) -> tuple[int, int, int]:
+        """SYS_STATUS (present, enabled, health) bitmasks."""
+        present = _SENSORS_BASE | _SENSOR_GPS | _SENSOR_AHRS | _SENSOR_PREARM | _SENSOR_Z
+        health = _SENSORS_BASE | _SENSOR_Z
+        if self.ekf_ready:
+            health |= _SENSOR_GPS | _SENSOR_AHRS
+        if not self.prearm_failures():
+            health |= _SENSOR_PREARM
+        return present, present, health
+
+    def battery(self) -> tuple[float, float, int]:
+        """(voltage_v, current_a, remaining_pct) of a 4S pack drained by the actuator effort."""
+        capacity = self.params.get("BATT_CAPACITY")
+        remaining = max(0.0, 1.0 - self.battery_consumed_mah / capacity)
+        voltage = 4 * (3.5 + 0.7 * remaining)  # cells from 4.2 V full to 3.5 V empty
+        return voltage, self.battery_current_a, int(round(100 * remaining))
+
+    # ---------------------------------------------------------------- arming and modes
+    def arm(self, force: bool = False) -> int:
+        if self.armed:
+            return ACCEPTED
+        if not force:
+            failures = self.prearm_failures()
+            if failures:
+                for reason in failures:
+                    self.say(f"PreArm: {reason}", mavlink.MAV_SEVERITY_CRITICAL)
+                return FAILED
+        self.armed = True
+        self._on_arm()
+        self.say(self.arm_text)
+        return ACCEPTED
+
+    def disarm(self, force: bool = False) -> int:
+        if not self.armed:
+            return ACCEPTED
+        if not force and not self._may_disarm():
+            self.say("Disarm refused: vehicle is flying", mavlink.MAV_SEVERITY_CRITICAL)
+            return FAILED
+        self.do_disarm(self.disarm_text)
+        return ACCEPTED
+
+    def do_disarm(self, text: str) -> None:
+        """Disarm without checks, saying ``text`` (landing, auto-disarm, a forced disarm)."""
+        self.armed = False
+        self._on_disarm()
+        self.say(text)
+
+    def _may_disarm(self) -> bool:
+        return True
+
+    def _on_arm(self) -> None:
+        pass
+
+    def _on_disarm(self) -> None:
+        pass
+
+    def set_mode(self, number: int) -> int:
+        """Switch to mode ``number`` (MAV_RESULT); re-selecting the current mode re-runs its checks."""
+        mode = self.modes.get(number)
+        if mode is None:
+            self.say(f"Unknown mode {number}", mavlink.MAV_SEVERITY_WARNING)
+            return FAILED
+        reason = mode.refusal()
+        if reason:
+            self.say(f"Mode change to {mode.name} failed: {reason}", mavlink.MAV_SEVERITY_WARNING)
+            return FAILED
+        if mode is not self.flight_mode:
+            self.flight_mode.exit()
+            self.flight_mode = mode
+            self.target = None
+            self._mode_changed()
+            mode.enter()
+        return ACCEPTED
+
+    def _mode_changed(self) -> None:
+        """What every mode change resets in this family, before the new mode's ``enter``."""
+
+    # ---------------------------------------------------------------- commands
+    def command(self, cmd: int, p: tuple[float, ...], frame: int | None = None) -> int:
+        """Handle COMMAND_LONG (``frame`` None) or COMMAND_INT; returns the MAV_RESULT."""
+        handler = self.commands.get(cmd)
+        if handler is None:
+            return UNSUPPORTED
+        return handler(self, p, frame)
+
+    @property
+    def wp_speed_mps(self) -> float:
+        """Speed for position targets and RTL: WP_SPEED unless DO_CHANGE_SPEED set one."""
+        if self.speed_override_mps is not None:
+            return min(self.speed_override_mps, self.params.get("SPEED_MAX"))
+        return self.params.get("WP_SPEED")
+
+    # ---------------------------------------------------------------- setpoints
+    def setpoint_local(
+        self,
+        frame: int,
+        type_mask: int,
+        pos: tuple[float, float, float],
+        vel: tuple[float, float, float],
+        yaw: float,
+        yaw_rate: float,
+    ) -> bool:
+        """SET_POSITION_TARGET_LOCAL_NED. Returns True when the target was taken."""
+        shape = LOCAL_FRAMES.get(frame)
+        if shape is None:
+            self.say(f"Guided: frame {frame} not supported", mavlink.MAV_SEVERITY_WARNING, key="frame")
+            return False
+        offset, body = shape
+        return self._setpoint(type_mask, pos, vel, yaw, yaw_rate, offset=offset, body=body)
+
+    def setpoint_global(
+        self,
+        frame: int,
+        type_mask: int,
+        lat_int: int,
+        lon_int: int,
+        alt_m: float,
+        vel: tuple[float, float, float],
+        yaw: float,
+        yaw_rate: float,
+    ) -> bool:
+        """SET_POSITION_TARGET_GLOBAL_INT (lat/lon in 1e-7 degrees)."""
+        if frame not in _ALL_GLOBAL_FRAMES:
+            self.say(f"Guided: frame {frame} not supported", mavlink.MAV_SEVERITY_WARNING, key="frame")
+            return False
+        pos = global_to_ned(frame, type_mask, lat_int, lon_int, alt_m, self.home)
+        if isinstance(pos, Refusal):
+            self.say(pos.text, mavlink.MAV_SEVERITY_WARNING, key=pos.key)
+            return False
+        return self._setpoint(type_mask, pos, vel, yaw, yaw_rate, offset=False, body=False)
+
+    def _setpoint(
+        self,
+        mask: int,
+        pos: tuple[float, float, float],
+        vel: tuple[float, float, float],
+        yaw: float,
+        yaw_rate: float,
+        *,
+        offset: bool,
+        body: bool,
+    ) -> bool:
+        mode = self.flight_mode
+        if not mode.in_guided_mode:
+            text = f"Setpoint ignored: not in GUIDED ({mode.name})"
+            self.say(text, mavlink.MAV_SEVERITY_WARNING, key="mode")
+            return False
+        target = decode(
+            mask, pos, vel, yaw, yaw_rate, offset=offset, body=body, nav=self.nav, now_s=self.time_s
+        )
+        if target is None:
+            return False
+        if isinstance(target, Refusal):
+            self.say(target.text, mavlink.MAV_SEVERITY_WARNING, key=target.key)
+            return False
+        reason = mode.target_refusal(target)
+        if reason:
+            self.say(f"Setpoint ignored: {reason}", mavlink.MAV_SEVERITY_WARNING, key="refused")
+            return False
+        self.target = target
+        mode.set_target(target)
+        return True
+
+    # ---------------------------------------------------------------- main loop
+    def observe(self, nav: NavState) -> None:
+        """Take the estimator's state without running the control loops (telemetry between steps)."""
+        self.nav = nav
+        self.time_s = nav.time_s
+
+    def update(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        """One control step with the estimator's ``nav``; returns the actuator commands."""
+        self.nav = nav
+        self.time_s = nav.time_s
+        if not self._ekf_was_ready and self.ekf_ready:
+            self._ekf_was_ready = True
+            self.events.append("home")
+            self.say("EKF3 IMU0 is using GPS")
+        if not self._nav_finite():
+            out = self.idle_outputs()
+        else:
+            target = self.target
+            if (
+                target is not None
+                and target.times_out
+                and self.flight_mode.in_guided_mode
+                and self.time_s - target.received_s > self.params.get("GUID_TIMEOUT")
+            ):
+                self.flight_mode.guided_timeout()
+            out = self._control(nav, dt_s) if self.armed else self.idle_outputs()
+        self.actuators = out
+        self.battery_current_a = self._current_a(out)
+        self.battery_consumed_mah += self.battery_current_a * dt_s / 3.6
+        return out
+
+    def _control(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        """Armed, with a finite state: the current mode flies."""
+        return self.flight_mode.update(nav, dt_s)
+
+    def idle_outputs(self) -> tuple[float, ...]:
+        """The actuator commands of a vehicle at rest (disarmed, or no finite state)."""
+        raise NotImplementedError
+
+    def _current_a(self, out: tuple[float, ...]) -> float:
+        return 0.0
+
+    def position_target(self) -> GuidedTarget | None:
+        """The target POSITION_TARGET_LOCAL_NED reports (None = nothing commanded)."""
+        return self.flight_mode.position_target()

@@ -1,0 +1,285 @@
+"""ArduCopter semantics for the quadcopter: mode numbers, the firmware, its profile.
+
+A moving reference point, limited in speed and acceleration (WP_SPEED, WP_SPEED_UP, WP_SPEED_DN,
+WP_ACCEL; ``reference.py``), feeds the position controller, so takeoff, guided position targets,
+RTL and LAND fly smooth profiles. Without RC sticks, STABILIZE and ALT_HOLD hold level flight at
+zero climb rate. On the ground the rotors idle at MOT_SPIN_ARM once armed and the vehicle disarms
+after DISARM_DELAY without a takeoff. The modes live one per module (``mode_*.py``); what several
+share (level hold, flying to the reference's goal, the ground) is here, as ArduPilot keeps it in
+its Copter ``Mode`` base.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from enum import IntEnum
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.control import RotorSpeedController
+from autopilot.control.quad import QuadController, SetpointCache, load_config
+from autopilot.firmware.base import Firmware, NavOutput
+from autopilot.firmware.commands import COMMON, CommandHandler
+from autopilot.firmware.copter.commands import land, takeoff
+from autopilot.firmware.copter.mode_althold import ModeAltHold
+from autopilot.firmware.copter.mode_auto import ModeAuto
+from autopilot.firmware.copter.mode_brake import ModeBrake
+from autopilot.firmware.copter.mode_guided import ModeGuided
+from autopilot.firmware.copter.mode_land import ModeLand
+from autopilot.firmware.copter.mode_loiter import ModeLoiter
+from autopilot.firmware.copter.mode_rtl import ModeRTL
+from autopilot.firmware.copter.mode_stabilize import ModeStabilize
+from autopilot.firmware.copter.reference import MovingReference
+from autopilot.firmware.mode import Mode
+from autopilot.firmware.profiles import FirmwareProfile, SpeedFractionScaling, register
+from autopilot.firmware.setpoints import GuidedTarget
+from autopilot.geodetic import Home
+from autopilot.nav import NavState
+from autopilot.parameters import ParamSpec, gains_from_table, gains_param_specs, gains_specs
+
+
+class CopterMode(IntEnum):
+    """ArduCopter's mode numbers (ArduCopter/mode.h), the ones this quadcopter has."""
+
+    STABILIZE = 0
+    ALT_HOLD = 2
+    AUTO = 3
+    GUIDED = 4
+    LOITER = 5
+    RTL = 6
+    LAND = 9
+    BRAKE = 17
+
+
+# Touchdown: below this height, with the vertical speed under this, for this long.
+_LANDED_SPEED_MPS = 0.1
+_LANDED_ALT_M = 0.5
+_LANDED_FOR_S = 1.0
+
+_ALIASES = {
+    "velocity_x": "VELX",
+    "velocity_y": "VELY",
+    "position_x": "POSX",
+    "position_y": "POSY",
+    "altitude": "ALT",
+    "climb_rate": "VZ",
+    "roll": "RLL",
+    "pitch": "PIT",
+    "yaw": "YAW",
+    "rate_p": "RATP",
+    "rate_q": "RATQ",
+    "rate_r": "RATR",
+}
+
+
+class CopterFirmware(Firmware):
+    """Quadcopter firmware: four rotor speeds [rad/s] from the multirotor cascade."""
+
+    mav_type = mavlink.MAV_TYPE_QUADROTOR
+    mode_classes: dict[IntEnum, type[Mode]] = {
+        CopterMode.STABILIZE: ModeStabilize,
+        CopterMode.ALT_HOLD: ModeAltHold,
+        CopterMode.AUTO: ModeAuto,
+        CopterMode.GUIDED: ModeGuided,
+        CopterMode.LOITER: ModeLoiter,
+        CopterMode.RTL: ModeRTL,
+        CopterMode.LAND: ModeLand,
+        CopterMode.BRAKE: ModeBrake,
+    }
+    boot_mode = CopterMode.STABILIZE
+    guided_mode = CopterMode.GUIDED
+    rtl_mode = CopterMode.RTL
+    land_mode = CopterMode.LAND  # what MAV_CMD_NAV_LAND switches to
+    commands: Mapping[int, CommandHandler] = {
+        **COMMON,
+        mavlink.MAV_CMD_NAV_TAKEOFF: takeoff,  # type: ignore[dict-item]
+        mavlink.MAV_CMD_NAV_LAND: land,  # type: ignore[dict-item]
+    }
+    arm_text = "Arming motors"
+    disarm_text = "Disarming motors"
+    # ArduCopter reports these in every mode: the attitude is always stabilised, sticks always act.
+    base_mode_flags = mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+
+    def __init__(
+        self,
+        home: Home,
+        controller: RotorSpeedController,
+        *,
+        max_rotor_radps: float = 925.0,
+        hover_rotor_radps: float = 507.0,
+    ) -> None:
+        gains = controller.gains
+        self._gains_names = gains_specs("PSC", gains, _ALIASES)
+        specs = [
+            ParamSpec("WP_SPEED", 2.0, 0.1, 15.0, description="horizontal speed of position targets, m/s"),
+            ParamSpec("WP_SPEED_UP", 1.5, 0.1, 5.0, description="climb speed, m/s"),
+            ParamSpec("WP_SPEED_DN", 1.0, 0.1, 5.0, description="descent speed, m/s"),
+            ParamSpec("WP_ACCEL", 1.5, 0.1, 10.0, description="reference acceleration, m/s^2"),
+            ParamSpec("SPEED_MAX", 5.0, 0.1, 20.0, description="velocity setpoint clamp, m/s"),
+            ParamSpec("LAND_SPEED", 0.5, 0.1, 3.0, description="final descent speed, m/s"),
+            ParamSpec("RTL_ALT", 15.0, 1.0, 300.0, description="minimum return altitude, m"),
+            ParamSpec("DISARM_DELAY", 10, 0, 127, integer=True, description="auto-disarm when landed, s"),
+            ParamSpec("MOT_SPIN_ARM", 0.1, 0.0, 0.3, description="armed idle rotor speed, fraction of max"),
+            ParamSpec("ANGLE_MAX", 45.0, 10.0, 80.0, description="pre-arm leaning limit, deg"),
+            *gains_param_specs("PSC", gains, _ALIASES),
+        ]
+        super().__init__(home, specs)
+        self.controller = controller
+        self.setpoints = SetpointCache()
+        self.params.watch("PSC_", self._gains_changed)
+        self.max_rotor_radps = max_rotor_radps
+        self.hover_rotor_radps = hover_rotor_radps
+        self.output_scaling = SpeedFractionScaling(max_rotor_radps)
+        self.flying = False
+        self.taking_off = False
+        self.landing = False
+        self.reference = MovingReference()
+        self.landed_for_s = 0.0
+        self._disarm_timer_s = 0.0
+
+    def _gains_changed(self, name: str, value: float) -> None:
+        gains = gains_from_table(self.controller.gains, self._gains_names, self.params)
+        self.controller = self.controller.with_gains(gains)
+
+    def system_status(self) -> int:
+        return mavlink.MAV_STATE_ACTIVE if self.armed and self.flying else mavlink.MAV_STATE_STANDBY
+
+    def landed_state(self) -> int:
+        if not self.flying:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.taking_off:
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        if self.landing:
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def vtol_state(self) -> int:
+        return mavlink.MAV_VTOL_STATE_MC
+
+    def prearm_failures(self) -> list[str]:
+        reasons = super().prearm_failures()
+        n = self.nav
+        if reasons or self.params.get("ARMING_CHECK") == 0 or n is None:
+            return reasons
+        if max(abs(n.roll_rad), abs(n.pitch_rad)) > math.radians(min(25.0, self.params.get("ANGLE_MAX"))):
+            reasons.append("Leaning")
+        return reasons
+
+    def _may_disarm(self) -> bool:
+        return not self.flying
+
+    def _mode_changed(self) -> None:
+        self.landing = False
+        self.taking_off = False
+        self.reference.hold(self.nav)
+
+    def _on_arm(self) -> None:
+        self.controller.reset()
+        self._disarm_timer_s = 0.0
+        self.reference.hold(self.nav)
+
+    def _on_disarm(self) -> None:
+        self.flying = self.taking_off = self.landing = False
+        self.controller.reset()
+
+    def idle_outputs(self) -> tuple[float, ...]:
+        return (0.0, 0.0, 0.0, 0.0)
+
+    def _current_a(self, out: tuple[float, ...]) -> float:
+        load = sum(w * w for w in out) / (4.0 * self.hover_rotor_radps**2)
+        return 0.5 + 12.0 * load
+
+    def _control(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        if not self.flying:
+            return self._on_ground(nav, dt_s)
+        self._disarm_timer_s = 0.0
+        return self.flight_mode.update(nav, dt_s)
+
+    def _on_ground(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        """Armed but not flying: idle rotors; RTL/LAND on the ground disarm; auto-disarm later."""
+        if self.flight_mode.disarms_when_landed:
+            self.do_disarm("Landed, disarming")
+            return self.idle_outputs()
+        delay = self.params.get("DISARM_DELAY")
+        self._disarm_timer_s += dt_s
+        if delay > 0 and self._disarm_timer_s >= delay:
+            self.do_disarm("Disarming: no takeoff")
+            return self.idle_outputs()
+        self.controller.reset()
+        w = self.params.get("MOT_SPIN_ARM") * self.max_rotor_radps
+        return (w, w, w, w)
+
+    def position_target(self) -> GuidedTarget | None:
+        if not self.flying:
+            return self.target
+        if self.target is not None and not self.target.has_position and self.flight_mode.in_guided_mode:
+            return self.target
+        ref = self.reference
+        g = ref.goal
+        return GuidedTarget(self.time_s, g[0], g[1], g[2], yaw_rad=ref.yaw_rad)
+
+    # ---------------------------------------------------------------- what the modes share
+    def brake_to_stop(self) -> None:
+        self.reference.brake_to_stop(self.nav, self.params.get("WP_ACCEL"))
+
+    def landed_check(self, nav: NavState, dt_s: float) -> bool:
+        """Touchdown: low, and the vertical speed has died out for a second."""
+        if nav.altitude_m < _LANDED_ALT_M and abs(nav.vd_mps) < _LANDED_SPEED_MPS:
+            self.landed_for_s += dt_s
+        else:
+            self.landed_for_s = 0.0
+        return self.landed_for_s >= _LANDED_FOR_S
+
+    def level_hold(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        """Level flight at zero climb rate on the yaw reference (STABILIZE, ALT_HOLD without sticks)."""
+        ref = self.reference
+        sp = self.setpoints.make(vn_mps=0.0, ve_mps=0.0, vd_mps=0.0, yaw_rad=ref.yaw_rad)
+        ref.hold_keep_yaw(nav)
+        self.nav_output = NavOutput(ref.yaw_rad, ref.yaw_rad)
+        return tuple(self.controller.update(nav, sp, dt_s))
+
+    def fly_to_goal(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        """Move the reference toward its goal at WP_SPEED and track it (takeoff, position targets,
+        LOITER, BRAKE, RTL's climb and return)."""
+        ref = self.reference
+        ref.velocity = None
+        speed_h = self.wp_speed_mps
+        ref.move(
+            dt_s,
+            self.params.get("WP_ACCEL"),
+            speed_h,
+            self.params.get("WP_SPEED_UP"),
+            self.params.get("WP_SPEED_DN"),
+        )
+        goal = ref.goal
+        if self.taking_off and nav.altitude_m >= 0.95 * -goal[2]:
+            self.taking_off = False
+        r = ref.point
+        dn, de = goal[0] - nav.north_m, goal[1] - nav.east_m
+        bearing = math.atan2(de, dn)
+        self.nav_output = NavOutput(ref.yaw_rad, bearing, math.hypot(dn, de), nav.down_m - goal[2])
+        sp = self.setpoints.make(north_m=r[0], east_m=r[1], down_m=r[2], yaw_rad=ref.yaw_rad)
+        return tuple(self.controller.update(nav, sp, dt_s))
+
+
+def _build(params: str, home: Home) -> CopterFirmware:
+    config = load_config(params)
+    airframe = config.airframe
+    hover = math.sqrt(airframe.weight_n / (4.0 * airframe.thrust_coeff))
+    return CopterFirmware(
+        home,
+        QuadController(config.gains, airframe),
+        max_rotor_radps=airframe.rotor_speed_max_radps,
+        hover_rotor_radps=hover,
+    )
+
+
+PROFILE = FirmwareProfile(
+    vehicle_class="quad",
+    firmware=CopterFirmware,
+    modes=CopterMode,
+    default_params="quad-cole2018",
+    build=_build,
+)
+register(PROFILE)

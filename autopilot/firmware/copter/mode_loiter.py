@@ -1,0 +1,22 @@
+"""Copter LOITER: brake at WP_ACCEL from the current speed and hold where the vehicle stops."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from autopilot.firmware.mode import Mode
+from autopilot.nav import NavState
+
+if TYPE_CHECKING:
+    from autopilot.firmware.copter import CopterFirmware
+
+
+class ModeLoiter(Mode):
+    fw: CopterFirmware
+    is_autopilot = True
+
+    def enter(self) -> None:
+        self.fw.brake_to_stop()
+
+    def update(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        return self.fw.fly_to_goal(nav, dt_s)

@@ -1,0 +1,490 @@
+"""MavlinkEndpoint: serves one firmware over MAVLink 2 (the vehicle side).
+
+It owns the sockets (a TCP server and UDP "out" links, see ``links.py``), parses what arrives and
+dispatches it to handlers by message type, sends the telemetry streams as they fall due on
+simulation time (``streams.py``), builds each message once per tick for all links
+(``messages.py``) and writes the tlog. Every handler is wrapped: a malformed or hostile packet is
+counted and dropped, never fatal.
+"""
+
+from __future__ import annotations
+
+import math
+import selectors
+import socket
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.firmware.base import Firmware
+from autopilot.firmware.setpoints import FORCE_SET, IGNORE_ALL
+from autopilot.mavlink.links import Link, TcpLink, Tlog, UdpLink
+from autopilot.mavlink.messages import TelemetryMessages, param_name, param_value
+from autopilot.mavlink.streams import DATA_STREAM_GROUPS, MSG_NAMES, STREAM_GROUPS
+
+
+@dataclass(frozen=True)
+class EndpointConfig:
+    sysid: int = 1
+    compid: int = 1
+    tcp_host: str = "127.0.0.1"
+    tcp_port: int | None = 5760  # None = no TCP server
+    udp_out: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
+    signing_key: bytes | None = None
+    tlog_path: str | None = None
+    lockstep: bool = False
+
+
+class MavlinkEndpoint:
+    """Serves ``firmware`` over MAVLink. The runner calls ``poll`` (receive + dispatch),
+    ``tick(now_s)`` after physics steps (streams due) and, in lockstep, ``end_frame(now_s)``;
+    ``on_setpoint`` is called after every SET_POSITION_TARGET_* (the lockstep clock's tick).
+    ``actuator_outputs`` gives what the actuators deliver (SERVO_OUTPUT_RAW, VFR_HUD throttle);
+    without it the firmware's commands are reported."""
+
+    def __init__(
+        self,
+        firmware: Firmware,
+        config: EndpointConfig,
+        on_setpoint: Callable[[], None] | None = None,
+        actuator_outputs: Callable[[], Sequence[float]] | None = None,
+    ) -> None:
+        self.fw = firmware
+        self.config = config
+        self.on_setpoint = on_setpoint
+        self.sysid = config.sysid
+        self.compid = config.compid
+        self.links: list[Link] = []
+        self.selector = selectors.DefaultSelector()
+        self.server: socket.socket | None = None
+        self.tcp_port: int | None = None
+        self.signing_key = config.signing_key
+        self.now_s = 0.0
+        self.start_unix_s = time.time()
+        self._next_link_id = 0
+        self._cache: dict[str, Any] = {}
+        self.messages = TelemetryMessages(firmware, config.sysid, self.start_unix_s, actuator_outputs)
+        self.tlog = Tlog(config.sysid, config.compid)
+        self._errors_reported = 0
+        self.rx_total = 0
+        self.rx_dropped = 0
+        self.handler_errors = 0
+        self.fw.params.watch("SR", self._stream_param_changed)
+
+    # ------------------------------------------------------------------ sockets
+    def open(self) -> None:
+        c = self.config
+        if c.tcp_port is not None:
+            srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            srv.bind((c.tcp_host, c.tcp_port))
+            srv.listen(8)
+            srv.setblocking(False)
+            self.server = srv
+            self.tcp_port = srv.getsockname()[1]
+            self.selector.register(srv, selectors.EVENT_READ, None)
+        for i, (host, port) in enumerate(c.udp_out):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            local = "127.0.0.1" if host.startswith("127.") or host == "localhost" else "0.0.0.0"
+            sock.bind((local, 0))
+            sock.setblocking(False)
+            link = UdpLink(sock, (host, port), min(i + 1, 3), self.sysid, self.compid)
+            self._add_link(link)
+        if c.tlog_path:
+            self.tlog.open(c.tlog_path, self.signing_key)
+
+    def _add_link(self, link: Link) -> None:
+        self._apply_slot_rates(link)
+        link.streams.reschedule(self.now_s)
+        link.setup_signing(self.signing_key, self._next_link_id)
+        self._next_link_id += 1
+        self.links.append(link)
+        self.selector.register(link.fileno(), selectors.EVENT_READ, link)
+
+    def _apply_slot_rates(self, link: Link) -> None:
+        for group in STREAM_GROUPS:
+            link.streams.group_hz[group] = self.fw.params.get(f"SR{link.slot}_{group}")
+
+    def _stream_param_changed(self, name: str, value: float) -> None:
+        slot, group = int(name[2]), name[4:]
+        for link in self.links:
+            if link.slot == slot:
+                link.streams.group_hz[group] = value
+                link.streams.reschedule(self.now_s)
+
+    def close(self) -> None:
+        for link in self.links:
+            if isinstance(link, TcpLink):
+                link.flush()
+            link.close()
+        self.links.clear()
+        if self.server is not None:
+            self.server.close()
+            self.server = None
+        self.selector.close()
+        self.tlog.close()
+
+    def poll(self, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` for packets and handle all that arrived."""
+        try:
+            events = self.selector.select(max(0.0, timeout_s))
+        except InterruptedError:
+            events = []
+        for key, _ in events:
+            if key.data is None:
+                self._accept()
+                continue
+            link: Link = key.data
+            if link.closed:
+                continue
+            if not link.receive(lambda data, link=link: self._feed(link, data)):
+                self._drop(link)
+        self._flush()
+
+    def _accept(self) -> None:
+        assert self.server is not None
+        while True:
+            try:
+                sock, peer = self.server.accept()
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            sock.setblocking(False)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            link = TcpLink(sock, f"{peer[0]}:{peer[1]}", self.sysid, self.compid)
+            self._add_link(link)
+            # A client connecting sees every stream once at once, even in a paused lockstep.
+            # In lockstep LOCAL_POSITION_NED closes frames only, so it is left out of this snapshot.
+            self._cache.clear()
+            self._tick_link(link, self.now_s, "LOCAL_POSITION_NED" if self.config.lockstep else None)
+            self._cache.clear()
+
+    def _drop(self, link: Link) -> None:
+        try:
+            self.selector.unregister(link.fileno())
+        except (KeyError, ValueError, OSError):
+            pass
+        link.close()
+        if link in self.links:
+            self.links.remove(link)
+
+    def _flush(self) -> None:
+        for link in list(self.links):
+            if isinstance(link, TcpLink):
+                link.flush()
+                if link.closed:
+                    self._drop(link)
+        self.tlog.flush_now_and_then()
+
+    # ------------------------------------------------------------------ receive
+    def _feed(self, link: Link, data: bytes) -> None:
+        try:
+            msgs = link.mav.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - pymavlink raises many kinds on garbage
+            link.rx_errors += 1
+            link.mav.buf = bytearray()
+            link.mav.buf_index = 0
+            return
+        for msg in msgs:
+            self.rx_total += 1
+            if msg.get_type() == "BAD_DATA":
+                link.rx_errors += 1
+                self.rx_dropped += 1
+                continue
+            link.rx_packets += 1
+            self.tlog.packet(bytes(msg.get_msgbuf()))
+            try:
+                self._dispatch(link, msg)
+            except Exception as exc:  # noqa: BLE001 - nothing a client sends may stop the vehicle
+                self.handler_errors += 1
+                if self._errors_reported < 20:
+                    self._errors_reported += 1
+                    print(f"sitl: error handling {msg.get_type()} from {link.name}: {exc!r}", file=sys.stderr)
+            self._drain_firmware()
+
+    def _for_us(self, msg: Any) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.sysid) and tc in (0, self.compid)
+
+    def _dispatch(self, link: Link, msg: Any) -> None:
+        handler = self._handlers.get(msg.get_type())
+        if handler is not None:
+            handler(self, link, msg)
+
+    def _on_command_long(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        self._command(link, msg, msg.command, p, None)
+
+    def _on_command_int(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        self._command(link, msg, msg.command, p, msg.frame)
+
+    def _command(self, link: Link, msg: Any, cmd: int, p: tuple[float, ...], frame: int | None) -> None:
+        after: Callable[[], None] | None = None
+        if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_message_interval(link, p[0], p[1])
+        elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
+            result, after = self._get_message_interval(link, p[0])
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            result, after = self._request_message(link, p[0])
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            result, after = self._request_message(link, float(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
+            result, after = self._request_message(link, float(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
+        else:
+            result = self.fw.command(cmd, p, frame)
+        self._reply(
+            link, link.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        )
+        if after is not None:
+            after()
+
+    def _set_message_interval(self, link: Link, msg_id: float, interval_us: float) -> int:
+        if not (math.isfinite(msg_id) and math.isfinite(interval_us)):
+            return mavlink.MAV_RESULT_DENIED
+        name = MSG_NAMES.get(int(msg_id))
+        if name is None or name == "AUTOPILOT_VERSION":
+            return mavlink.MAV_RESULT_DENIED
+        link.streams.set_interval(name, interval_us, self.now_s)
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _get_message_interval(self, link: Link, msg_id: float) -> tuple[int, Callable[[], None] | None]:
+        name = MSG_NAMES.get(int(msg_id)) if math.isfinite(msg_id) else None
+        if name is None:
+            return mavlink.MAV_RESULT_DENIED, None
+        interval = link.streams.interval_s(name)
+        us = int(interval * 1e6) if interval > 0 else -1
+        mid = int(msg_id)
+        return mavlink.MAV_RESULT_ACCEPTED, lambda: self._reply(
+            link, link.mav.message_interval_encode(mid, us)
+        )
+
+    def _request_message(self, link: Link, msg_id: float) -> tuple[int, Callable[[], None] | None]:
+        name = MSG_NAMES.get(int(msg_id)) if math.isfinite(msg_id) else None
+        if name is None:
+            return mavlink.MAV_RESULT_DENIED, None
+        return mavlink.MAV_RESULT_ACCEPTED, lambda: self._send_fresh(link, name)
+
+    def _on_set_mode(self, link: Link, msg: Any) -> None:
+        if msg.target_system not in (0, self.sysid):
+            return
+        if msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            result = self.fw.set_mode(int(msg.custom_mode))
+        else:
+            result = mavlink.MAV_RESULT_DENIED
+        # ArduPilot answers SET_MODE with a COMMAND_ACK whose command is the message id (11).
+        self._reply(
+            link,
+            link.mav.command_ack_encode(
+                mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+            ),
+        )
+
+    def _on_setpoint_local(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        if (msg.type_mask & IGNORE_ALL) != IGNORE_ALL:
+            self.fw.setpoint_local(
+                msg.coordinate_frame,
+                msg.type_mask & ~FORCE_SET,
+                (msg.x, msg.y, msg.z),
+                (msg.vx, msg.vy, msg.vz),
+                msg.yaw,
+                msg.yaw_rate,
+            )
+            self._drain_firmware()
+        if self.on_setpoint is not None:
+            self.on_setpoint()
+
+    def _on_setpoint_global(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        if (msg.type_mask & IGNORE_ALL) != IGNORE_ALL:
+            self.fw.setpoint_global(
+                msg.coordinate_frame,
+                msg.type_mask & ~FORCE_SET,
+                msg.lat_int,
+                msg.lon_int,
+                msg.alt,
+                (msg.vx, msg.vy, msg.vz),
+                msg.yaw,
+                msg.yaw_rate,
+            )
+            self._drain_firmware()
+        if self.on_setpoint is not None:
+            self.on_setpoint()
+
+    def _on_param_request_list(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        for i in range(len(self.fw.params)):
+            self._reply(link, param_value(link.mav, self.fw.params, i))
+
+    def _on_param_request_read(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        params = self.fw.params
+        index = msg.param_index
+        if index < 0:
+            name = param_name(msg.param_id)
+            if name not in params:
+                return  # ArduPilot stays silent on unknown names
+            index = params.index_of(name)
+        if not 0 <= index < len(params):
+            return
+        self._reply(link, param_value(link.mav, params, index))
+
+    def _on_param_set(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        name = param_name(msg.param_id)
+        params = self.fw.params
+        if name not in params:
+            return
+        ok, reason = params.set(name, float(msg.param_value))
+        if not ok:
+            self.fw.say(f"Param refused: {reason}", mavlink.MAV_SEVERITY_WARNING)
+        self._broadcast_msg(lambda mav: param_value(mav, params, params.index_of(name)))
+
+    def _on_request_data_stream(self, link: Link, msg: Any) -> None:
+        if not self._for_us(msg):
+            return
+        groups = DATA_STREAM_GROUPS.get(msg.req_stream_id)
+        if groups is None:
+            return
+        hz = float(msg.req_message_rate) if msg.start_stop else 0.0
+        link.streams.set_group_rates(groups, hz, self.now_s)
+
+    def _on_timesync(self, link: Link, msg: Any) -> None:
+        if msg.tc1 != 0:
+            return  # a response to someone else's request
+        self._reply(link, link.mav.timesync_encode(int(round(self.now_s * 1e9)), msg.ts1))
+
+    def _on_setup_signing(self, link: Link, msg: Any) -> None:
+        # As ArduPilot: only on a secure link (the TCP port) may a client install a key.
+        if not link.secure or not self._for_us(msg):
+            return
+        key = bytes(msg.secret_key)
+        self.signing_key = None if not any(key) else key
+        for i, other in enumerate(self.links):
+            other.setup_signing(self.signing_key, i)
+
+    _handlers: dict[str, Callable[[MavlinkEndpoint, Link, Any], None]] = {
+        "COMMAND_LONG": _on_command_long,
+        "COMMAND_INT": _on_command_int,
+        "SET_MODE": _on_set_mode,
+        "SET_POSITION_TARGET_LOCAL_NED": _on_setpoint_local,
+        "SET_POSITION_TARGET_GLOBAL_INT": _on_setpoint_global,
+        "PARAM_REQUEST_LIST": _on_param_request_list,
+        "PARAM_REQUEST_READ": _on_param_request_read,
+        "PARAM_SET": _on_param_set,
+        "REQUEST_DATA_STREAM": _on_request_data_stream,
+        "TIMESYNC": _on_timesync,
+        "SETUP_SIGNING": _on_setup_signing,
+    }
+
+    # ------------------------------------------------------------------ send
+    def _reply(self, link: Link, msg: Any) -> None:
+        link.mav.send(msg)
+        self.tlog.message(msg)
+
+    def _broadcast_msg(self, build: Callable[[Any], Any]) -> None:
+        for link in self.links:
+            if not link.closed:
+                link.mav.send(build(link.mav))
+        self.tlog.message(build(self.tlog.mav))
+
+    def _drain_firmware(self) -> None:
+        fw = self.fw
+        if fw.outbox:
+            texts, fw.outbox = fw.outbox, []
+            for severity, text in texts:
+                payload = text.encode("utf-8", "replace")[:50]
+                self._broadcast_msg(lambda mav, s=severity, p=payload: mav.statustext_encode(s, p))
+        if fw.events:
+            events, fw.events = fw.events, []
+            for event in events:
+                if event == "home":
+                    self._cache.clear()
+                    msg = self._build("HOME_POSITION")
+                    for link in self.links:
+                        link.mav.send(msg)
+                    self.tlog.message(msg)
+
+    def _send(self, link: Link, name: str) -> None:
+        """Send stream ``name``, built once per tick for all links (and logged once)."""
+        msg = self._cache.get(name)
+        if msg is None:
+            msg = self._build(name)
+            self._cache[name] = msg
+            self.tlog.message(msg)
+        link.mav.send(msg)
+
+    def _send_fresh(self, link: Link, name: str) -> None:
+        """Send ``name`` on one link, built from the state right now (a reply to a request)."""
+        self._reply(link, self._build(name))
+
+    def tick(self, now_s: float, *, skip: str | None = None) -> None:
+        """Send every stream that has fallen due by sim time ``now_s`` on every link."""
+        self.now_s = now_s
+        self._cache.clear()
+        self._drain_firmware()
+        for link in self.links:
+            if not link.closed:
+                self._tick_link(link, now_s, skip)
+
+    def _tick_link(self, link: Link, now_s: float, skip: str | None = None) -> None:
+        eps = 1e-9
+        for name, entry in link.streams.schedule.items():
+            interval, due = entry
+            if now_s + eps < due:
+                continue
+            due += interval
+            if due <= now_s + eps:
+                due = now_s + interval  # fell behind (a long frame): no burst, resume the rate
+            entry[1] = due
+            if name != skip:
+                self._send(link, name)
+
+    def end_frame(self, now_s: float) -> None:
+        """Lockstep: the streams due in the frame just run, then always one LOCAL_POSITION_NED."""
+        self.tick(now_s, skip="LOCAL_POSITION_NED")
+        for link in self.links:
+            if not link.closed:
+                self._send(link, "LOCAL_POSITION_NED")
+        self._flush()
+
+    def send_heartbeat(self) -> None:
+        self._cache.clear()
+        for link in self.links:
+            if not link.closed:
+                self._send(link, "HEARTBEAT")
+        self._flush()
+
+    # ------------------------------------------------------------------ messages
+    def _build(self, name: str) -> Any:
+        try:
+            return self.messages.build(name, self.tlog.mav, self.now_s)
+        except Exception as exc:  # noqa: BLE001 - a broken state must not stop the streams
+            self.handler_errors += 1
+            if self._errors_reported < 20:
+                self._errors_reported += 1
+                print(f"sitl: cannot build {name}: {exc!r}", file=sys.stderr)
+            return self.tlog.mav.heartbeat_encode(
+                self.fw.mav_type,
+                mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                self.fw.base_mode(),
+                self.fw.mode,
+                mavlink.MAV_STATE_CRITICAL,
+                3,
+            )

@@ -1,0 +1,101 @@
+"""Telemetry streams: ArduPilot's SRn_ groups and the schedule each link keeps on sim time.
+
+A link's rate per group comes from the SRn_ parameters of its slot (REQUEST_DATA_STREAM changes
+it for that link only); SET_MESSAGE_INTERVAL overrides one message. A message is due when its
+next time comes; falling behind (a long frame) resumes the rate without a burst.
+"""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+# Stream groups as ArduPilot's SRn_ parameters (docs/reference/ardupilot.md §1.3), plus
+# EXTENDED_SYS_STATE (MAVSDK reads landed state from it) and POSITION_TARGET_LOCAL_NED (the guided
+# target echo).
+STREAM_GROUPS: dict[str, tuple[str, ...]] = {
+    "EXT_STAT": (
+        "SYS_STATUS",
+        "GPS_RAW_INT",
+        "NAV_CONTROLLER_OUTPUT",
+        "POSITION_TARGET_LOCAL_NED",
+        "EXTENDED_SYS_STATE",
+    ),
+    "POSITION": ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
+    "EXTRA1": ("ATTITUDE",),
+    "EXTRA2": ("VFR_HUD",),
+    "EXTRA3": ("SYSTEM_TIME", "BATTERY_STATUS"),
+    "RC_CHAN": ("SERVO_OUTPUT_RAW",),
+}
+# REQUEST_DATA_STREAM stream ids -> groups (MAV_DATA_STREAM).
+DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
+    mavlink.MAV_DATA_STREAM_ALL: tuple(STREAM_GROUPS),
+    mavlink.MAV_DATA_STREAM_RAW_SENSORS: (),
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("EXT_STAT",),
+    mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("RC_CHAN",),
+    mavlink.MAV_DATA_STREAM_RAW_CONTROLLER: (),
+    mavlink.MAV_DATA_STREAM_POSITION: ("POSITION",),
+    mavlink.MAV_DATA_STREAM_EXTRA1: ("EXTRA1",),
+    mavlink.MAV_DATA_STREAM_EXTRA2: ("EXTRA2",),
+    mavlink.MAV_DATA_STREAM_EXTRA3: ("EXTRA3",),
+}
+GROUP_OF = {name: group for group, names in STREAM_GROUPS.items() for name in names}
+HEARTBEAT_INTERVAL_S = 1.0
+# Messages a client may request once (REQUEST_MESSAGE) or give an interval (SET_MESSAGE_INTERVAL).
+ON_REQUEST = ("HOME_POSITION", "AUTOPILOT_VERSION", "HEARTBEAT")
+MSG_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in (*GROUP_OF, *ON_REQUEST)}
+MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
+MAX_STREAM_HZ = 50.0  # REQUEST_DATA_STREAM rates are capped here
+
+
+class LinkStreams:
+    """One link's stream rates and schedule."""
+
+    def __init__(self) -> None:
+        self.group_hz: dict[str, float] = {}
+        self.overrides: dict[str, float] = {}  # message -> interval_s; <= 0 = stopped
+        self.schedule: dict[str, list[float]] = {}  # message -> [interval_s, next_due_s]
+
+    def interval_s(self, name: str) -> float:
+        """Current interval of stream ``name`` on this link (<= 0 = off)."""
+        if name in self.overrides:
+            return self.overrides[name]
+        if name == "HEARTBEAT":
+            return HEARTBEAT_INTERVAL_S
+        group = GROUP_OF.get(name)
+        hz = self.group_hz.get(group, 0.0) if group else 0.0
+        return 1.0 / hz if hz > 0 else -1.0
+
+    def reschedule(self, now_s: float) -> None:
+        """Rebuild the schedule after a rate changed; unchanged streams keep their next time."""
+        names = (
+            "HEARTBEAT",
+            *GROUP_OF,
+            *[n for n in self.overrides if n not in GROUP_OF and n != "HEARTBEAT"],
+        )
+        new: dict[str, list[float]] = {}
+        for name in names:
+            interval = self.interval_s(name)
+            if interval <= 0:
+                continue
+            old = self.schedule.get(name)
+            if old is not None and old[0] == interval:
+                new[name] = old
+            else:
+                new[name] = [interval, now_s]
+        self.schedule = new
+
+    def set_interval(self, name: str, interval_us: float, now_s: float) -> None:
+        """SET_MESSAGE_INTERVAL: 0 = back to the default rate, < 0 = stop, else every interval_us."""
+        if interval_us == 0:
+            self.overrides.pop(name, None)
+        elif interval_us < 0:
+            self.overrides[name] = -1.0
+        else:
+            self.overrides[name] = max(interval_us * 1e-6, 0.001)
+        self.reschedule(now_s)
+
+    def set_group_rates(self, groups: tuple[str, ...], hz: float, now_s: float) -> None:
+        """REQUEST_DATA_STREAM: these groups at ``hz`` (0 = stop)."""
+        for group in groups:
+            self.group_hz[group] = min(hz, MAX_STREAM_HZ)
+        self.reschedule(now_s)
