@@ -5,7 +5,8 @@ The mission itself follows (groundstation run, see the Makefile).
 
 from __future__ import annotations
 
-from sitl import figures_asv, figures_quad
+from sitl.figures import asv as figures_asv
+from sitl.figures import quad as figures_quad
 
 # (key in the figures dict, what it is, the report's figure, its value and unit)
 ASV_ROWS = (

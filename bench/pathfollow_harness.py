@@ -30,7 +30,7 @@ from groundstation.guidance import gains_from_mapping, make_guidance
 from groundstation.link import MASK_POSITION_YAW, MASK_VELOCITY_YAW
 from groundstation.mission import DEFAULT_GUIDANCE, Mission, load_mission
 from groundstation.path import Arc
-from sitl.vehicle import make_vehicle
+from sitl.vehicles import make_vehicle
 
 MAX_SPEED_MPS = {"asv": 1.0, "quad": 3.0}  # as groundstation.runner
 TAKEOFF_TOLERANCE_M = 0.3

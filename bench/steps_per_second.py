@@ -10,7 +10,7 @@ import time
 
 from autopilot.control.asv import AsvController
 from autopilot.control.quad import QuadController, QuadSetpoint, load_config
-from sitl.vehicle import make_vehicle
+from sitl.vehicles import make_vehicle
 
 
 def _asv_pair(i: int):

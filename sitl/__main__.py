@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink.signing import signing_key_from_text
+from sitl.vehicles import SIM_PROFILES
 
 SIGNING_ENV = "COOPSIM_SIGNING_KEY"
 # A directory: each SITL process profiles itself (cProfile) and writes <dir>/sitl-<sysid>-<pid>.prof
@@ -59,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="coopsim-sitl", description="Run one simulated vehicle (MAVLink 2 SITL)."
     )
-    p.add_argument("--vehicle", required=True, choices=("asv", "quad"))
+    p.add_argument("--vehicle", required=True, choices=tuple(SIM_PROFILES))
     p.add_argument(
         "--params",
         metavar="NAME",

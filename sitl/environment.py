@@ -1,4 +1,5 @@
-"""Constant environmental disturbances: ocean current for the ASV, wind for the quadcopter."""
+"""Constant environmental disturbances: ocean current for the ASV, wind for the quadcopter; the
+environment that holds them both."""
 
 from __future__ import annotations
 
@@ -20,3 +21,11 @@ class Wind:
     north_mps: float = 0.0
     east_mps: float = 0.0
     down_mps: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Environment:
+    """Everything around the vehicles; each vehicle class's profile says which part it feels."""
+
+    current: Current = Current()
+    wind: Wind = Wind()

@@ -19,8 +19,8 @@ from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 from autopilot.nav import NavState
 from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
-from sitl.environment import Current, Wind
-from sitl.vehicle import SimVehicle, make_vehicle
+from sitl.environment import Current, Environment, Wind
+from sitl.vehicles import SIM_PROFILES, SimVehicle, make_vehicle, sim_profile
 
 TCP_BASE_PORT = 5760
 GCS_BASE_PORT = 14550
@@ -50,8 +50,9 @@ class SitlConfig:
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        if self.vehicle not in ("asv", "quad"):
-            raise ValueError(f"vehicle {self.vehicle!r} unknown; use 'asv' or 'quad'")
+        if self.vehicle not in SIM_PROFILES:
+            names = " or ".join(repr(name) for name in SIM_PROFILES)
+            raise ValueError(f"vehicle {self.vehicle!r} unknown; use {names}")
         if not 0 <= self.instance <= 250:
             raise ValueError(f"instance must be in 0..250, got {self.instance}")
         if self.sysid is not None and not 1 <= self.sysid <= 255:
@@ -82,18 +83,16 @@ class SitlRunner:
         self.config = config
         c = config
         home_yaw = math.radians(c.home.heading_deg)
-        if c.vehicle == "asv":
-            self.vehicle: SimVehicle = make_vehicle(
-                "asv",
-                c.params,
-                physics_dt_s=c.physics_dt_s,
-                yaw_rad=home_yaw,
-                current=Current(*c.current_ne_mps),
-            )
-        else:
-            self.vehicle = make_vehicle(
-                "quad", c.params, physics_dt_s=c.physics_dt_s, yaw_rad=home_yaw, wind=Wind(*c.wind_ned_mps)
-            )
+        profile = sim_profile(c.vehicle)
+        environment = Environment(Current(*c.current_ne_mps), Wind(*c.wind_ned_mps))
+        self.vehicle: SimVehicle = make_vehicle(
+            c.vehicle,
+            c.params,
+            physics_dt_s=c.physics_dt_s,
+            yaw_rad=home_yaw,
+            **profile.environment(environment),
+        )
+        self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
         self.firmware: Firmware = make_firmware(c.vehicle, c.params, c.home)
         self.dt_s = self.vehicle.physics_dt_s
         steps_per_frame = frame_steps(c.frame_s, self.dt_s)  # checked in every mode: a bad value is an error
@@ -155,7 +154,7 @@ class SitlRunner:
             self._step_errors += 1
             if self._step_errors <= 5:
                 print(f"sitl: step failed at t={self.sim_time_s:.2f} s: {exc!r}", file=sys.stderr)
-            self.vehicle.step([0.0] * (2 if self.config.vehicle == "asv" else 4))
+            self.vehicle.step(self._idle_actuators)
         self.steps += 1
         self._nav = self.vehicle.nav()
         self.firmware.observe(self._nav)

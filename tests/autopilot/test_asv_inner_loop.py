@@ -12,8 +12,8 @@ from autopilot.control.asv import AsvController, AsvGains, CommandQuantiser, mix
 from autopilot.nav import NavState
 from autopilot.paramfile import ParamError
 from sitl.environment import Current
-from sitl.figures_asv import rise_time_s, step_response_figures
-from sitl.vehicle_asv import SimAsv
+from sitl.figures.asv import rise_time_s, step_response_figures
+from sitl.vehicles.asv import SimAsv
 
 # "No steady-state error": mean |error| over the last 5 s of the 25 s stair below 0.1 deg for the
 # heading (the thrusters' 1 % resolution is ~0.2 N) and below 1 % of the 0.2 m/s step for the speed.

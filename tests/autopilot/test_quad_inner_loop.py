@@ -10,8 +10,8 @@ import pytest
 
 from autopilot import paramfile
 from autopilot.control.quad import QuadAirframe, QuadController, QuadSetpoint, load_config, mix, yaw_headroom
-from sitl.figures_quad import simulate, step_response_figures
-from sitl.vehicle_quad import SimQuad
+from sitl.figures.quad import simulate, step_response_figures
+from sitl.vehicles.quad import SimQuad
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""MEDUSA 3-DOF hull (sitl.asv + sitl.vehicle_asv): physical facts with stated tolerances."""
+"""MEDUSA 3-DOF hull (sitl.models.asv + sitl.vehicles.asv): physical facts with stated tolerances."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import pytest
 from autopilot import paramfile
 from autopilot.paramfile import ParamError
 from sitl import PARAMS_DIR
-from sitl.asv import AsvParams, derivatives, kinetic_energy_j
 from sitl.environment import Current
-from sitl.vehicle import make_vehicle
-from sitl.vehicle_asv import SimAsv
+from sitl.models.asv import AsvParams, derivatives, kinetic_energy_j
+from sitl.vehicles import make_vehicle
+from sitl.vehicles.asv import SimAsv
 
 SETS = ["medusa", "medusa-cole2018"]
 

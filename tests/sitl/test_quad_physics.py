@@ -11,9 +11,9 @@ from autopilot import paramfile
 from autopilot.control.quad import QuadController, QuadSetpoint, load_config, mix
 from sitl import PARAMS_DIR
 from sitl.environment import Wind
-from sitl.quad import QuadParams, control_inputs, derivatives, rotation_body_to_ned
-from sitl.vehicle import make_vehicle
-from sitl.vehicle_quad import SimQuad
+from sitl.models.quad import QuadParams, control_inputs, derivatives, rotation_body_to_ned
+from sitl.vehicles import make_vehicle
+from sitl.vehicles.quad import SimQuad
 
 G = 9.81
 

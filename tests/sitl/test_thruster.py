@@ -8,8 +8,8 @@ import pytest
 
 from autopilot import paramfile
 from sitl import PARAMS_DIR
-from sitl.asv import AsvParams
-from sitl.thruster import Thruster, ThrusterParams, shape_command, thrust_n
+from sitl.models.asv import AsvParams
+from sitl.models.thruster import Thruster, ThrusterParams, shape_command, thrust_n
 
 DELAY_S = 0.345
 POLE_RADPS = 7.2115

@@ -6,7 +6,7 @@
 is measured from the step until the response last leaves a band of +-5 % of the step size around
 the new reference, within the window before the next step (inf if it has not settled by then).
 
-Run ``python -m sitl.figures_quad`` to print them.
+Run ``python -m sitl.figures.quad`` to print them.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from collections.abc import Callable
 from autopilot.control.quad import QuadController, QuadSetpoint, load_config
 from autopilot.nav import NavState
 from autopilot.pid import wrap_pi
-from sitl.vehicle_quad import SimQuad
+from sitl.vehicles.quad import SimQuad
 
 DT_S = 0.01
 BAND = 0.05  # settling band, fraction of the step

@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 
 from autopilot.control.asv import AsvController, signed_ground_speed_mps
-from sitl.vehicle_asv import SimAsv
+from sitl.vehicles.asv import SimAsv
 
 HEADING_STEP_RAD = math.radians(10.0)
 SPEED_STEP_MPS = 0.2

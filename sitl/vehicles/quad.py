@@ -1,4 +1,4 @@
-"""Simulated quadcopter: the 6-DOF model of ``sitl.quad`` + rotors + ground, behind ``SimVehicle``."""
+"""Simulated quadcopter: the 6-DOF model of ``sitl.models.quad`` + rotors + ground, behind ``SimVehicle``."""
 
 from __future__ import annotations
 
@@ -8,10 +8,11 @@ from collections.abc import Sequence
 from autopilot import paramfile
 from autopilot.nav import NavState
 from sitl import PARAMS_DIR
-from sitl.environment import Wind
+from sitl.environment import Environment, Wind
 from sitl.integrator import rk4_step
-from sitl.quad import QuadParams, derivatives
-from sitl.rotor import Rotors
+from sitl.models.quad import QuadParams, derivatives
+from sitl.models.rotor import Rotors
+from sitl.vehicles import SimProfile, register
 
 # Heights within this of the ground count as touching it [m].
 _GROUND_EPS_M = 1e-9
@@ -95,7 +96,7 @@ class SimQuad:
 
     @property
     def state(self) -> tuple[float, ...]:
-        """[n, e, d, vn, ve, vd, roll, pitch, yaw, p, q, r] (see ``sitl.quad``)."""
+        """[n, e, d, vn, ve, vd, roll, pitch, yaw, p, q, r] (see ``sitl.models.quad``)."""
         return tuple(self._x)
 
     def set_state(self, x: Sequence[float], rotor_speeds_radps: Sequence[float] | None = None) -> None:
@@ -152,3 +153,19 @@ class SimQuad:
     def actuator_outputs(self) -> tuple[float, ...]:
         """Actual rotor speeds [w1..w4] rad/s (after limits and lag)."""
         return tuple(self.rotors.speeds_radps)
+
+
+def _environment(env: Environment) -> dict[str, object]:
+    return {"wind": env.wind}
+
+
+register(
+    SimProfile(
+        vehicle_class="quad",
+        default_params="quad-cole2018",
+        factory=SimQuad.from_params,
+        actuator_count=4,  # rotor speeds [w1..w4] rad/s
+        idle_command=0.0,
+        environment=_environment,
+    )
+)

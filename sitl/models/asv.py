@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from autopilot.paramfile import ParamError
 from sitl.environment import Current
-from sitl.thruster import ThrusterParams
+from sitl.models.thruster import ThrusterParams
 
 
 @dataclass(frozen=True)

@@ -13,17 +13,18 @@ from autopilot import paramfile
 from autopilot.nav import NavState
 from autopilot.pid import wrap_pi
 from sitl import PARAMS_DIR
-from sitl.asv import AsvParams, allocate, derivatives
-from sitl.environment import Current
+from sitl.environment import Current, Environment
 from sitl.integrator import rk4_step
-from sitl.thruster import Thruster
+from sitl.models.asv import AsvParams, allocate, derivatives
+from sitl.models.thruster import Thruster
+from sitl.vehicles import SimProfile, register
 
 
 class SimAsv:
-    """Implements ``sitl.vehicle.SimVehicle`` for the ASV.
+    """Implements ``sitl.vehicles.SimVehicle`` for the ASV.
 
     ``x`` = [north_m, east_m, yaw_rad, u_mps, v_mps, r_radps] with u, v relative to the water
-    (see ``sitl.asv``). The vehicle starts at rest relative to the water, so in a current it
+    (see ``sitl.models.asv``). The vehicle starts at rest relative to the water, so in a current it
     drifts with the current from the first step.
     """
 
@@ -138,3 +139,19 @@ class SimAsv:
     def tau(self) -> tuple[float, float]:
         """Surge force [N] and yaw moment [N m] applied over the last step."""
         return (self._tau_x_n, self._tau_psi_nm)
+
+
+def _environment(env: Environment) -> dict[str, object]:
+    return {"current": env.current}
+
+
+register(
+    SimProfile(
+        vehicle_class="asv",
+        default_params="medusa",
+        factory=SimAsv.from_params,
+        actuator_count=2,  # [port_pct, stbd_pct]
+        idle_command=0.0,
+        environment=_environment,
+    )
+)
