@@ -29,8 +29,7 @@ FRAME_MS = 100
 
 def _setup(kind: str, minimal: bool):
     runner = SitlRunner(
-        SitlConfig(kind, params="quad-cole2018" if kind == "quad" else "medusa", lockstep=True, tcp_port=0,
-                   udp_out=())
+        SitlConfig(kind, lockstep=True, tcp_port=0, udp_out=())  # the class's default parameter sets
     )
     runner.open()
     link = VehicleLink(f"tcp:127.0.0.1:{runner.endpoint.tcp_port}")
@@ -61,7 +60,7 @@ def _setup(kind: str, minimal: bool):
     for _ in range(25):  # 2.5 s: the EKF is up
         frame(link.send_tick)
     fw = runner.firmware
-    fw.set_mode(4 if kind == "quad" else 15)  # GUIDED
+    fw.set_mode(fw.guided_mode)
     if fw.arm() != mavlink.MAV_RESULT_ACCEPTED:
         raise SystemExit(f"{kind}: arming refused")
     if kind == "quad":

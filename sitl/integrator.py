@@ -5,7 +5,7 @@ thruster pole 7.2 rad/s) sit well inside its stability region at h = 0.01 s, it 
 accurate so a 60 s trajectory changes by far less than a centimetre when the step is halved, and it
 costs four derivative evaluations per step with no allocation beyond small lists (scipy's
 ``solve_ivp`` costs ~250 us of call overhead per step on a 12-state system; see
-../shared/reference/sim-anchors.md section 2). Inputs are held constant over the step
+docs/reference/literature.md §2). Inputs are held constant over the step
 (zero-order hold), as a digital autopilot's outputs are.
 
 States are plain sequences of floats: scalar ``math`` on lists is several times faster than

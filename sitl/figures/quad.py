@@ -21,7 +21,7 @@ from sitl.vehicles.quad import SimQuad
 
 DT_S = 0.01
 BAND = 0.05  # settling band, fraction of the step
-YAW_REF_RAD = math.pi / 6  # the Matlab sims' psi_des (seed-code.md section 3)
+YAW_REF_RAD = math.pi / 6  # the Matlab sims' psi_des (docs/reference/report-code.md §3)
 
 
 def simulate(

@@ -1,6 +1,6 @@
 """Quadcopter 6-DOF equations of motion (report section 3.2, eq. 35-51), pure functions only.
 
-The report's model with the corrections of ../shared/reference/seed-code.md section 8:
+The report's model with the corrections of docs/reference/report-code.md §8:
 
 - Y acceleration uses the second column of the thrust direction (eq. 49 repeats the X row);
 - r-dot carries pq(Jx - Jy) (eq. 41's "(Jy - Jz)" is a typo) and acts on body rates p, q, r;
@@ -44,7 +44,7 @@ from sitl.environment import Wind
 
 @dataclass(frozen=True)
 class QuadParams:
-    """Physical quadcopter parameters (report section 3.2; values of seed-code.md section 3)."""
+    """Physical quadcopter parameters (report section 3.2; values of docs/reference/report-code.md §3)."""
 
     mass_kg: float
     gravity_mps2: float

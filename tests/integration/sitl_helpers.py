@@ -28,11 +28,19 @@ from tests.support import REPO, free_port, free_port_block  # noqa: E402,F401 - 
 mavlink = mavutil.mavlink
 GCS_SYSID = 255
 
-# ArduPilot mode numbers (design.md).
-ROVER = {"MANUAL": 0, "HOLD": 4, "LOITER": 5, "AUTO": 10, "RTL": 11, "GUIDED": 15}
-COPTER = {"STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+# ArduPilot's mode numbers as the ardupilotmega dialect defines them (not the firmware's own enums,
+# so these tests check the firmware against ArduPilot's numbering).
+ROVER = {
+    name: getattr(mavlink, f"ROVER_MODE_{name}")
+    for name in ("MANUAL", "HOLD", "LOITER", "AUTO", "RTL", "GUIDED")
+}
+COPTER = {
+    name: getattr(mavlink, f"COPTER_MODE_{name}")
+    for name in ("STABILIZE", "ALT_HOLD", "AUTO", "GUIDED", "LOITER", "RTL", "LAND", "BRAKE")
+}
+NO_SUCH_MODE = 42  # no ArduPilot Rover or Copter mode has this number
 
-# POSITION_TARGET type masks (mavlink-anchors.md 2.1).
+# POSITION_TARGET type masks (docs/reference/ardupilot.md §2.1).
 MASK_VELOCITY = 0x0DC7
 MASK_VELOCITY_YAW = 0x09C7
 MASK_VELOCITY_YAW_RATE = 0x05C7

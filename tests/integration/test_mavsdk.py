@@ -1,7 +1,7 @@
 """MAVSDK 4.1.0 (the native binding on PyPI, ``mavsdk.asyncio``) flies the SITL quadcopter.
 
 MAVSDK 4.x is not the gRPC MAVSDK-Python: there is no ``mavsdk_server`` and no gRPC port, the
-C++ library (``mavsdk/lib/libcmavsdk.so``) runs inside the client process (mavlink-anchors.md 4.1).
+C++ library (``mavsdk/lib/libcmavsdk.so``) runs inside the client process (docs/reference/ardupilot.md §4.1).
 So the client runs in its own process, this very module run with ``python -m``, and is stopped by PID like
 the vehicle. It listens with ``udpin://127.0.0.1:P`` while the SITL is started with
 ``--out udp:127.0.0.1:P`` and speed-up 5, and appends one JSON line per milestone to a results file
@@ -40,7 +40,6 @@ LEG_M = 8.0
 LEG_YAW_DEG = 90.0
 BOAT_MPS = 1.0
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-COPTER_BRAKE = 17  # ArduCopter BRAKE: MAVSDK's Hold on a copter
 READY_S = 30.0  # wall bound on the SITL's ready line (slow imports on a busy machine)
 
 
@@ -298,7 +297,7 @@ def test_mavsdk_offboard_stop_switches_the_quad_to_brake(processes, tmp_path):
     assert any(m.custom_mode == h.COPTER["GUIDED"] for m in beats)
     stopped = r["offboard-stopped"]
     assert stopped["mode"] == "HOLD" and not stopped["active"], stopped
-    assert beats[-1].custom_mode == COPTER_BRAKE
+    assert beats[-1].custom_mode == h.COPTER["BRAKE"]  # MAVSDK's Hold on a copter
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""ASV SITL in lockstep (mavlink-anchors.md 2.3, 5.3 scenarios 7 and 9): velocity and heading
+"""ASV SITL in lockstep (docs/reference/ardupilot.md §2.3, §5.3 scenarios 7 and 9): velocity and heading
 setpoints as ArduPilot Rover reads them, the guided timeout to LOITER, global position targets,
 RTL, and setpoints that must be ignored. All bounds are in sim time."""
 

@@ -1,5 +1,5 @@
-"""SITL process: connect, identify, ready-to-arm, arm/disarm, modes, commands (mavlink-anchors.md
-5.3 scenarios 1-4), several clients, UDP links, clean exit on signals."""
+"""SITL process: connect, identify, ready-to-arm, arm/disarm, modes, commands (docs/reference/ardupilot.md
+§5.3 scenarios 1-4), several clients, UDP links, clean exit on signals."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def test_identify_asv_and_quad_with_sysid_override(processes):
     assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert hb.custom_mode == h.ROVER["HOLD"] and hb.system_status == mavlink.MAV_STATE_STANDBY
     hq = cq.messages["HEARTBEAT"]
-    # instance 2 -> system id 3 (design.md); Copter boots in STABILIZE.
+    # instance 2 -> system id 3 (docs/architecture.md); Copter boots in STABILIZE.
     assert (hq.type, hq.autopilot, hq.get_srcSystem(), hq.custom_mode) == (
         mavlink.MAV_TYPE_QUADROTOR,
         mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -115,7 +115,7 @@ def test_modes_commands_and_exactly_one_ack(processes):
     ack = h.wait_msg(conn, "COMMAND_ACK", lambda m: m.command == mavlink.MAVLINK_MSG_ID_SET_MODE)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     h.tick_until(conn, "HEARTBEAT", lambda m: m.custom_mode == h.COPTER["LOITER"], max_frames=15)
-    assert h.set_mode(conn, 42) == mavlink.MAV_RESULT_FAILED
+    assert h.set_mode(conn, h.NO_SUCH_MODE) == mavlink.MAV_RESULT_FAILED
     assert h.set_mode(conn, h.COPTER["AUTO"]) == mavlink.MAV_RESULT_FAILED  # no mission
     # Takeoff needs GUIDED and armed.
     assert h.command(conn, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10) == mavlink.MAV_RESULT_FAILED

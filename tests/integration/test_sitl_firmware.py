@@ -9,28 +9,10 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware import make_firmware
+from autopilot.firmware.rover import RoverMode
 from autopilot.geodetic import DEFAULT_HOME, Home, geodetic_to_ned, ned_to_geodetic
-from autopilot.nav import NavState
 from autopilot.parameters import ParameterTable, ParamSpec
-
-
-def _nav(t: float, **kw: float) -> NavState:
-    base = dict(
-        north_m=0.0,
-        east_m=0.0,
-        down_m=0.0,
-        vn_mps=0.0,
-        ve_mps=0.0,
-        vd_mps=0.0,
-        roll_rad=0.0,
-        pitch_rad=0.0,
-        yaw_rad=0.0,
-        p_radps=0.0,
-        q_radps=0.0,
-        r_radps=0.0,
-    )
-    base.update(kw)
-    return NavState(time_s=t, **base)
+from tests.autopilot.firmware_helpers import nav
 
 
 def test_flat_earth_round_trip_and_scale():
@@ -73,8 +55,8 @@ def test_parameter_table_refuses_bad_values_and_rolls_back():
 def test_body_and_offset_frames_rotate_and_shift():
     fw = make_firmware("asv", home=DEFAULT_HOME)
     yaw = math.radians(90.0)
-    fw.update(_nav(2.5, north_m=10.0, east_m=-4.0, yaw_rad=yaw), 0.01)
-    assert fw.set_mode(15) == mavlink.MAV_RESULT_ACCEPTED
+    fw.update(nav(2.5, north_m=10.0, east_m=-4.0, yaw_rad=yaw), 0.01)
+    assert fw.set_mode(RoverMode.GUIDED) == mavlink.MAV_RESULT_ACCEPTED
     # BODY_NED velocity: 1 m/s forward while facing east is 1 m/s east.
     assert fw.setpoint_local(mavlink.MAV_FRAME_BODY_NED, 0x0DC7, (0, 0, 0), (1.0, 0.0, 0.0), 0.0, 0.0)
     assert fw.target.vn_mps == pytest.approx(0.0, abs=1e-12) and fw.target.ve_mps == pytest.approx(1.0)
@@ -91,12 +73,12 @@ def test_body_and_offset_frames_rotate_and_shift():
 @pytest.mark.parametrize("kind", ["asv", "quad"])
 def test_non_finite_state_idles_the_actuators_and_blocks_arming(kind):
     fw = make_firmware(kind)
-    fw.update(_nav(3.0), 0.01)
+    fw.update(nav(3.0), 0.01)
     assert fw.arm() == mavlink.MAV_RESULT_ACCEPTED
-    out = fw.update(_nav(3.01, north_m=math.nan), 0.01)
+    out = fw.update(nav(3.01, north_m=math.nan), 0.01)
     assert all(v == 0.0 for v in out)
     assert "navigation state not finite" in fw.prearm_failures()
     assert not fw.sensors()[2] & mavlink.MAV_SYS_STATUS_PREARM_CHECK
     # State finite again: the loops run again.
-    fw.update(_nav(3.02), 0.01)
+    fw.update(nav(3.02), 0.01)
     assert fw.prearm_failures() == []

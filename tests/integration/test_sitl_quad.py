@@ -1,4 +1,4 @@
-"""Quadcopter SITL flights in lockstep (mavlink-anchors.md 5.3 scenarios 5, 6, 7, 9): takeoff and
+"""Quadcopter SITL flights in lockstep (docs/reference/ardupilot.md §5.3 scenarios 5, 6, 7, 9): takeoff and
 hold, a guided position box, the guided timeout, RTL and LAND. All bounds are in sim time."""
 
 from __future__ import annotations

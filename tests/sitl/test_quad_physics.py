@@ -41,7 +41,7 @@ def test_parameters_are_the_reports(params: QuadParams) -> None:
 
 def test_hover_thrust_equals_weight(params: QuadParams) -> None:
     w = params.hover_rotor_speed_radps
-    assert w == pytest.approx(507.56, abs=0.01)  # seed-code.md: hover ~507 rad/s
+    assert w == pytest.approx(507.56, abs=0.01)  # docs/reference/report-code.md: hover ~507 rad/s
     assert control_inputs(params, [w] * 4)[0] == pytest.approx(params.mass_kg * G, rel=1e-12)
     quad = SimQuad(params, down_m=-10.0)
     quad.rotors.reset([w] * 4)
