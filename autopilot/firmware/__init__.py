@@ -13,10 +13,14 @@ Importing this package registers the built-in vehicle classes.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from autopilot.firmware import copter, rover  # noqa: F401 - importing registers their profiles
-from autopilot.firmware.base import Firmware
 from autopilot.firmware.profiles import firmware_profile
 from autopilot.geodetic import DEFAULT_HOME, Home
+
+if TYPE_CHECKING:
+    from autopilot.firmware.base import Firmware
 
 
 def make_firmware(vehicle_class: str, params: str | None = None, home: Home | None = None) -> Firmware:

@@ -1,4 +1,5 @@
-"""Physical facts of the quadcopter model (sitl/quad.py, sitl/rotor.py, sitl/vehicle_quad.py)."""
+"""Physical facts of the quadcopter model (sitl/models/quad.py, sitl/models/rotor.py and
+sitl/vehicles/quad.py)."""
 
 from __future__ import annotations
 
