@@ -1,4 +1,4 @@
-"""ASV inner loops (autopilot.asv_control) on the simulated MEDUSA: report Fig. 7 / 8 figures."""
+"""ASV inner loops (autopilot.control.asv) on the simulated MEDUSA: report Fig. 7 / 8 figures."""
 
 from __future__ import annotations
 
@@ -7,13 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from autopilot import paramfile
-from autopilot.asv_control import AsvController, AsvGains, CommandQuantiser, mix, pct_to_thrust, thrust_to_pct
+from autopilot import PARAMS_DIR, paramfile
+from autopilot.control.asv import AsvController, AsvGains, CommandQuantiser, mix, pct_to_thrust, thrust_to_pct
 from autopilot.nav import NavState
 from autopilot.paramfile import ParamError
 from sitl.environment import Current
-from sitl.figures_asv import rise_time_s, step_response_figures
-from sitl.vehicle_asv import SimAsv
+from sitl.figures.asv import rise_time_s, step_response_figures
+from sitl.vehicles.asv import SimAsv
 
 # "No steady-state error": mean |error| over the last 5 s of the 25 s stair below 0.1 deg for the
 # heading (the thrusters' 1 % resolution is ~0.2 N) and below 1 % of the 0.2 m/s step for the speed.
@@ -141,9 +141,9 @@ def test_rise_time_measurement() -> None:
 
 def test_gain_sets_load() -> None:
     for name in ("medusa", "medusa-cole2018"):
-        g = paramfile.load(AsvGains, "autopilot", name)
+        g = paramfile.load(AsvGains, PARAMS_DIR, name)
         assert g.heading.kp > 0.0 and g.speed.kp > 0.0 and g.speed_max_mps == 1.0
-    assert paramfile.load(AsvGains, "autopilot", "medusa-cole2018").arm_m == 0.25
+    assert paramfile.load(AsvGains, PARAMS_DIR, "medusa-cole2018").arm_m == 0.25
 
 
 @pytest.mark.parametrize(
@@ -155,7 +155,7 @@ def test_gain_sets_load() -> None:
     ],
 )
 def test_malformed_gain_file_names_the_field(tmp_path: Path, old: str, new: str, field: str) -> None:
-    text = (paramfile.param_dir("autopilot") / "medusa.toml").read_text()
+    text = (PARAMS_DIR / "medusa.toml").read_text()
     assert old in text
     path = tmp_path / "bad.toml"
     path.write_text(text.replace(old, new, 1))

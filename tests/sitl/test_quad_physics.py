@@ -1,4 +1,5 @@
-"""Physical facts of the quadcopter model (sitl/quad.py, sitl/rotor.py, sitl/vehicle_quad.py)."""
+"""Physical facts of the quadcopter model (sitl/models/quad.py, sitl/models/rotor.py and
+sitl/vehicles/quad.py)."""
 
 from __future__ import annotations
 
@@ -8,18 +9,19 @@ import math
 import pytest
 
 from autopilot import paramfile
-from autopilot.quad_control import QuadController, QuadSetpoint, load_config, mix
+from autopilot.control.quad import QuadController, QuadSetpoint, load_config, mix
+from sitl import PARAMS_DIR
 from sitl.environment import Wind
-from sitl.quad import QuadParams, control_inputs, derivatives, rotation_body_to_ned
-from sitl.vehicle import make_vehicle
-from sitl.vehicle_quad import SimQuad
+from sitl.models.quad import QuadParams, control_inputs, derivatives, rotation_body_to_ned
+from sitl.vehicles import make_vehicle
+from sitl.vehicles.quad import SimQuad
 
 G = 9.81
 
 
 @pytest.fixture(scope="module")
 def params() -> QuadParams:
-    return paramfile.load(QuadParams, "sitl", "quad-cole2018")
+    return paramfile.load(QuadParams, PARAMS_DIR, "quad-cole2018")
 
 
 def _run(quad: SimQuad, rotors: list[float], seconds: float) -> None:
@@ -35,12 +37,12 @@ def test_parameters_are_the_reports(params: QuadParams) -> None:
     assert inertia == (0.05, 0.05, 0.24, 0.044)
     assert (params.rotor_speed_min_radps, params.rotor_speed_max_radps) == (0.0, 925.0)
     with pytest.raises(paramfile.ParamError, match="quad-cole2018"):
-        paramfile.load(QuadParams, "sitl", "no-such-quad")
+        paramfile.load(QuadParams, PARAMS_DIR, "no-such-quad")
 
 
 def test_hover_thrust_equals_weight(params: QuadParams) -> None:
     w = params.hover_rotor_speed_radps
-    assert w == pytest.approx(507.56, abs=0.01)  # seed-code.md: hover ~507 rad/s
+    assert w == pytest.approx(507.56, abs=0.01)  # docs/reference/report-code.md: hover ~507 rad/s
     assert control_inputs(params, [w] * 4)[0] == pytest.approx(params.mass_kg * G, rel=1e-12)
     quad = SimQuad(params, down_m=-10.0)
     quad.rotors.reset([w] * 4)

@@ -6,7 +6,7 @@
 is measured from the step until the response last leaves a band of +-5 % of the step size around
 the new reference, within the window before the next step (inf if it has not settled by then).
 
-Run ``python -m sitl.figures_quad`` to print them.
+Run ``python -m sitl.figures.quad`` to print them.
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from autopilot.control.quad import QuadController, QuadSetpoint, load_config
 from autopilot.nav import NavState
 from autopilot.pid import wrap_pi
-from autopilot.quad_control import QuadController, QuadSetpoint, load_config
-from sitl.vehicle_quad import SimQuad
+from sitl.vehicles.quad import SimQuad
 
 DT_S = 0.01
 BAND = 0.05  # settling band, fraction of the step
-YAW_REF_RAD = math.pi / 6  # the Matlab sims' psi_des (seed-code.md section 3)
+YAW_REF_RAD = math.pi / 6  # the Matlab sims' psi_des (docs/reference/report-code.md §3)
 
 
 def simulate(
