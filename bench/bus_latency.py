@@ -20,8 +20,8 @@ import sys
 import time
 from pathlib import Path
 
-from groundstation.bus import BusConfig, CoordinationBus
-from groundstation.coordstate import CoordState
+from groundstation.coordination.bus import BusConfig, CoordinationBus
+from groundstation.coordination.state import CoordState
 
 MISSION = "bench-latency"
 REPO = Path(__file__).resolve().parent.parent

@@ -3,7 +3,7 @@
     .venv/bin/python -m bench.frame_cost [--frames 400] [--repeats 4]
 
 A lockstep SITL runner (``sitl.runner.SitlRunner``, TCP server on a free port) and a
-``groundstation.link.VehicleLink`` to it live in this process and take turns: the link sends a
+``groundstation.vehicles.link.VehicleLink`` to it live in this process and take turns: the link sends a
 velocity + yaw setpoint, the runner's endpoint reads it and runs the frame (10 physics steps and the
 frame's telemetry), the link reads and parses that telemetry. The figure is process CPU time per frame
 (``time.process_time``), so other processes on a shared machine inflate it far less than wall time;
@@ -21,7 +21,7 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
-from groundstation.link import VehicleLink, ground_station_streams  # noqa: E402
+from groundstation.vehicles.link import VehicleLink, ground_station_streams  # noqa: E402
 from sitl.runner import SitlConfig, SitlRunner  # noqa: E402
 
 FRAME_MS = 100

@@ -1,7 +1,7 @@
 """Packet-loss study: the 2 ASV + 2 quad lawnmower against Bernoulli loss 0-50 % and Gilbert-Elliott
 bursts, for each coordination law. Writes docs/loss-study.md and docs/figures/loss-study.png.
 
-The grid is the sweep spec missions/sweeps/loss_study.toml, run with groundstation.sweep.
+The grid is the sweep spec missions/sweeps/loss_study.toml, run with groundstation.outputs.sweep.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from groundstation.sweep import load_spec, run_sweep  # noqa: E402
+from groundstation.outputs.sweep import load_spec, run_sweep  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 FINDINGS = """## What it shows

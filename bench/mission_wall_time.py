@@ -147,7 +147,7 @@ def _groundstation_with_minimal_streams(argv: list[str]) -> int:
     """The ground station CLI with one change the runner does not (yet) make: every link asks its
     vehicle for the ground station's streams only, right after the first heartbeat."""
     from groundstation import cli
-    from groundstation.link import VehicleLink, ground_station_streams
+    from groundstation.vehicles.link import VehicleLink, ground_station_streams
 
     plain = VehicleLink.wait_heartbeat
 

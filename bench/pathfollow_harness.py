@@ -1,6 +1,6 @@
 """In-process path-following harness: SITL physics + the real firmware + the ground station's agent.
 
-The same loop as ``groundstation.runner`` in lockstep, without processes or MAVLink: every guidance
+The same loop as ``groundstation.run.mission_run`` in lockstep, without processes or MAVLink: every guidance
 period (1 / guidance_rate_hz) the agent reads the vehicle's state, its velocity + yaw setpoint goes into
 the firmware exactly as SET_POSITION_TARGET_LOCAL_NED would put it there, and physics + firmware then
 advance one frame. Use it to iterate on gains quickly; confirm figures with the real runner
@@ -23,16 +23,16 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware import make_firmware
 from autopilot.geodetic import Home
-from groundstation import metrics
-from groundstation.agent import Observation, VehicleAgent
 from groundstation.coordination import Coordinator
 from groundstation.guidance import gains_from_mapping, make_guidance
-from groundstation.link import MASK_POSITION_YAW, MASK_VELOCITY_YAW
 from groundstation.mission import DEFAULT_GUIDANCE, Mission, load_mission
-from groundstation.path import Arc
+from groundstation.mission.path import Arc
+from groundstation.outputs import metrics
+from groundstation.run.agent import Observation, VehicleAgent
+from groundstation.vehicles.link import MASK_POSITION_YAW, MASK_VELOCITY_YAW
 from sitl.vehicle import make_vehicle
 
-MAX_SPEED_MPS = {"asv": 1.0, "quad": 3.0}  # as groundstation.runner
+MAX_SPEED_MPS = {"asv": 1.0, "quad": 3.0}  # as groundstation.run.mission_run
 TAKEOFF_TOLERANCE_M = 0.3
 PHYSICS_DT_S = 0.01
 

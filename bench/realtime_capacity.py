@@ -49,9 +49,9 @@ def _kinds(n: int) -> list[str]:
 
 # ----------------------------------------------------------------------------- client process
 def _client(ports: list[int], kinds: list[str], seconds: float, out: Path, minimal: bool) -> int:
-    from groundstation.bus import BusConfig, CoordinationBus
-    from groundstation.coordstate import CoordState
-    from groundstation.link import VehicleLink, ground_station_streams
+    from groundstation.coordination.bus import BusConfig, CoordinationBus
+    from groundstation.coordination.state import CoordState
+    from groundstation.vehicles.link import VehicleLink, ground_station_streams
 
     links = [VehicleLink(f"tcp:127.0.0.1:{p}") for p in ports]
     for link in links:

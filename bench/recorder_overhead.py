@@ -59,7 +59,7 @@ def run(out_dir: Path, record: bool) -> dict[str, float]:
     rec = None
     wall0, cpu0 = time.perf_counter(), time.process_time()
     if record:
-        from groundstation.recorder import RunRecorder
+        from groundstation.outputs.recorder import RunRecorder
 
         rec = RunRecorder(out_dir, "bench", VEHICLES, recording_id="bench")
         rec.log_paths({vid: [(0.0, 10.0 * j, 0.0) for j in range(7)] for vid in VEHICLES})
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=3, help="runs of each kind; the best is reported")
     args = parser.parse_args(argv)
     t_import = time.perf_counter()
-    import groundstation.recorder  # noqa: F401  (import cost counted once, reported apart)
+    import groundstation.outputs.recorder  # noqa: F401  (import cost counted once, reported apart)
 
     import_s = time.perf_counter() - t_import
     base, rec = [], []
@@ -115,7 +115,10 @@ def main(argv: list[str] | None = None) -> int:
     extra = r["wall_s"] - b["wall_s"]
     n_veh, n_samples = len(VEHICLES), r["samples"]
     print(f"synthetic run: {DURATION_S:.0f} s sim, {n_veh} vehicles, {RATE_HZ:.0f} Hz -> {n_samples} samples")
-    print(f"import groundstation.recorder (rerun): {import_s:.2f} s (once per process, not counted below)")
+    print(
+        f"import groundstation.outputs.recorder (rerun): {import_s:.2f} s "
+        "(once per process, not counted below)"
+    )
     print(f"baseline loop (rows + CSV):  wall {b['wall_s']:.3f} s, cpu {b['cpu_s']:.3f} s")
     print(f"with recorder:               wall {r['wall_s']:.3f} s, cpu {r['cpu_s']:.3f} s")
     per_sample_us = 1e6 * r["sample_s"] / n_samples

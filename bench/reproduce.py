@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from groundstation.mission import parse_mission
-from groundstation.path import Arc
-from groundstation.sweep import run_many
+from groundstation.mission.path import Arc
+from groundstation.outputs.sweep import run_many
 
 REPO = Path(__file__).resolve().parent.parent
 MISSIONS = REPO / "missions"

@@ -90,19 +90,19 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "run":
-            from groundstation.runner import run_from_args
+            from groundstation.run.mission_run import run_from_args
 
             return run_from_args(args)
         if args.command == "agent":
-            from groundstation.runner import agent_from_args
+            from groundstation.run.mission_run import agent_from_args
 
             return agent_from_args(args)
         if args.command == "report":
-            from groundstation.report import main as report_main
+            from groundstation.outputs.report import main as report_main
 
             return report_main([str(args.run_dir)])
         if args.command == "sweep":
-            from groundstation.sweep import sweep_from_args
+            from groundstation.outputs.sweep import sweep_from_args
 
             return sweep_from_args(args)
     except KeyboardInterrupt:

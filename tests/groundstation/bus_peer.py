@@ -13,8 +13,8 @@ import signal
 import sys
 import time
 
-from groundstation.bus import BusConfig, CoordinationBus
-from groundstation.coordstate import CoordState
+from groundstation.coordination.bus import BusConfig, CoordinationBus
+from groundstation.coordination.state import CoordState
 
 PERIOD_S = 0.1
 

@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from groundstation.bus import BusConfig, BusError, CoordinationBus, state_key
-from groundstation.coordstate import CoordState, CoordStateError, decode, encode
-from groundstation.netmodel import BernoulliLoss, LinkModel, NetModel
+from groundstation.coordination.bus import BusConfig, BusError, CoordinationBus, state_key
+from groundstation.coordination.netmodel import BernoulliLoss, LinkModel, NetModel
+from groundstation.coordination.state import CoordState, CoordStateError, decode, encode
 from tests.groundstation import bus_peer
 from tests.support import free_port
 

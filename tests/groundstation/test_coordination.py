@@ -18,7 +18,7 @@ from groundstation.coordination import (
     v_corr_tanh,
     validate_no_reverse,
 )
-from groundstation.path import Arc, Path
+from groundstation.mission.path import Arc, Path
 
 
 def test_eq73_mean_over_neighbours():

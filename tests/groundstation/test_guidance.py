@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from groundstation.angles import wrap_pi
 from groundstation.guidance import (
     Cole2018Gains,
     GuidanceError,
@@ -15,7 +16,8 @@ from groundstation.guidance import (
     VehicleKinematics,
     make_guidance,
 )
-from groundstation.path import Arc, Line, Path, PathTracker, lawnmower, wrap_pi
+from groundstation.mission.builders import lawnmower
+from groundstation.mission.path import Arc, Line, Path, PathTracker
 
 DT_S = 0.1  # guidance at 10 Hz (the mission default)
 SUBSTEPS = 10

@@ -10,7 +10,7 @@ from pathlib import Path as FsPath
 import pytest
 
 from groundstation.mission import MissionError, load_mission, parse_mission, shipped_missions
-from groundstation.path import Arc, Line
+from groundstation.mission.path import Arc, Line
 
 REPO = FsPath(__file__).resolve().parents[2]
 MISSIONS = REPO / "missions"

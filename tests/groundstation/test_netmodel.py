@@ -7,7 +7,7 @@ import random
 
 import pytest
 
-from groundstation.netmodel import (
+from groundstation.coordination.netmodel import (
     BernoulliLoss,
     GilbertElliottLoss,
     LinkModel,

@@ -11,17 +11,9 @@ import math
 
 import pytest
 
-from groundstation.path import (
-    Arc,
-    Line,
-    Path,
-    PathError,
-    PathTracker,
-    lawnmower,
-    multi_lawnmower,
-    racetrack,
-    wrap_pi,
-)
+from groundstation.angles import wrap_pi
+from groundstation.mission.builders import lawnmower, multi_lawnmower, racetrack
+from groundstation.mission.path import Arc, Line, Path, PathError, PathTracker
 
 TOL = 1e-9
 

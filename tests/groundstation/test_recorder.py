@@ -22,7 +22,7 @@ from pathlib import Path
 import pyarrow as pa
 import pytest
 
-from groundstation.recorder import RunRecorder, enu_flu_quaternion_xyzw
+from groundstation.outputs.recorder import RunRecorder, enu_flu_quaternion_xyzw
 from tests.groundstation import synthetic_run
 
 POSE_RATE_HZ = 2.0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from groundstation.report import PALETTE_RGB, main, read_timeseries, write_report
+from groundstation.outputs.report import PALETTE_RGB, main, read_timeseries, write_report
 from tests.groundstation import synthetic_run
 
 FIGURES = (
@@ -107,7 +107,7 @@ def test_main_and_clear_errors(tmp_path, capsys):
 
 def test_gaps_in_samples_break_the_lines():
     """A vehicle that stops reporting for 2 s (20 periods at 10 Hz) gets a NaN there and nowhere else."""
-    from groundstation.report import _gapped
+    from groundstation.outputs.report import _gapped
 
     t = [k / 10 for k in range(10)] + [3.0 + k / 10 for k in range(10)]
     y = [float(k) for k in range(20)]

@@ -6,7 +6,7 @@ import csv
 
 import pytest
 
-from groundstation.sweep import SweepError, load_spec, points, run_sweep, set_dotted
+from groundstation.outputs.sweep import SweepError, load_spec, points, run_sweep, set_dotted
 from tests.support import REPO
 
 

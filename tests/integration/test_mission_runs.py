@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from groundstation.mission import parse_mission
-from groundstation.runner import MissionRun, RunOptions
+from groundstation.run.mission_run import MissionRun, RunOptions
 from tests.support import REPO, free_port
 
 DEMO = REPO / "missions" / "asv2_quad2_lawnmower_modified.toml"

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from groundstation.mission import DEFAULT_GUIDANCE, load_mission, parse_mission
-from groundstation.runner import MissionRun, RunOptions
+from groundstation.run.mission_run import MissionRun, RunOptions
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import time
 
-from groundstation.link import UNUSED_STREAMS, VehicleLink, ground_station_streams
+from groundstation.vehicles.link import UNUSED_STREAMS, VehicleLink, ground_station_streams
 from tests.integration import sitl_helpers as h
 
 

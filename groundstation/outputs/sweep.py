@@ -147,7 +147,7 @@ def _run_point(args: tuple[str, dict, str, bool]) -> dict:
     """Worker: one mission run (in a spawned process)."""
     base_text, data, out_dir, record = args
     from groundstation.mission import parse_mission
-    from groundstation.runner import MissionRun, RunOptions
+    from groundstation.run.mission_run import MissionRun, RunOptions
 
     mission = parse_mission(data, source=base_text)
     opts = RunOptions(clock="lockstep", port_base=None, out_dir=Path(out_dir), quiet=True, record=record)

@@ -10,9 +10,10 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from groundstation.angles import wrap_pi
 from groundstation.coordination import Coordinator, NeighbourState
 from groundstation.guidance import Guidance, VehicleKinematics
-from groundstation.path import Path, PathTracker, TrackState, wrap_pi
+from groundstation.mission.path import Path, PathTracker, TrackState
 
 # Report section 4.4.4: the quadcopter flies with a fixed yaw reference (45 deg; its code used 30 deg) and
 # reaches any direction of travel through eq. 59, so all the yaw must do is stay constant. The agent keeps

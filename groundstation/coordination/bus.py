@@ -37,8 +37,8 @@ from typing import Any
 
 import zenoh
 
-from groundstation.coordstate import CoordState, CoordStateError, check_key_chunk, decode, encode
-from groundstation.netmodel import LinkCounters, LinkModel, NetModel
+from groundstation.coordination.netmodel import LinkCounters, LinkModel, NetModel
+from groundstation.coordination.state import CoordState, CoordStateError, check_key_chunk, decode, encode
 
 EVENT_SCHEMA = 1
 _MODES = ("peer", "client", "router")

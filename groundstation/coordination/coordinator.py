@@ -33,11 +33,10 @@ allowed: at the worst the vehicle stops.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 LAWS = ("none", "cole2018", "cole2018_modified", "tanh")
-TOPOLOGIES = ("all", "ring", "line", "explicit")
 
 
 class CoordinationError(ValueError):
@@ -47,7 +46,8 @@ class CoordinationError(ValueError):
 @dataclass(frozen=True, slots=True)
 class NeighbourState:
     """A vehicle's coordination state as it travels on the bus (same field names as the bus's
-    ``groundstation.coordstate.CoordState``, so either can be passed to :meth:`Coordinator.update`)."""
+    ``groundstation.coordination.state.CoordState``, so either can be passed to
+    :meth:`Coordinator.update`)."""
 
     vehicle_id: str
     segment: int  # index of the path segment the vehicle is on
@@ -164,61 +164,6 @@ def v_corr_tanh(eps: float, k_eps_mps: float, eps_scale: float = 1.0) -> float:
     return -k_eps_mps * math.tanh(eps / eps_scale)
 
 
-# --- topologies ----------------------------------------------------------------------------------------
-
-
-def make_topology(
-    kind: str, vehicle_ids: Sequence[str], explicit: Mapping[str, Sequence[str]] | None = None
-) -> Callable[[str], tuple[str, ...]]:
-    """N_i as a function of the vehicle id. ``all``: every other vehicle; ``ring``: the two next to it in
-    ``vehicle_ids`` order, wrapping around; ``line``: the same without wrapping; ``explicit``: the mapping."""
-    ids = list(vehicle_ids)
-    if len(set(ids)) != len(ids):
-        raise CoordinationError(f"vehicle ids {ids} contain duplicates; give each vehicle its own id")
-    table: dict[str, tuple[str, ...]] = {}
-    n = len(ids)
-    if kind == "all":
-        table = {v: tuple(w for w in ids if w != v) for v in ids}
-    elif kind in ("ring", "line"):
-        for k, v in enumerate(ids):
-            nbrs = []
-            for j in (k - 1, k + 1):
-                if kind == "ring":
-                    j %= n
-                if 0 <= j < n and j != k and ids[j] not in nbrs:
-                    nbrs.append(ids[j])
-            table[v] = tuple(nbrs)
-    elif kind == "explicit":
-        if explicit is None:
-            raise CoordinationError("topology 'explicit' needs the neighbours of every vehicle")
-        for v in ids:
-            if v not in explicit:
-                raise CoordinationError(f"topology.neighbours: vehicle {v!r} is missing; add {v} = [...]")
-        for v, nbrs in explicit.items():
-            if v not in ids:
-                raise CoordinationError(
-                    f"topology.neighbours.{v}: no vehicle has id {v!r}; known: {', '.join(ids)}"
-                )
-            for w in nbrs:
-                if w not in ids:
-                    raise CoordinationError(
-                        f"topology.neighbours.{v}: neighbour {w!r} is not a vehicle id; "
-                        f"known: {', '.join(ids)}"
-                    )
-                if w == v:
-                    raise CoordinationError(
-                        f"topology.neighbours.{v}: lists itself; remove it (use include_self to count it)"
-                    )
-            table[v] = tuple(dict.fromkeys(nbrs))
-    else:
-        raise CoordinationError(f"topology.kind = {kind!r}: unknown; use one of {', '.join(TOPOLOGIES)}")
-
-    def neighbours(vehicle_id: str) -> tuple[str, ...]:
-        return table[vehicle_id]
-
-    return neighbours
-
-
 # --- per-vehicle controller ----------------------------------------------------------------------------
 
 
@@ -226,8 +171,8 @@ class Coordinator:
     """One vehicle's coordination controller.
 
     ``progress_tables`` (needed for ``whole_path``): per vehicle id, that vehicle's whole-path progress at
-    each segment boundary (:meth:`groundstation.path.Path.progress_table`), so neighbours' (segment, gamma)
-    can be turned into gamma_total even on paths of other lengths.
+    each segment boundary (:meth:`groundstation.mission.path.Path.progress_table`), so neighbours'
+    (segment, gamma) can be turned into gamma_total even on paths of other lengths.
     """
 
     def __init__(

@@ -52,7 +52,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from groundstation.report import VEHICLE_CLASSES, natural_key, vehicle_colours
+from groundstation.outputs.report import VEHICLE_CLASSES, natural_key, vehicle_colours
 
 APPLICATION_ID = "coopsim"
 TIMELINE = "sim_time"

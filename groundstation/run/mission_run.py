@@ -28,18 +28,18 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from groundstation import metrics
-from groundstation.agent import Command, Observation, VehicleAgent
-from groundstation.bus import BusConfig, CoordinationBus
 from groundstation.coordination import Coordinator
-from groundstation.coordstate import CoordState
-from groundstation.fleet import Fleet, LaunchError, SitlSpec, free_tcp_port, home_of
+from groundstation.coordination.bus import BusConfig, CoordinationBus
+from groundstation.coordination.netmodel import LinkModel, parse_loss
+from groundstation.coordination.state import CoordState
 from groundstation.guidance import make_guidance
-from groundstation.link import LinkError, VehicleLink, ground_station_streams
 from groundstation.mission import Mission, MissionError, VehicleSpec, load_mission
-from groundstation.netmodel import LinkModel, parse_loss
-from groundstation.path import Arc
-from groundstation.report import EVENTS_FIELDS, TIMESERIES_FIELDS
+from groundstation.mission.path import Arc
+from groundstation.outputs import metrics
+from groundstation.outputs.report import EVENTS_FIELDS, TIMESERIES_FIELDS
+from groundstation.run.agent import Command, Observation, VehicleAgent
+from groundstation.vehicles.fleet import Fleet, LaunchError, SitlSpec, free_tcp_port, home_of
+from groundstation.vehicles.link import LinkError, VehicleLink, ground_station_streams
 
 # Top speeds the guidance may ask for (the ASV's thrusters top out near 1 m/s in the report, section 4.1.3).
 MAX_SPEED_MPS = {"asv": 1.0, "quad": 3.0}
@@ -525,7 +525,7 @@ class MissionRun:
             connect=self.opt.bus_connect,
         )
         if self.opt.record:
-            from groundstation.recorder import RunRecorder
+            from groundstation.outputs.recorder import RunRecorder
 
             self.recorder = RunRecorder(
                 self.out_dir,

@@ -6,38 +6,42 @@ The format is documented in ``docs/missions.md``; the shipped missions are in ``
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import tomllib
 import types
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import fields
 from pathlib import Path as FsPath
 from typing import Any
 
 from groundstation.coordination import (
     CoordinationError,
     CoordinationGains,
-    Coordinator,
     make_topology,
     validate_no_reverse,
 )
-from groundstation.guidance import (
-    GUIDANCE_LAWS,
-    Cole2018Gains,
-    Guidance,
-    GuidanceError,
-    IlosGains,
-    LosGains,
-    make_guidance,
+from groundstation.guidance import GUIDANCE_LAWS, Cole2018Gains, GuidanceError
+from groundstation.mission.path import Arc, Path, PathError
+from groundstation.mission.schema import (
+    DEFAULT_MIN_TURN_DIAMETER_M,
+    ArcSpec,
+    ClockSpec,
+    CoordinationSpec,
+    GuidanceSpec,
+    Home,
+    LineSpec,
+    Mission,
+    MissionError,
+    NetworkSpec,
+    PathSpec,
+    StartPose,
+    VehicleSpec,
 )
-from groundstation.path import Arc, Line, Path, PathError, Segment, lawnmower, multi_lawnmower, racetrack
+from groundstation.mission.table import REQUIRED, Table, toml_type
 
 SCHEMA = 1
 VEHICLE_CLASSES = ("asv", "quad")
-# Report section 5.3: ASV d_arc,min = 10 m, quadcopter 3 m.
-DEFAULT_MIN_TURN_DIAMETER_M: Mapping[str, float] = types.MappingProxyType({"asv": 10.0, "quad": 3.0})
 # Eq. 62-63 gains per class in SI radians (docs/path-following.md): the report's section 5.2 values (ASV
 # K_Pe 5, K_Ie 0.2; quadcopter 10, 1) were tuned for its code's degree form and saturate the asin at
 # |e| > U/K_Pe (2.5-5 cm) here. Linearised, e'' + K_Pe e' + K_Ie e = 0: K_Pe [1/s] sits below each inner
@@ -54,377 +58,9 @@ LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
 BUILDERS = ("lawnmower", "racetrack", "multi_lawnmower")
 _CONNECTION = re.compile(r"^(udp|udpin|udpout|tcp):([A-Za-z0-9][A-Za-z0-9.\-]*):(\d{1,5})$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
-_REQUIRED: Any = object()
 
 
-class MissionError(ValueError):
-    """A mission file is invalid: the message names the file, the field, the value and the fix."""
-
-
-# --- dataclasses ---------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Home:
-    lat_deg: float
-    lon_deg: float
-    alt_m: float = 0.0
-    heading_deg: float = 0.0
-
-
-@dataclass(frozen=True)
-class StartPose:
-    north_m: float
-    east_m: float
-    yaw_deg: float
-
-    @property
-    def yaw_rad(self) -> float:
-        return math.radians(self.yaw_deg)
-
-
-@dataclass(frozen=True)
-class LineSpec:
-    start: tuple[float, float]
-    end: tuple[float, float]
-
-
-@dataclass(frozen=True)
-class ArcSpec:
-    start: tuple[float, float]
-    end: tuple[float, float]
-    direction: str  # "cw" | "ccw", seen from above in NED (see groundstation.path)
-    centre: tuple[float, float] | None = None  # None: half circle about the midpoint
-
-
-@dataclass(frozen=True)
-class PathSpec:
-    """Either explicit ``segments`` (builder "segments") or one of the builders with its parameters."""
-
-    builder: str  # "segments" | "lawnmower" | "racetrack" | "multi_lawnmower"
-    segments: tuple[LineSpec | ArcSpec, ...] = ()
-    swath_m: float = 0.0
-    arc_diameter_m: float = 0.0
-    min_arc_diameter_m: float = 0.0
-    lateral_offset_m: float = 0.0
-    n_segments: int = 0
-    start_north_m: float = 0.0
-    start_east_m: float = 0.0
-    heading_deg: float = 90.0
-    first_turn: str = "ccw"
-    n: int = 1  # multi_lawnmower: number of vehicles
-    index: int = 1  # multi_lawnmower: this vehicle's j (1-based)
-
-    def build(self) -> Path:
-        start = (self.start_north_m, self.start_east_m)
-        heading = math.radians(self.heading_deg)
-        if self.builder == "segments":
-            segs: list[Segment] = []
-            for s in self.segments:
-                if isinstance(s, LineSpec):
-                    segs.append(Line(s.start, s.end))
-                else:
-                    segs.append(
-                        Arc.from_endpoints(s.start, s.end, 1 if s.direction == "cw" else -1, s.centre)
-                    )
-            return Path(segs, tol_m=1e-3)
-        if self.builder == "lawnmower":
-            return lawnmower(
-                self.swath_m, self.arc_diameter_m, self.n_segments, start, heading, self.first_turn
-            )
-        if self.builder == "racetrack":
-            return racetrack(
-                self.swath_m, self.arc_diameter_m, self.n_segments, start, heading, self.first_turn
-            )
-        paths = multi_lawnmower(
-            self.n,
-            self.swath_m,
-            self.min_arc_diameter_m,
-            self.lateral_offset_m,
-            self.n_segments,
-            start,
-            heading,
-            self.first_turn,
-        )
-        return paths[self.index - 1]
-
-
-@dataclass(frozen=True)
-class VehicleSpec:
-    id: str
-    vehicle_class: str  # "asv" | "quad"
-    params: str  # parameter set name (the SITL's params/<name>.toml)
-    nominal_speed_mps: float
-    start: StartPose
-    altitude_m: float | None  # quads only: height above home [m] (NED down = -altitude_m)
-    connection: str  # "launch" or a mavutil connection string
-    instance: int
-    path: PathSpec
-
-
-@dataclass(frozen=True)
-class GuidanceSpec:
-    law: str
-    gains: Cole2018Gains | LosGains | IlosGains
-
-
-@dataclass(frozen=True)
-class CoordinationSpec:
-    gains: CoordinationGains
-    topology: str = "all"
-    neighbours: Mapping[str, tuple[str, ...]] = field(default_factory=lambda: types.MappingProxyType({}))
-
-    @property
-    def law(self) -> str:
-        return self.gains.law
-
-
-@dataclass(frozen=True)
-class NetworkSpec:
-    """The coordination bus's link model. ``loss`` is the ``[network.loss]`` table as the network model
-    (``groundstation.netmodel.parse_loss``) reads it: ``{"kind": "none"}``, ``{"kind": "bernoulli", "p": ..}``
-    or ``{"kind": "gilbert_elliott", ...}``."""
-
-    loss: Mapping[str, Any] = field(default_factory=lambda: types.MappingProxyType({"kind": "none"}))
-    delay_ms: float = 0.0
-    jitter_ms: float = 0.0
-    seed: int = 0
-
-    @property
-    def loss_kind(self) -> str:
-        return str(self.loss["kind"])
-
-    def loss_table(self) -> dict[str, Any]:
-        return dict(self.loss)
-
-
-@dataclass(frozen=True)
-class ClockSpec:
-    mode: str = "lockstep"
-    speedup: float = 1.0  # K in "speedup" mode: sim time = K x wall time
-
-
-@dataclass(frozen=True)
-class Mission:
-    name: str
-    description: str
-    source: str
-    home: Home
-    vehicles: tuple[VehicleSpec, ...]
-    guidance: Mapping[str, GuidanceSpec]  # per vehicle class
-    coordination: CoordinationSpec
-    network: NetworkSpec
-    clock: ClockSpec
-    duration_s: float
-    guidance_rate_hz: float = 10.0
-    end_behaviour: str = "hold"
-    allow_small_arcs: bool = False
-    min_turn_diameter_m: Mapping[str, float] = field(default_factory=lambda: DEFAULT_MIN_TURN_DIAMETER_M)
-    _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
-
-    def paths(self) -> dict[str, Path]:
-        """{vehicle id: Path}."""
-        return dict(self._paths)
-
-    def vehicle(self, vehicle_id: str) -> VehicleSpec:
-        for v in self.vehicles:
-            if v.id == vehicle_id:
-                return v
-        raise MissionError(f"{self.source}: no vehicle has id {vehicle_id!r}; known: {', '.join(self.ids)}")
-
-    @property
-    def ids(self) -> tuple[str, ...]:
-        return tuple(v.id for v in self.vehicles)
-
-    def guidance_for(self, vehicle_id: str) -> GuidanceSpec:
-        return self.guidance[self.vehicle(vehicle_id).vehicle_class]
-
-    def neighbours(self) -> dict[str, tuple[str, ...]]:
-        """N_i for every vehicle, from the mission's topology."""
-        topo = make_topology(self.coordination.topology, self.ids, self.coordination.neighbours or None)
-        return {v: topo(v) for v in self.ids}
-
-    def make_guidance(self, vehicle_id: str) -> Guidance:
-        """A fresh guidance law for the vehicle, with its class's gains."""
-        spec = self.guidance_for(vehicle_id)
-        return make_guidance(spec.law, spec.gains)
-
-    def make_coordinator(self, vehicle_id: str) -> Coordinator:
-        """A fresh coordinator for the vehicle: its nominal speed, its N_i and the progress tables."""
-        v = self.vehicle(vehicle_id)
-        return Coordinator(
-            vehicle_id,
-            self.coordination.gains,
-            v.nominal_speed_mps,
-            self.neighbours()[vehicle_id],
-            self.progress_tables(),
-        )
-
-    def progress_tables(self, by: str | None = None) -> dict[str, tuple[float, ...]]:
-        """Whole-path progress tables per vehicle (for ``Coordinator``); ``by`` defaults to the mission's
-        ``whole_path`` setting ("count" when it is off)."""
-        mode = by or (
-            self.coordination.gains.whole_path if self.coordination.gains.whole_path != "off" else "count"
-        )
-        return {vid: p.progress_table(mode) for vid, p in self._paths.items()}
-
-
-# --- reading -------------------------------------------------------------------------------------------
-
-
-def _toml_type(value: Any) -> str:
-    if isinstance(value, bool):
-        return "boolean"
-    if isinstance(value, int):
-        return "integer"
-    if isinstance(value, float):
-        return "float"
-    if isinstance(value, str):
-        return "string"
-    if isinstance(value, list):
-        return "array"
-    if isinstance(value, dict):
-        return "table"
-    return type(value).__name__
-
-
-class _Table:
-    """One TOML table being read: tracks which keys were used, so leftovers are reported as unknown."""
-
-    def __init__(self, data: Any, where: str, source: str) -> None:
-        if not isinstance(data, dict):
-            raise MissionError(f"{source}: {where}: expected a table, got {_toml_type(data)} {data!r}")
-        self.data = data
-        self.where = where
-        self.source = source
-        self.used: set[str] = set()
-
-    def error(self, key: str, message: str) -> MissionError:
-        loc = f"{self.where}.{key}" if self.where else key
-        return MissionError(f"{self.source}: {loc}: {message}")
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def _get(self, key: str, default: Any, example: str) -> Any:
-        self.used.add(key)
-        if key not in self.data:
-            if default is _REQUIRED:
-                raise self.error(key, f"missing; add `{key} = {example}`")
-            return default
-        return self.data[key]
-
-    def _absent(self, key: str, default: Any) -> bool:
-        return key not in self.data and default is not _REQUIRED
-
-    def number(
-        self,
-        key: str,
-        default: Any = _REQUIRED,
-        *,
-        example: str = "1.0",
-        min_value: float | None = None,
-        above: float | None = None,
-        max_value: float | None = None,
-        allow_inf: bool = False,
-    ) -> float:
-        value = self._get(key, default, example)
-        if self._absent(key, default):
-            return value
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.error(
-                key, f"expected a number, got {_toml_type(value)} {value!r}; write `{key} = {example}`"
-            )
-        value = float(value)
-        if not math.isfinite(value) and not (allow_inf and value == math.inf):
-            raise self.error(key, f"{value!r} is not finite; give a finite number such as {example}")
-        if min_value is not None and value < min_value:
-            raise self.error(key, f"{value:g} is below {min_value:g}; use a value >= {min_value:g}")
-        if above is not None and value <= above:
-            raise self.error(key, f"{value:g} must be > {above:g}; use a value above {above:g}")
-        if max_value is not None and value > max_value:
-            raise self.error(key, f"{value:g} is above {max_value:g}; use a value <= {max_value:g}")
-        return value
-
-    def integer(
-        self, key: str, default: Any = _REQUIRED, *, example: str = "1", min_value: int | None = None
-    ) -> int:
-        value = self._get(key, default, example)
-        if self._absent(key, default):
-            return value
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(
-                key, f"expected an integer, got {_toml_type(value)} {value!r}; write `{key} = {example}`"
-            )
-        if min_value is not None and value < min_value:
-            raise self.error(key, f"{value} is below {min_value}; use an integer >= {min_value}")
-        return value
-
-    def string(
-        self,
-        key: str,
-        default: Any = _REQUIRED,
-        *,
-        choices: tuple[str, ...] | None = None,
-        example: str = '"x"',
-    ) -> str:
-        if choices and example == '"x"':
-            example = f'"{choices[0]}"'
-        value = self._get(key, default, example)
-        if self._absent(key, default):
-            return value
-        if not isinstance(value, str):
-            raise self.error(
-                key, f"expected a string, got {_toml_type(value)} {value!r}; write `{key} = {example}`"
-            )
-        if choices is not None and value not in choices:
-            hint = difflib.get_close_matches(value, choices, n=1)
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise self.error(key, f"{value!r} is not one of {', '.join(choices)}{extra}")
-        return value
-
-    def boolean(self, key: str, default: Any = _REQUIRED) -> bool:
-        value = self._get(key, default, "true")
-        if self._absent(key, default):
-            return value
-        if not isinstance(value, bool):
-            raise self.error(key, f"expected true or false, got {_toml_type(value)} {value!r}")
-        return value
-
-    def point(self, key: str, default: Any = _REQUIRED) -> tuple[float, float]:
-        value = self._get(key, default, "[0.0, 0.0]")
-        if self._absent(key, default):
-            return value
-        if (
-            not isinstance(value, list)
-            or len(value) != 2
-            or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
-        ):
-            raise self.error(key, f"expected [north_m, east_m], two numbers, got {value!r}")
-        return (float(value[0]), float(value[1]))
-
-    def table(self, key: str, required: bool = False) -> _Table | None:
-        self.used.add(key)
-        if key not in self.data:
-            if required:
-                raise self.error(key, f"missing; add a [{self._child(key)}] table")
-            return None
-        return _Table(self.data[key], self._child(key), self.source)
-
-    def _child(self, key: str) -> str:
-        return f"{self.where}.{key}" if self.where else key
-
-    def finish(self, allowed_extra: tuple[str, ...] = ()) -> None:
-        unknown = sorted(set(self.data) - self.used - set(allowed_extra))
-        if unknown:
-            key = unknown[0]
-            allowed = sorted(self.used | set(allowed_extra))
-            hint = difflib.get_close_matches(key, allowed, n=1)
-            extra = f"; did you mean {hint[0]!r}?" if hint else ""
-            raise self.error(key, f"unknown key{extra}; allowed keys here: {', '.join(allowed)}")
-
-
-def _read_segment(t: _Table) -> LineSpec | ArcSpec:
+def _read_segment(t: Table) -> LineSpec | ArcSpec:
     kind = t.string("type", choices=("line", "arc"))
     start = t.point("start")
     end = t.point("end")
@@ -437,17 +73,17 @@ def _read_segment(t: _Table) -> LineSpec | ArcSpec:
     return ArcSpec(start, end, direction, centre)
 
 
-def _read_path(t: _Table, shared: bool) -> PathSpec:
+def _read_path(t: Table, shared: bool) -> PathSpec:
     if not t.has("builder"):
-        raw = t._get("segments", _REQUIRED, '[{ type = "line", start = [0.0, 0.0], end = [0.0, 20.0] }]')
+        raw = t.get("segments", REQUIRED, '[{ type = "line", start = [0.0, 0.0], end = [0.0, 20.0] }]')
         if not isinstance(raw, list) or not raw:
             raise t.error(
                 "segments",
-                f"expected a non-empty array of segment tables, got {_toml_type(raw)} {raw!r}; or set "
+                f"expected a non-empty array of segment tables, got {toml_type(raw)} {raw!r}; or set "
                 f"builder = one of {', '.join(BUILDERS)}",
             )
         segs = tuple(
-            _read_segment(_Table(s, f"{t.where}.segments[{k}]", t.source)) for k, s in enumerate(raw)
+            _read_segment(Table(s, f"{t.where}.segments[{k}]", t.source)) for k, s in enumerate(raw)
         )
         t.finish()
         return PathSpec("segments", segments=segs)
@@ -480,7 +116,7 @@ def _read_path(t: _Table, shared: bool) -> PathSpec:
     return spec
 
 
-def _read_guidance(t: _Table, vehicle_class: str) -> GuidanceSpec:
+def _read_guidance(t: Table, vehicle_class: str) -> GuidanceSpec:
     law = t.string("law", "cole2018", choices=tuple(GUIDANCE_LAWS))
     gains_cls = GUIDANCE_LAWS[law][0]
     base = DEFAULT_GUIDANCE[vehicle_class] if law == "cole2018" else gains_cls()
@@ -502,7 +138,7 @@ def _read_guidance(t: _Table, vehicle_class: str) -> GuidanceSpec:
     return GuidanceSpec(law, gains)
 
 
-def _read_coordination(t: _Table | None, ids: tuple[str, ...], nominal: dict[str, float]) -> CoordinationSpec:
+def _read_coordination(t: Table | None, ids: tuple[str, ...], nominal: dict[str, float]) -> CoordinationSpec:
     if t is None:
         return CoordinationSpec(CoordinationGains(law="none"))
     kwargs: dict[str, Any] = {
@@ -554,7 +190,7 @@ def _read_coordination(t: _Table | None, ids: tuple[str, ...], nominal: dict[str
     return CoordinationSpec(gains, topology, types.MappingProxyType(neighbours))
 
 
-def _read_network(t: _Table | None) -> NetworkSpec:
+def _read_network(t: Table | None) -> NetworkSpec:
     if t is None:
         return NetworkSpec()
     lt = t.table("loss")
@@ -602,7 +238,7 @@ def _check_arcs(path: Path, v: VehicleSpec, where: str, source: str, limits: Map
 
 def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     """Validate a parsed TOML document and build the :class:`Mission`."""
-    top = _Table(data, "", source)
+    top = Table(data, "", source)
     schema = top.integer("schema", SCHEMA)
     if schema != SCHEMA:
         raise top.error("schema", f"{schema} is not supported; this ground station reads schema = {SCHEMA}")
@@ -646,16 +282,16 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     shared_path_table = top.table("path")
     shared_path = _read_path(shared_path_table, shared=True) if shared_path_table is not None else None
 
-    raw_vehicles = top._get("vehicles", _REQUIRED, "[...] (one [[vehicles]] table per vehicle)")
+    raw_vehicles = top.get("vehicles", REQUIRED, "[...] (one [[vehicles]] table per vehicle)")
     if not isinstance(raw_vehicles, list) or not raw_vehicles:
         raise top.error(
-            "vehicles", f"expected one or more [[vehicles]] tables, got {_toml_type(raw_vehicles)}"
+            "vehicles", f"expected one or more [[vehicles]] tables, got {toml_type(raw_vehicles)}"
         )
-    pending: list[tuple[_Table, dict[str, Any], PathSpec | None, str]] = []
+    pending: list[tuple[Table, dict[str, Any], PathSpec | None, str]] = []
     seen_ids: dict[str, int] = {}
     seen_instances: dict[int, str] = {}
     for k, raw in enumerate(raw_vehicles):
-        vt = _Table(raw, f"vehicles[{k}]", source)
+        vt = Table(raw, f"vehicles[{k}]", source)
         vid = vt.string("id", example='"asv1"')
         if not _NAME.match(vid):
             raise vt.error("id", f"{vid!r}: use letters, digits, '_' and '-' only (it is part of Zenoh keys)")
@@ -823,5 +459,5 @@ def load_mission(path: str | FsPath) -> Mission:
 
 def shipped_missions(root: str | FsPath | None = None) -> list[FsPath]:
     """The mission files in ``missions/`` (next to the package in a checkout)."""
-    base = FsPath(root) if root is not None else FsPath(__file__).resolve().parent.parent / "missions"
+    base = FsPath(root) if root is not None else FsPath(__file__).resolve().parents[2] / "missions"
     return sorted(base.glob("*.toml"))

@@ -1,0 +1,228 @@
+"""The mission as the ground station uses it: frozen dataclasses built by :mod:`groundstation.mission.reader`
+(which validates every field) and read by the run loop."""
+
+from __future__ import annotations
+
+import math
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from groundstation.coordination import CoordinationGains, Coordinator, make_topology
+from groundstation.guidance import Cole2018Gains, Guidance, IlosGains, LosGains, make_guidance
+from groundstation.mission.builders import lawnmower, multi_lawnmower, racetrack
+from groundstation.mission.path import Arc, Line, Path, Segment
+
+# Report section 5.3: ASV d_arc,min = 10 m, quadcopter 3 m.
+DEFAULT_MIN_TURN_DIAMETER_M: Mapping[str, float] = types.MappingProxyType({"asv": 10.0, "quad": 3.0})
+
+
+class MissionError(ValueError):
+    """A mission file is invalid: the message names the file, the field, the value and the fix."""
+
+
+
+@dataclass(frozen=True)
+class Home:
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+    heading_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class StartPose:
+    north_m: float
+    east_m: float
+    yaw_deg: float
+
+    @property
+    def yaw_rad(self) -> float:
+        return math.radians(self.yaw_deg)
+
+
+@dataclass(frozen=True)
+class LineSpec:
+    start: tuple[float, float]
+    end: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class ArcSpec:
+    start: tuple[float, float]
+    end: tuple[float, float]
+    direction: str  # "cw" | "ccw", seen from above in NED (see groundstation.mission.path)
+    centre: tuple[float, float] | None = None  # None: half circle about the midpoint
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """Either explicit ``segments`` (builder "segments") or one of the builders with its parameters."""
+
+    builder: str  # "segments" | "lawnmower" | "racetrack" | "multi_lawnmower"
+    segments: tuple[LineSpec | ArcSpec, ...] = ()
+    swath_m: float = 0.0
+    arc_diameter_m: float = 0.0
+    min_arc_diameter_m: float = 0.0
+    lateral_offset_m: float = 0.0
+    n_segments: int = 0
+    start_north_m: float = 0.0
+    start_east_m: float = 0.0
+    heading_deg: float = 90.0
+    first_turn: str = "ccw"
+    n: int = 1  # multi_lawnmower: number of vehicles
+    index: int = 1  # multi_lawnmower: this vehicle's j (1-based)
+
+    def build(self) -> Path:
+        start = (self.start_north_m, self.start_east_m)
+        heading = math.radians(self.heading_deg)
+        if self.builder == "segments":
+            segs: list[Segment] = []
+            for s in self.segments:
+                if isinstance(s, LineSpec):
+                    segs.append(Line(s.start, s.end))
+                else:
+                    segs.append(
+                        Arc.from_endpoints(s.start, s.end, 1 if s.direction == "cw" else -1, s.centre)
+                    )
+            return Path(segs, tol_m=1e-3)
+        if self.builder == "lawnmower":
+            return lawnmower(
+                self.swath_m, self.arc_diameter_m, self.n_segments, start, heading, self.first_turn
+            )
+        if self.builder == "racetrack":
+            return racetrack(
+                self.swath_m, self.arc_diameter_m, self.n_segments, start, heading, self.first_turn
+            )
+        paths = multi_lawnmower(
+            self.n,
+            self.swath_m,
+            self.min_arc_diameter_m,
+            self.lateral_offset_m,
+            self.n_segments,
+            start,
+            heading,
+            self.first_turn,
+        )
+        return paths[self.index - 1]
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    id: str
+    vehicle_class: str  # "asv" | "quad"
+    params: str  # parameter set name (the SITL's params/<name>.toml)
+    nominal_speed_mps: float
+    start: StartPose
+    altitude_m: float | None  # quads only: height above home [m] (NED down = -altitude_m)
+    connection: str  # "launch" or a mavutil connection string
+    instance: int
+    path: PathSpec
+
+
+@dataclass(frozen=True)
+class GuidanceSpec:
+    law: str
+    gains: Cole2018Gains | LosGains | IlosGains
+
+
+@dataclass(frozen=True)
+class CoordinationSpec:
+    gains: CoordinationGains
+    topology: str = "all"
+    neighbours: Mapping[str, tuple[str, ...]] = field(default_factory=lambda: types.MappingProxyType({}))
+
+    @property
+    def law(self) -> str:
+        return self.gains.law
+
+
+@dataclass(frozen=True)
+class NetworkSpec:
+    """The coordination bus's link model. ``loss`` is the ``[network.loss]`` table as the network model
+    (``groundstation.coordination.netmodel.parse_loss``) reads it: ``{"kind": "none"}``,
+    ``{"kind": "bernoulli", "p": ..}`` or ``{"kind": "gilbert_elliott", ...}``."""
+
+    loss: Mapping[str, Any] = field(default_factory=lambda: types.MappingProxyType({"kind": "none"}))
+    delay_ms: float = 0.0
+    jitter_ms: float = 0.0
+    seed: int = 0
+
+    @property
+    def loss_kind(self) -> str:
+        return str(self.loss["kind"])
+
+    def loss_table(self) -> dict[str, Any]:
+        return dict(self.loss)
+
+
+@dataclass(frozen=True)
+class ClockSpec:
+    mode: str = "lockstep"
+    speedup: float = 1.0  # K in "speedup" mode: sim time = K x wall time
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str
+    description: str
+    source: str
+    home: Home
+    vehicles: tuple[VehicleSpec, ...]
+    guidance: Mapping[str, GuidanceSpec]  # per vehicle class
+    coordination: CoordinationSpec
+    network: NetworkSpec
+    clock: ClockSpec
+    duration_s: float
+    guidance_rate_hz: float = 10.0
+    end_behaviour: str = "hold"
+    allow_small_arcs: bool = False
+    min_turn_diameter_m: Mapping[str, float] = field(default_factory=lambda: DEFAULT_MIN_TURN_DIAMETER_M)
+    _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
+
+    def paths(self) -> dict[str, Path]:
+        """{vehicle id: Path}."""
+        return dict(self._paths)
+
+    def vehicle(self, vehicle_id: str) -> VehicleSpec:
+        for v in self.vehicles:
+            if v.id == vehicle_id:
+                return v
+        raise MissionError(f"{self.source}: no vehicle has id {vehicle_id!r}; known: {', '.join(self.ids)}")
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(v.id for v in self.vehicles)
+
+    def guidance_for(self, vehicle_id: str) -> GuidanceSpec:
+        return self.guidance[self.vehicle(vehicle_id).vehicle_class]
+
+    def neighbours(self) -> dict[str, tuple[str, ...]]:
+        """N_i for every vehicle, from the mission's topology."""
+        topo = make_topology(self.coordination.topology, self.ids, self.coordination.neighbours or None)
+        return {v: topo(v) for v in self.ids}
+
+    def make_guidance(self, vehicle_id: str) -> Guidance:
+        """A fresh guidance law for the vehicle, with its class's gains."""
+        spec = self.guidance_for(vehicle_id)
+        return make_guidance(spec.law, spec.gains)
+
+    def make_coordinator(self, vehicle_id: str) -> Coordinator:
+        """A fresh coordinator for the vehicle: its nominal speed, its N_i and the progress tables."""
+        v = self.vehicle(vehicle_id)
+        return Coordinator(
+            vehicle_id,
+            self.coordination.gains,
+            v.nominal_speed_mps,
+            self.neighbours()[vehicle_id],
+            self.progress_tables(),
+        )
+
+    def progress_tables(self, by: str | None = None) -> dict[str, tuple[float, ...]]:
+        """Whole-path progress tables per vehicle (for ``Coordinator``); ``by`` defaults to the mission's
+        ``whole_path`` setting ("count" when it is off)."""
+        mode = by or (
+            self.coordination.gains.whole_path if self.coordination.gains.whole_path != "off" else "count"
+        )
+        return {vid: p.progress_table(mode) for vid, p in self._paths.items()}

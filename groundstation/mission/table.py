@@ -1,0 +1,164 @@
+"""One TOML table being read, with errors that name the file, the field, the value and the fix."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from typing import Any
+
+from groundstation.mission.schema import MissionError
+
+# The default of a key that must be given.
+REQUIRED: Any = object()
+
+
+def toml_type(value: Any) -> str:
+    if isinstance(value, bool):
+        return "boolean"
+    if isinstance(value, int):
+        return "integer"
+    if isinstance(value, float):
+        return "float"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, list):
+        return "array"
+    if isinstance(value, dict):
+        return "table"
+    return type(value).__name__
+
+
+class Table:
+    """One TOML table being read: tracks which keys were used, so leftovers are reported as unknown."""
+
+    def __init__(self, data: Any, where: str, source: str) -> None:
+        if not isinstance(data, dict):
+            raise MissionError(f"{source}: {where}: expected a table, got {toml_type(data)} {data!r}")
+        self.data = data
+        self.where = where
+        self.source = source
+        self.used: set[str] = set()
+
+    def error(self, key: str, message: str) -> MissionError:
+        loc = f"{self.where}.{key}" if self.where else key
+        return MissionError(f"{self.source}: {loc}: {message}")
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def get(self, key: str, default: Any, example: str) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is REQUIRED:
+                raise self.error(key, f"missing; add `{key} = {example}`")
+            return default
+        return self.data[key]
+
+    def _absent(self, key: str, default: Any) -> bool:
+        return key not in self.data and default is not REQUIRED
+
+    def number(
+        self,
+        key: str,
+        default: Any = REQUIRED,
+        *,
+        example: str = "1.0",
+        min_value: float | None = None,
+        above: float | None = None,
+        max_value: float | None = None,
+        allow_inf: bool = False,
+    ) -> float:
+        value = self.get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(
+                key, f"expected a number, got {toml_type(value)} {value!r}; write `{key} = {example}`"
+            )
+        value = float(value)
+        if not math.isfinite(value) and not (allow_inf and value == math.inf):
+            raise self.error(key, f"{value!r} is not finite; give a finite number such as {example}")
+        if min_value is not None and value < min_value:
+            raise self.error(key, f"{value:g} is below {min_value:g}; use a value >= {min_value:g}")
+        if above is not None and value <= above:
+            raise self.error(key, f"{value:g} must be > {above:g}; use a value above {above:g}")
+        if max_value is not None and value > max_value:
+            raise self.error(key, f"{value:g} is above {max_value:g}; use a value <= {max_value:g}")
+        return value
+
+    def integer(
+        self, key: str, default: Any = REQUIRED, *, example: str = "1", min_value: int | None = None
+    ) -> int:
+        value = self.get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(
+                key, f"expected an integer, got {toml_type(value)} {value!r}; write `{key} = {example}`"
+            )
+        if min_value is not None and value < min_value:
+            raise self.error(key, f"{value} is below {min_value}; use an integer >= {min_value}")
+        return value
+
+    def string(
+        self,
+        key: str,
+        default: Any = REQUIRED,
+        *,
+        choices: tuple[str, ...] | None = None,
+        example: str = '"x"',
+    ) -> str:
+        if choices and example == '"x"':
+            example = f'"{choices[0]}"'
+        value = self.get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if not isinstance(value, str):
+            raise self.error(
+                key, f"expected a string, got {toml_type(value)} {value!r}; write `{key} = {example}`"
+            )
+        if choices is not None and value not in choices:
+            hint = difflib.get_close_matches(value, choices, n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise self.error(key, f"{value!r} is not one of {', '.join(choices)}{extra}")
+        return value
+
+    def boolean(self, key: str, default: Any = REQUIRED) -> bool:
+        value = self.get(key, default, "true")
+        if self._absent(key, default):
+            return value
+        if not isinstance(value, bool):
+            raise self.error(key, f"expected true or false, got {toml_type(value)} {value!r}")
+        return value
+
+    def point(self, key: str, default: Any = REQUIRED) -> tuple[float, float]:
+        value = self.get(key, default, "[0.0, 0.0]")
+        if self._absent(key, default):
+            return value
+        if (
+            not isinstance(value, list)
+            or len(value) != 2
+            or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
+        ):
+            raise self.error(key, f"expected [north_m, east_m], two numbers, got {value!r}")
+        return (float(value[0]), float(value[1]))
+
+    def table(self, key: str, required: bool = False) -> Table | None:
+        self.used.add(key)
+        if key not in self.data:
+            if required:
+                raise self.error(key, f"missing; add a [{self._child(key)}] table")
+            return None
+        return Table(self.data[key], self._child(key), self.source)
+
+    def _child(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def finish(self, allowed_extra: tuple[str, ...] = ()) -> None:
+        unknown = sorted(set(self.data) - self.used - set(allowed_extra))
+        if unknown:
+            key = unknown[0]
+            allowed = sorted(self.used | set(allowed_extra))
+            hint = difflib.get_close_matches(key, allowed, n=1)
+            extra = f"; did you mean {hint[0]!r}?" if hint else ""
+            raise self.error(key, f"unknown key{extra}; allowed keys here: {', '.join(allowed)}")
