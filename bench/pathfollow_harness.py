@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware import make_firmware
 from autopilot.geodetic import Home
-from groundstation.coordination import Coordinator
+from groundstation.coordination import Coordinator, make_coordination_law
 from groundstation.guidance import gains_from_mapping, make_guidance
 from groundstation.mission import DEFAULT_GUIDANCE, Mission, load_mission
 from groundstation.mission.path import Arc
@@ -97,9 +97,11 @@ def run_vehicle(
         frame()
     n0, e0 = spec.start.north_m, spec.start.east_m
     path = mission.paths()[vehicle_id]
-    coordinator = Coordinator(vehicle_id, mission.coordination.gains, spec.nominal_speed_mps, (),
+    c = mission.coordination
+    coordinator = Coordinator(vehicle_id, make_coordination_law(c.law, c.gains), spec.nominal_speed_mps, (),
                               mission.progress_tables(),
-                              max_speed_up_mps=MAX_SPEED_MPS[vclass] - spec.nominal_speed_mps)
+                              max_speed_up_mps=MAX_SPEED_MPS[vclass] - spec.nominal_speed_mps,
+                              settings=c.settings)
     agent = VehicleAgent(vehicle_id, vclass, path, _guidance(mission, vclass, law, overrides or {}),
                          coordinator, spec.nominal_speed_mps, max_speed_mps=MAX_SPEED_MPS[vclass],
                          altitude_m=spec.altitude_m)

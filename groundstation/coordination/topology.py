@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 
-from groundstation.coordination.coordinator import CoordinationError
+from groundstation.coordination.settings import CoordinationError
 
 TOPOLOGIES = ("all", "ring", "line", "explicit")
 

@@ -16,11 +16,14 @@ from pathlib import Path as FsPath
 from typing import Any
 
 from groundstation.coordination import (
+    COORDINATION_LAWS,
+    TOPOLOGIES,
     CoordinationError,
-    CoordinationGains,
+    CoordinationSettings,
     make_topology,
     validate_no_reverse,
 )
+from groundstation.coordination.settings import Rule, rules
 from groundstation.guidance import GUIDANCE_LAWS, Cole2018Gains, GuidanceError
 from groundstation.mission.path import Arc, Path, PathError
 from groundstation.mission.schema import (
@@ -138,34 +141,37 @@ def _read_guidance(t: Table, vehicle_class: str) -> GuidanceSpec:
     return GuidanceSpec(law, gains)
 
 
+def _read_rule(t: Table, name: str, rule: Rule) -> Any:
+    if rule.kind == "number":
+        return t.number(name, min_value=rule.min_value, above=rule.above, allow_inf=rule.allow_inf)
+    if rule.kind == "choice":
+        return t.string(name, choices=rule.choices)
+    return t.boolean(name)
+
+
+def _coordination_rules() -> list[tuple[str, Rule]]:
+    """Every key of a [coordination] table but law, topology and neighbours: each law's gains (in registry
+    order) and the shared settings, grouped numbers, choices, booleans (the order they are read in)."""
+    seen: dict[str, Rule] = {}
+    for cls in [gains_cls for gains_cls, _ in COORDINATION_LAWS.values()] + [CoordinationSettings]:
+        for f, rule in rules(cls):
+            seen.setdefault(f.name, rule)
+    return [(name, rule) for kind in ("number", "choice", "boolean") for name, rule in seen.items()
+            if rule.kind == kind]
+
+
 def _read_coordination(t: Table | None, ids: tuple[str, ...], nominal: dict[str, float]) -> CoordinationSpec:
     if t is None:
-        return CoordinationSpec(CoordinationGains(law="none"))
-    kwargs: dict[str, Any] = {
-        "law": t.string("law", choices=("none", "cole2018", "cole2018_modified", "tanh"))
-    }
-    for name in ("k_sync_mps", "k_s", "k_d", "k_i", "derivative_filter_s", "integral_limit_mps", "k_eps_mps"):
-        if t.has(name):
-            kwargs[name] = t.number(name, min_value=0.0)
-    if t.has("tanh_eps_scale"):
-        kwargs["tanh_eps_scale"] = t.number("tanh_eps_scale", above=0.0)
-    if t.has("neighbour_timeout_s"):
-        kwargs["neighbour_timeout_s"] = t.number("neighbour_timeout_s", above=0.0, allow_inf=True)
-    if t.has("denominator"):
-        kwargs["denominator"] = t.string("denominator", choices=("gamma", "eps"))
-    if t.has("whole_path"):
-        kwargs["whole_path"] = t.string("whole_path", choices=("off", "count", "length"))
-    for name in ("same_segment", "include_self", "predict_neighbours"):
-        if t.has(name):
-            kwargs[name] = t.boolean(name)
-    if kwargs["law"] != "none" and "k_sync_mps" not in kwargs and kwargs["law"] != "tanh":
-        raise t.error(
-            "k_sync_mps",
-            "missing; add `k_sync_mps = <at most the smallest nominal speed>` (report: U_nominal)",
-        )
-    if kwargs["law"] == "tanh" and "k_eps_mps" not in kwargs:
-        raise t.error("k_eps_mps", "missing; add `k_eps_mps = <at most the smallest nominal speed>`")
-    topology = t.string("topology", "all", choices=("all", "ring", "line", "explicit"))
+        return CoordinationSpec()
+    law = t.string("law", choices=tuple(COORDINATION_LAWS))
+    gains_cls = COORDINATION_LAWS[law][0]
+    # Every law's keys are read and checked whichever law is chosen (a sweep over laws keeps one table);
+    # the law takes its own.
+    values = {name: _read_rule(t, name, rule) for name, rule in _coordination_rules() if t.has(name)}
+    for f, rule in rules(gains_cls):
+        if rule.required and f.name not in values:
+            raise t.error(f.name, f"missing; add `{f.name} = {rule.required}`{rule.required_note}")
+    topology = t.string("topology", "all", choices=TOPOLOGIES)
     neighbours: dict[str, tuple[str, ...]] = {}
     nt = t.table("neighbours", required=topology == "explicit")
     if nt is not None:
@@ -182,12 +188,16 @@ def _read_coordination(t: Table | None, ids: tuple[str, ...], nominal: dict[str,
             neighbours[vid] = tuple(lst)
     t.finish()
     try:
-        gains = CoordinationGains(**kwargs)
+        gains = gains_cls(**{f.name: values[f.name] for f in fields(gains_cls) if f.name in values})
+        shared = {f.name: values[f.name] for f, _ in rules(CoordinationSettings) if f.name in values}
+        settings = CoordinationSettings(
+            **shared, topology=topology, neighbours=types.MappingProxyType(neighbours)
+        )
         make_topology(topology, ids, neighbours if topology == "explicit" else None)
         validate_no_reverse(gains, nominal)
     except CoordinationError as exc:
         raise MissionError(f"{t.source}: {exc}") from None
-    return CoordinationSpec(gains, topology, types.MappingProxyType(neighbours))
+    return CoordinationSpec(law, gains, settings)
 
 
 def _read_network(t: Table | None) -> NetworkSpec:
@@ -411,7 +421,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     coordination = _read_coordination(
         top.table("coordination"), ids, {v.id: v.nominal_speed_mps for v in vehicles}
     )
-    if coordination.gains.whole_path == "count":
+    if coordination.settings.whole_path == "count":
         counts = {len(p) for p in paths.values()}
         if len(counts) > 1:
             raise MissionError(

@@ -9,7 +9,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from groundstation.coordination import CoordinationGains, Coordinator, make_topology
+from groundstation.coordination import (
+    CoordinationSettings,
+    Coordinator,
+    LawGains,
+    make_coordination_law,
+    make_topology,
+)
+from groundstation.coordination.laws import NoneCoordGains
 from groundstation.guidance import Cole2018Gains, Guidance, IlosGains, LosGains, make_guidance
 from groundstation.mission.builders import lawnmower, multi_lawnmower, racetrack
 from groundstation.mission.path import Arc, Line, Path, Segment
@@ -129,13 +136,12 @@ class GuidanceSpec:
 
 @dataclass(frozen=True)
 class CoordinationSpec:
-    gains: CoordinationGains
-    topology: str = "all"
-    neighbours: Mapping[str, tuple[str, ...]] = field(default_factory=lambda: types.MappingProxyType({}))
+    """The ``[coordination]`` table: a law of ``groundstation.coordination.laws`` with its gains, and the
+    settings every law shares (no table: no coordination)."""
 
-    @property
-    def law(self) -> str:
-        return self.gains.law
+    law: str = "none"
+    gains: LawGains = field(default_factory=NoneCoordGains)
+    settings: CoordinationSettings = field(default_factory=CoordinationSettings)
 
 
 @dataclass(frozen=True)
@@ -200,7 +206,8 @@ class Mission:
 
     def neighbours(self) -> dict[str, tuple[str, ...]]:
         """N_i for every vehicle, from the mission's topology."""
-        topo = make_topology(self.coordination.topology, self.ids, self.coordination.neighbours or None)
+        s = self.coordination.settings
+        topo = make_topology(s.topology, self.ids, s.neighbours or None)
         return {v: topo(v) for v in self.ids}
 
     def make_guidance(self, vehicle_id: str) -> Guidance:
@@ -208,21 +215,24 @@ class Mission:
         spec = self.guidance_for(vehicle_id)
         return make_guidance(spec.law, spec.gains)
 
-    def make_coordinator(self, vehicle_id: str) -> Coordinator:
-        """A fresh coordinator for the vehicle: its nominal speed, its N_i and the progress tables."""
+    def make_coordinator(self, vehicle_id: str, max_speed_up_mps: float = math.inf) -> Coordinator:
+        """A fresh coordinator for the vehicle: its own law instance, its nominal speed, its N_i and the
+        progress tables; ``max_speed_up_mps`` bounds v_corr from above."""
         v = self.vehicle(vehicle_id)
+        c = self.coordination
         return Coordinator(
             vehicle_id,
-            self.coordination.gains,
+            make_coordination_law(c.law, c.gains),
             v.nominal_speed_mps,
             self.neighbours()[vehicle_id],
             self.progress_tables(),
+            max_speed_up_mps,
+            settings=c.settings,
         )
 
     def progress_tables(self, by: str | None = None) -> dict[str, tuple[float, ...]]:
         """Whole-path progress tables per vehicle (for ``Coordinator``); ``by`` defaults to the mission's
         ``whole_path`` setting ("count" when it is off)."""
-        mode = by or (
-            self.coordination.gains.whole_path if self.coordination.gains.whole_path != "off" else "count"
-        )
+        whole_path = self.coordination.settings.whole_path
+        mode = by or (whole_path if whole_path != "off" else "count")
         return {vid: p.progress_table(mode) for vid, p in self._paths.items()}

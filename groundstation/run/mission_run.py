@@ -28,7 +28,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from groundstation.coordination import Coordinator
 from groundstation.coordination.bus import BusConfig, CoordinationBus
 from groundstation.coordination.netmodel import LinkModel, parse_loss
 from groundstation.coordination.state import CoordState
@@ -113,20 +112,13 @@ class MissionRun:
         self._progress_shown = False
         paths = mission.paths()
         neighbours = mission.neighbours()
-        tables = mission.progress_tables()
-        gains = mission.coordination.gains
         ids = options.only or mission.ids
         self.vehicles: dict[str, _Vehicle] = {}
         for vid in ids:
             spec = mission.vehicle(vid)
             g = mission.guidance_for(vid)
-            coordinator = Coordinator(
-                vid,
-                gains,
-                spec.nominal_speed_mps,
-                neighbours[vid],
-                tables,
-                max_speed_up_mps=MAX_SPEED_MPS[spec.vehicle_class] - spec.nominal_speed_mps,
+            coordinator = mission.make_coordinator(
+                vid, max_speed_up_mps=MAX_SPEED_MPS[spec.vehicle_class] - spec.nominal_speed_mps
             )
             agent = VehicleAgent(
                 vid,

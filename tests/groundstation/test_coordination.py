@@ -8,11 +8,13 @@ import math
 import pytest
 
 from groundstation.coordination import (
+    COORDINATION_LAWS,
     CoordinationError,
-    CoordinationGains,
+    CoordinationSettings,
     Coordinator,
     NeighbourState,
     coordination_error,
+    make_coordination_law,
     make_topology,
     v_corr_cole2018,
     v_corr_tanh,
@@ -43,16 +45,22 @@ def _ns(vid, gamma, segment=0, rate=0.0, t=0.0):
     return NeighbourState(vid, segment, gamma, rate, t)
 
 
+def _law(name="cole2018", **gains):
+    return make_coordination_law(name, gains)
+
+
+def _gains(name="cole2018", **gains):
+    return COORDINATION_LAWS[name][0](**gains)
+
+
 def test_coordinator_laws_and_no_reverse_clamp():
-    c = Coordinator("a", CoordinationGains(law="cole2018", k_sync_mps=0.25, k_s=0.1), 0.25)
+    c = Coordinator("a", _law("cole2018", k_sync_mps=0.25, k_s=0.1), 0.25)
     v = c.update(0, 0.5, 10.0, [_ns("b", 0.45), _ns("c", 0.35)], 0.1)
     assert c.eps == pytest.approx(0.1)
     assert v == pytest.approx(-0.25 * math.asin(0.1 / 0.6) * 2 / math.pi)
     # eq. 75 with a huge K_I still cannot reverse the vehicle: v_corr >= -U_nominal.
-    g = CoordinationGains(
-        law="cole2018_modified", k_sync_mps=0.25, k_d=0.0, k_i=100.0, integral_limit_mps=10.0
-    )
-    c = Coordinator("a", g, 0.25)
+    law = _law("cole2018_modified", k_sync_mps=0.25, k_d=0.0, k_i=100.0, integral_limit_mps=10.0)
+    c = Coordinator("a", law, 0.25)
     for k in range(200):
         v = c.update(0, 0.9, k * 0.1, [_ns("b", 0.1, t=k * 0.1)], 0.1)
         assert v >= -0.25 - 1e-12
@@ -61,16 +69,16 @@ def test_coordinator_laws_and_no_reverse_clamp():
         CoordinationError,
         match=r"k_sync_mps = 0.5 m/s exceeds the nominal speed of vehicle 'a'.*set k_sync_mps <= 0.25",
     ):
-        Coordinator("a", CoordinationGains(k_sync_mps=0.5), 0.25)
-    validate_no_reverse(CoordinationGains(k_sync_mps=0.25), {"a": 0.25})  # the report's k_sync = U is allowed
+        Coordinator("a", _law(k_sync_mps=0.5), 0.25)
+    validate_no_reverse(_gains(k_sync_mps=0.25), {"a": 0.25})  # the report's k_sync = U is allowed
     with pytest.raises(CoordinationError, match="k_eps_mps"):
-        validate_no_reverse(CoordinationGains(law="tanh", k_eps_mps=1.0), {"a": 0.5})
+        validate_no_reverse(_gains("tanh", k_eps_mps=1.0), {"a": 0.5})
 
 
 def test_eq75_filtered_derivative_and_integral_clamp():
-    base = dict(law="cole2018_modified", k_sync_mps=0.0, k_i=0.0, k_d=1.0)
-    raw = Coordinator("a", CoordinationGains(**base, derivative_filter_s=0.0), 0.5)
-    filt = Coordinator("a", CoordinationGains(**base, derivative_filter_s=0.9), 0.5)
+    base = dict(k_sync_mps=0.0, k_i=0.0, k_d=1.0)
+    raw = Coordinator("a", _law("cole2018_modified", **base, derivative_filter_s=0.0), 0.5)
+    filt = Coordinator("a", _law("cole2018_modified", **base, derivative_filter_s=0.9), 0.5)
     for c in (raw, filt):
         c.update(0, 0.50, 0.0, [_ns("b", 0.50)], 0.1)  # primes the filter: no spike on the first sample
         assert c.v_corr_mps == 0.0
@@ -78,16 +86,17 @@ def test_eq75_filtered_derivative_and_integral_clamp():
     assert raw.update(0, 0.51, 0.1, [_ns("b", 0.50)], 0.1) == pytest.approx(-0.1)
     assert filt.update(0, 0.51, 0.1, [_ns("b", 0.50)], 0.1) == pytest.approx(-0.1 * 0.1 / (0.9 + 0.1))
     # Integral: K_I |int eps| is held at integral_limit_mps.
-    g = CoordinationGains(law="cole2018_modified", k_sync_mps=0.0, k_d=0.0, k_i=1.0, integral_limit_mps=0.05)
-    c = Coordinator("a", g, 0.5)
+    law = _law("cole2018_modified", k_sync_mps=0.0, k_d=0.0, k_i=1.0, integral_limit_mps=0.05)
+    c = Coordinator("a", law, 0.5)
     for k in range(1000):
         v = c.update(0, 0.6, k * 0.1, [_ns("b", 0.5)], 0.1)
     assert v == pytest.approx(-0.05)
 
 
 def test_tanh_with_neighbour_prediction_and_timeout():
-    g = CoordinationGains(law="tanh", k_eps_mps=0.5, neighbour_timeout_s=5.0)
-    c = Coordinator("a", g, 0.5)
+    c = Coordinator(
+        "a", _law("tanh", k_eps_mps=0.5), 0.5, settings=CoordinationSettings(neighbour_timeout_s=5.0)
+    )
     # Neighbour at gamma 0.40 two seconds ago moving at 0.01 /s: predicted 0.42.
     v = c.update(0, 0.50, 12.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1)
     assert c.eps == pytest.approx(0.08)
@@ -95,40 +104,43 @@ def test_tanh_with_neighbour_prediction_and_timeout():
     # Older than the timeout: ignored, no correction.
     assert c.update(0, 0.50, 20.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1) == 0.0
     # Prediction is off by default for the asin laws.
-    c2 = Coordinator("a", CoordinationGains(k_sync_mps=0.5), 0.5)
+    c2 = Coordinator("a", _law(k_sync_mps=0.5), 0.5)
     c2.update(0, 0.50, 12.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1)
     assert c2.eps == pytest.approx(0.10)
 
 
 def test_same_segment_rule_and_whole_path():
-    g = CoordinationGains(k_sync_mps=0.25)
-    c = Coordinator("a", g, 0.25)
+    c = Coordinator("a", _law(k_sync_mps=0.25), 0.25)
     # b has moved on to segment 1 (gamma 0.02): excluded, c on our segment counts.
     c.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1), _ns("c", 0.95)], 0.1)
     assert c.eps == pytest.approx(0.02)
     # Nobody on our segment: no correction (a trailing vehicle is not told to slow down by 0.97 - 0.02).
     assert c.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1) == 0.0 and not c.active
     # Without the rule, the wrong comparison the report describes happens.
-    loose = Coordinator("a", CoordinationGains(k_sync_mps=0.25, same_segment=False), 0.25)
+    loose = Coordinator("a", _law(k_sync_mps=0.25), 0.25, settings=CoordinationSettings(same_segment=False))
     loose.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1)
     assert loose.eps == pytest.approx(0.95)
     # One gamma over the whole path (by count): a at 0.97 of segment 0 is just behind b at 0.02 of segment 1.
     tables = {v: (0.0, 0.5, 1.0) for v in ("a", "b")}
     whole = Coordinator(
-        "a", CoordinationGains(k_sync_mps=0.25, whole_path="count"), 0.25, progress_tables=tables
+        "a",
+        _law(k_sync_mps=0.25),
+        0.25,
+        progress_tables=tables,
+        settings=CoordinationSettings(whole_path="count"),
     )
     whole.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1)
     assert whole.eps == pytest.approx(0.485 - 0.51)
     assert whole.v_corr_mps > 0.0  # behind: speed up
     with pytest.raises(CoordinationError, match="progress_tables"):
-        Coordinator("a", CoordinationGains(whole_path="length"), 0.25)
+        Coordinator("a", _law(), 0.25, settings=CoordinationSettings(whole_path="length"))
 
 
 def test_neighbour_set_and_include_self():
-    c = Coordinator("a", CoordinationGains(k_sync_mps=0.25), 0.25, neighbours=["b"])
+    c = Coordinator("a", _law(k_sync_mps=0.25), 0.25, neighbours=["b"])
     c.update(0, 0.5, 0.0, [_ns("a", 0.0), _ns("b", 0.4), _ns("c", 0.0)], 0.1)  # self and c are ignored
     assert c.eps == pytest.approx(0.1)
-    c_self = Coordinator("a", CoordinationGains(k_sync_mps=0.25, include_self=True), 0.25)
+    c_self = Coordinator("a", _law(k_sync_mps=0.25), 0.25, settings=CoordinationSettings(include_self=True))
     c_self.update(0, 0.5, 0.0, [_ns("b", 0.4)], 0.1)  # the report's code: mean over all, self included
     assert c_self.eps == pytest.approx(0.05)
 
@@ -154,12 +166,12 @@ def test_topologies():
         make_topology("star", ids)
 
 
-def _run_concentric(gains: CoordinationGains | None, t_end_s: float = 60.0):
+def _run_concentric(law: tuple[str, dict] | None, t_end_s: float = 60.0):
     """Fig. 24 kinematics: two vehicles on half circles of 20 and 16 m at U = 0.5 m/s; gamma' = (U + v)/L."""
     lengths = [Path([Arc.from_endpoints((0.0, 0.0), (d, 0.0), -1)]).length_m for d in (20.0, 16.0)]
     ids = ["q1", "q2"]
     gamma = [0.0, 0.0]
-    coords = [Coordinator(v, gains, 0.5) for v in ids] if gains else None
+    coords = [Coordinator(v, _law(law[0], **law[1]), 0.5) for v in ids] if law else None
     dt = 0.1
     worst_speed = math.inf
     eps_log = []
@@ -177,11 +189,9 @@ def _run_concentric(gains: CoordinationGains | None, t_end_s: float = 60.0):
 
 def test_closed_loop_concentric_arcs():
     free, _ = _run_concentric(None)
-    eq74, slowest74 = _run_concentric(CoordinationGains(law="cole2018", k_sync_mps=0.5, k_s=0.1))
+    eq74, slowest74 = _run_concentric(("cole2018", dict(k_sync_mps=0.5, k_s=0.1)))
     eq75, slowest75 = _run_concentric(
-        CoordinationGains(
-            law="cole2018_modified", k_sync_mps=0.5, k_s=0.1, k_d=5.0, k_i=1.0, integral_limit_mps=0.2
-        )
+        ("cole2018_modified", dict(k_sync_mps=0.5, k_s=0.1, k_d=5.0, k_i=1.0, integral_limit_mps=0.2))
     )
     t40 = 400  # index of t = 40 s
     # Uncoordinated, the vehicle on the shorter arc runs ahead: 40 s x 0.5 x (1/25.1 - 1/31.4) = 0.16.
@@ -197,10 +207,44 @@ def test_closed_loop_concentric_arcs():
 
 
 def test_tanh_eps_scale_puts_per_segment_errors_in_the_knee():
-    from groundstation.coordination import v_corr_tanh
-
     # ISR form: eps = 0.005 of a segment asks for almost nothing
     assert v_corr_tanh(0.005, 0.25) == pytest.approx(-0.25 * math.tanh(0.005))
     assert v_corr_tanh(0.005, 0.25, 0.01) == pytest.approx(-0.25 * math.tanh(0.5))
     with pytest.raises(CoordinationError, match="tanh_eps_scale"):
-        CoordinationGains(law="tanh", tanh_eps_scale=0.0)
+        _gains("tanh", tanh_eps_scale=0.0)
+
+
+def test_law_registry_and_checks():
+    """One gains dataclass per law, checked once when it is built; the shared settings apart."""
+    assert list(COORDINATION_LAWS) == ["none", "cole2018", "cole2018_modified", "tanh"]
+    for name, (gains_cls, law_cls) in COORDINATION_LAWS.items():
+        law = make_coordination_law(name)
+        assert type(law) is law_cls and law.name == name and type(law.gains) is gains_cls
+    with pytest.raises(
+        CoordinationError, match="unknown; use one of none, cole2018, cole2018_modified, tanh"
+    ):
+        make_coordination_law("asin")
+    with pytest.raises(CoordinationError, match="k_d: not a gain of law 'cole2018'"):
+        make_coordination_law("cole2018", {"k_d": 1.0})
+    with pytest.raises(CoordinationError, match="takes Cole2018CoordGains"):
+        make_coordination_law("cole2018", _gains("cole2018_modified"))
+    with pytest.raises(CoordinationError, match=r"coordination.k_i = -1.0: must be a finite number >= 0"):
+        _gains("cole2018_modified", k_i=-1.0)
+    with pytest.raises(CoordinationError, match="divides 0 by 0"):
+        _gains("cole2018_modified", k_s=0.0, denominator="eps")
+    with pytest.raises(CoordinationError, match="use 'gamma' \\(eq. 74\\) or 'eps'"):
+        _gains("cole2018", denominator="abs")
+    with pytest.raises(CoordinationError, match=r"neighbour_timeout_s = 0.0: must be > 0 \(inf = never\)"):
+        CoordinationSettings(neighbour_timeout_s=0.0)
+    with pytest.raises(CoordinationError, match="use 'off', 'count' or 'length'"):
+        CoordinationSettings(whole_path="all")
+    # Prediction: the law's default unless the settings say.
+    assert CoordinationSettings().predicts(make_coordination_law("tanh"))
+    assert not CoordinationSettings().predicts(make_coordination_law("cole2018"))
+    assert CoordinationSettings(predict_neighbours=True).predicts(make_coordination_law("cole2018"))
+
+
+def test_no_coordination_leaves_eps_alone():
+    c = Coordinator("a", make_coordination_law("none"), 0.5)
+    assert c.update(0, 0.9, 1.0, [_ns("b", 0.1)], 0.1) == 0.0
+    assert c.eps == 0.0 and not c.active
