@@ -25,15 +25,14 @@ from autopilot.firmware import make_firmware
 from autopilot.geodetic import Home
 from groundstation.coordination import Coordinator, make_coordination_law
 from groundstation.guidance import gains_from_mapping, make_guidance
-from groundstation.mission import DEFAULT_GUIDANCE, Mission, load_mission
+from groundstation.mission import Mission, load_mission
 from groundstation.mission.path import Arc
 from groundstation.outputs import metrics
+from groundstation.profiles import vehicle_profile
 from groundstation.run.agent import Observation, VehicleAgent
 from groundstation.vehicles.link import MASK_POSITION_YAW, MASK_VELOCITY_YAW
 from sitl.vehicle import make_vehicle
 
-MAX_SPEED_MPS = {"asv": 1.0, "quad": 3.0}  # as groundstation.run.mission_run
-TAKEOFF_TOLERANCE_M = 0.3
 PHYSICS_DT_S = 0.01
 
 
@@ -42,8 +41,9 @@ def _guidance(mission: Mission, vclass: str, law: str | None, overrides: dict[st
     if law is None or law == spec.law:
         gains = dataclasses.replace(spec.gains, **overrides) if overrides else spec.gains
         return make_guidance(spec.law, gains)
-    if law == "cole2018":  # the class's default gains, not the dataclass's report values
-        return make_guidance(law, dataclasses.replace(DEFAULT_GUIDANCE[vclass], **overrides))
+    profile = vehicle_profile(vclass)
+    if law == profile.guidance_law:  # the class's default gains, not the dataclass's report values
+        return make_guidance(law, dataclasses.replace(profile.guidance_gains, **overrides))
     return make_guidance(law, gains_from_mapping(law, overrides))
 
 
@@ -78,7 +78,7 @@ def run_vehicle(
                  yaw: float) -> None:
         fw.setpoint_local(mavlink.MAV_FRAME_LOCAL_NED, mask, pos, vel, yaw, 0.0)
 
-    # Bring-up as the runner does it: wait for the EKF, GUIDED, arm, take off (quads).
+    # Bring-up as the run does it: wait for the EKF, GUIDED, arm, take off (flying classes).
     for _ in range(int(60.0 / dt)):
         frame()
         if fw.ekf_ready:
@@ -86,11 +86,12 @@ def run_vehicle(
     fw.set_mode(fw.guided_mode)
     if fw.arm() != mavlink.MAV_RESULT_ACCEPTED:
         raise RuntimeError(f"{vehicle_id}: arm refused: {fw.prearm_failures()}")
-    if vclass == "quad":
-        alt = spec.altitude_m or 10.0
+    profile = vehicle_profile(vclass)
+    if profile.flight is not None:
+        alt = spec.altitude_m or profile.flight.default_altitude_m
         fw.command(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, alt))
         for _ in range(int(120.0 / dt)):
-            if abs(-nav.down_m - alt) <= TAKEOFF_TOLERANCE_M:
+            if abs(-nav.down_m - alt) <= profile.flight.takeoff_tolerance_m:
                 break
             frame()
     else:
@@ -100,11 +101,10 @@ def run_vehicle(
     c = mission.coordination
     coordinator = Coordinator(vehicle_id, make_coordination_law(c.law, c.gains), spec.nominal_speed_mps, (),
                               mission.progress_tables(),
-                              max_speed_up_mps=MAX_SPEED_MPS[vclass] - spec.nominal_speed_mps,
+                              max_speed_up_mps=profile.max_speed_mps - spec.nominal_speed_mps,
                               settings=c.settings)
-    agent = VehicleAgent(vehicle_id, vclass, path, _guidance(mission, vclass, law, overrides or {}),
-                         coordinator, spec.nominal_speed_mps, max_speed_mps=MAX_SPEED_MPS[vclass],
-                         altitude_m=spec.altitude_m)
+    agent = VehicleAgent(vehicle_id, profile, path, _guidance(mission, vclass, law, overrides or {}),
+                         coordinator, spec.nominal_speed_mps, altitude_m=spec.altitude_m)
     samples: list[metrics.Sample] = []
     rows = []
     n_frames = int(round((duration_s or mission.duration_s) / dt))

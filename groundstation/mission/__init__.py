@@ -2,15 +2,12 @@
 vehicles follow (path geometry and tracker, builders)."""
 
 from groundstation.mission.reader import (
-    DEFAULT_GUIDANCE,
     SCHEMA,
-    VEHICLE_CLASSES,
     load_mission,
     parse_mission,
     shipped_missions,
 )
 from groundstation.mission.schema import (
-    DEFAULT_MIN_TURN_DIAMETER_M,
     ArcSpec,
     ClockSpec,
     CoordinationSpec,
@@ -26,10 +23,7 @@ from groundstation.mission.schema import (
 )
 
 __all__ = [
-    "DEFAULT_GUIDANCE",
-    "DEFAULT_MIN_TURN_DIAMETER_M",
     "SCHEMA",
-    "VEHICLE_CLASSES",
     "ArcSpec",
     "ClockSpec",
     "CoordinationSpec",

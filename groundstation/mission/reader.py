@@ -24,10 +24,9 @@ from groundstation.coordination import (
     validate_no_reverse,
 )
 from groundstation.coordination.settings import Rule, rules
-from groundstation.guidance import GUIDANCE_LAWS, Cole2018Gains, GuidanceError
+from groundstation.guidance import GUIDANCE_LAWS, GuidanceError
 from groundstation.mission.path import Arc, Path, PathError
 from groundstation.mission.schema import (
-    DEFAULT_MIN_TURN_DIAMETER_M,
     ArcSpec,
     ClockSpec,
     CoordinationSpec,
@@ -40,21 +39,12 @@ from groundstation.mission.schema import (
     PathSpec,
     StartPose,
     VehicleSpec,
+    min_turn_diameters_m,
 )
 from groundstation.mission.table import REQUIRED, Table, toml_type
+from groundstation.profiles import VEHICLE_CLASSES, vehicle_profile
 
 SCHEMA = 1
-VEHICLE_CLASSES = ("asv", "quad")
-# Eq. 62-63 gains per class in SI radians (docs/path-following.md): the report's section 5.2 values (ASV
-# K_Pe 5, K_Ie 0.2; quadcopter 10, 1) were tuned for its code's degree form and saturate the asin at
-# |e| > U/K_Pe (2.5-5 cm) here. Linearised, e'' + K_Pe e' + K_Ie e = 0: K_Pe [1/s] sits below each inner
-# loop's bandwidth, and the curvature feed-forward time is the inner loop's lag on an arc.
-DEFAULT_GUIDANCE: Mapping[str, Cole2018Gains] = types.MappingProxyType(
-    {
-        "asv": Cole2018Gains(k_p_e=0.5, k_i_e=0.04, curvature_ff_time_s=2.7),
-        "quad": Cole2018Gains(k_p_e=2.0, k_i_e=1.0, curvature_ff_time_s=0.15),
-    }
-)
 CLOCK_MODES = ("realtime", "speedup", "lockstep")
 END_BEHAVIOURS = ("hold", "land")
 LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
@@ -120,9 +110,10 @@ def _read_path(t: Table, shared: bool) -> PathSpec:
 
 
 def _read_guidance(t: Table, vehicle_class: str) -> GuidanceSpec:
-    law = t.string("law", "cole2018", choices=tuple(GUIDANCE_LAWS))
+    profile = vehicle_profile(vehicle_class)
+    law = t.string("law", profile.guidance_law, choices=tuple(GUIDANCE_LAWS))
     gains_cls = GUIDANCE_LAWS[law][0]
-    base = DEFAULT_GUIDANCE[vehicle_class] if law == "cole2018" else gains_cls()
+    base = profile.guidance_gains if law == profile.guidance_law else gains_cls()
     values: dict[str, Any] = {}
     for f in fields(gains_cls):
         if not t.has(f.name):
@@ -234,6 +225,10 @@ def _read_network(t: Table | None) -> NetworkSpec:
     return spec
 
 
+def _indefinite(noun: str) -> str:
+    return f"{'an' if noun[:1].upper() in 'AEIOU' else 'a'} {noun}"
+
+
 def _check_arcs(path: Path, v: VehicleSpec, where: str, source: str, limits: Mapping[str, float]) -> None:
     d_min = limits[v.vehicle_class]
     for k, seg in enumerate(path.segments):
@@ -282,7 +277,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
         ct.finish(("speedup",) if mode != "speedup" else ())
         clock = ClockSpec(mode, speedup)
 
-    limits = dict(DEFAULT_MIN_TURN_DIAMETER_M)
+    limits = min_turn_diameters_m()
     lt = top.table("min_turn_diameter_m")
     if lt is not None:
         for cls in VEHICLE_CLASSES:
@@ -311,8 +306,9 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             )
         seen_ids[vid] = k
         vt.where = f"vehicles[{k}] ({vid})"
-        vclass = vt.string("class", choices=VEHICLE_CLASSES)
-        params = vt.string("params", "medusa" if vclass == "asv" else "quad-cole2018", example='"medusa"')
+        vclass = vt.string("class", choices=tuple(VEHICLE_CLASSES))
+        profile = vehicle_profile(vclass)
+        params = vt.string("params", profile.params, example='"medusa"')
         if not _NAME.match(params):
             raise vt.error(
                 "params", f"{params!r} is not a parameter set name; use letters, digits, '_' and '-'"
@@ -335,11 +331,13 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                 f"{instance} is already used by vehicle {seen_instances[instance]!r}; each needs its own",
             )
         seen_instances[instance] = vid
-        if vclass == "quad":
+        if profile.flies:
             altitude = vt.number("altitude_m", example="10.0", above=0.0)
         else:
             if vt.has("altitude_m"):
-                raise vt.error("altitude_m", "an ASV stays on the surface; remove altitude_m")
+                raise vt.error(
+                    "altitude_m", f"{_indefinite(profile.noun)} stays on the surface; remove altitude_m"
+                )
             altitude = None
         pt = vt.table("path")
         own_path = _read_path(pt, shared=False) if pt is not None else None
@@ -409,7 +407,8 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     ids = tuple(v.id for v in vehicles)
     gt = top.table("guidance")
     guidance: dict[str, GuidanceSpec] = {
-        c: GuidanceSpec("cole2018", DEFAULT_GUIDANCE[c]) for c in VEHICLE_CLASSES
+        c: GuidanceSpec(vehicle_profile(c).guidance_law, vehicle_profile(c).guidance_gains)
+        for c in VEHICLE_CLASSES
     }
     if gt is not None:
         for cls in VEHICLE_CLASSES:

@@ -20,9 +20,12 @@ from groundstation.coordination.laws import NoneCoordGains
 from groundstation.guidance import Cole2018Gains, Guidance, IlosGains, LosGains, make_guidance
 from groundstation.mission.builders import lawnmower, multi_lawnmower, racetrack
 from groundstation.mission.path import Arc, Line, Path, Segment
+from groundstation.profiles import VEHICLE_CLASSES, VehicleProfile, vehicle_profile
 
-# Report section 5.3: ASV d_arc,min = 10 m, quadcopter 3 m.
-DEFAULT_MIN_TURN_DIAMETER_M: Mapping[str, float] = types.MappingProxyType({"asv": 10.0, "quad": 3.0})
+
+def min_turn_diameters_m() -> dict[str, float]:
+    """Every class's minimum turn diameter [m], the default of a mission's [min_turn_diameter_m]."""
+    return {c: vehicle_profile(c).min_turn_diameter_m for c in VEHICLE_CLASSES}
 
 
 class MissionError(ValueError):
@@ -118,14 +121,18 @@ class PathSpec:
 @dataclass(frozen=True)
 class VehicleSpec:
     id: str
-    vehicle_class: str  # "asv" | "quad"
+    vehicle_class: str  # a class of groundstation.profiles
     params: str  # parameter set name (the SITL's params/<name>.toml)
     nominal_speed_mps: float
     start: StartPose
-    altitude_m: float | None  # quads only: height above home [m] (NED down = -altitude_m)
+    altitude_m: float | None  # flying classes only: height above home [m] (NED down = -altitude_m)
     connection: str  # "launch" or a mavutil connection string
     instance: int
     path: PathSpec
+
+    @property
+    def profile(self) -> VehicleProfile:
+        return vehicle_profile(self.vehicle_class)
 
 
 @dataclass(frozen=True)
@@ -184,7 +191,9 @@ class Mission:
     guidance_rate_hz: float = 10.0
     end_behaviour: str = "hold"
     allow_small_arcs: bool = False
-    min_turn_diameter_m: Mapping[str, float] = field(default_factory=lambda: DEFAULT_MIN_TURN_DIAMETER_M)
+    min_turn_diameter_m: Mapping[str, float] = field(
+        default_factory=lambda: types.MappingProxyType(min_turn_diameters_m())
+    )
     _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
 
     def paths(self) -> dict[str, Path]:

@@ -13,7 +13,7 @@ Entities (``<id>`` = vehicle id):
   (start of run .. cursor) draws them as the travelled trail;
 - ``/metrics/cross_track_m/<id>``, ``/metrics/gamma/<id>``, ``/metrics/eps/<id>``,
   ``/metrics/v_corr_mps/<id>``, ``/metrics/speed_mps/<id>/ref`` and ``.../measured``,
-  ``/metrics/altitude_m/<id>`` (quads only): Scalars at the full guidance rate;
+  ``/metrics/altitude_m/<id>`` (flying classes only): Scalars at the full guidance rate;
 - ``/events``: TextLog.
 
 Everything temporal is on the ``sim_time`` duration timeline (seconds); the wall-clock ``log_time`` is off.
@@ -52,16 +52,16 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from groundstation.outputs.report import VEHICLE_CLASSES, natural_key, vehicle_colours
+from groundstation.outputs.report import natural_key, vehicle_colours
+from groundstation.profiles import VEHICLE_CLASSES, nouns, vehicle_profile
 
 APPLICATION_ID = "coopsim"
 TIMELINE = "sim_time"
 VIEWER_MODES = ("spawn", "web")
 URL_SCHEMES = ("rerun+http://", "rerun+https://", "rerun://")
 
-# Marker sizes [m] (half sizes of the hull box, in the body forward-left-up frame): MEDUSA is ~1.0 m long,
-# the quadcopter ~0.5 m across. Heading arrows scale with the scene so they stay visible on 100 m paths.
-HULL_HALF_SIZES_M = {"asv": (0.52, 0.25, 0.12), "quad": (0.25, 0.25, 0.06)}
+# Hull markers are the profiles' (groundstation.profiles). Heading arrows scale with the scene so they
+# stay visible on 100 m paths.
 _MIN_ARROW_M = 2.0
 # Line radii in UI points (the SDK stores them negative): planned path thin, travelled trail bold.
 PATH_RADIUS_UI = float(rr.components.Radius.ui_points(0.75))
@@ -174,7 +174,7 @@ class RunRecorder:
         print_fn: Callable[[str], None] = print,
     ) -> None:
         if not vehicles:
-            raise ValueError("RunRecorder: vehicles is empty; pass {vehicle id: 'asv' | 'quad'}")
+            raise ValueError("RunRecorder: vehicles is empty; pass {vehicle id: vehicle class}")
         for vid, vclass in vehicles.items():
             if vclass not in VEHICLE_CLASSES:
                 raise ValueError(
@@ -203,6 +203,7 @@ class RunRecorder:
         self.rrd_path = self.out_dir / "run.rrd"
         self.mission = mission
         self.vehicles = dict(vehicles)
+        self._flying = {vid: vehicle_profile(vclass).flies for vid, vclass in self.vehicles.items()}
         self.pose_rate_hz = float(pose_rate_hz)
         self.flush_period_s = float(flush_period_s)
         # Sim-time batches keep file-only recordings deterministic; a live view also needs a wall-clock bound
@@ -338,8 +339,10 @@ class RunRecorder:
             plot("Correction speed v_corr [m/s]", "/metrics/v_corr_mps"),
             plot("Speed: reference vs measured [m/s]", "/metrics/speed_mps"),
         ]
-        if "quad" in self.vehicles.values():
-            series.append(plot("Quadcopter altitude [m]", "/metrics/altitude_m"))
+        flying = [vclass for vid, vclass in self.vehicles.items() if self._flying[vid]]
+        if flying:
+            title = nouns(flying)
+            series.append(plot(f"{title[:1].upper()}{title[1:]} altitude [m]", "/metrics/altitude_m"))
         return rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(
@@ -397,7 +400,9 @@ class RunRecorder:
             base = f"world/vehicles/{vid}"
             rec.log(
                 f"{base}/pose/hull",
-                rr.Boxes3D(half_sizes=[HULL_HALF_SIZES_M[vclass]], colors=[rgb], fill_mode="solid"),
+                rr.Boxes3D(
+                    half_sizes=[vehicle_profile(vclass).hull_half_sizes_m], colors=[rgb], fill_mode="solid"
+                ),
                 static=True,
             )
             rec.log(
@@ -436,7 +441,7 @@ class RunRecorder:
                 rr.SeriesLines(colors=[rgb], names=[f"{vid} measured"], widths=[1.5]),
                 static=True,
             )
-            if vclass == "quad":
+            if self._flying[vid]:
                 rec.log(
                     f"metrics/altitude_m/{vid}",
                     rr.SeriesLines(colors=[rgb], names=[vid], widths=[1.5]),
@@ -576,7 +581,7 @@ class RunRecorder:
                 (f"metrics/speed_mps/{vid}/measured", b.speed),
             ):
                 send(path, indexes=times, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=f64)))
-            if self.vehicles[vid] == "quad":
+            if self._flying[vid]:
                 altitude = np.asarray(b.altitude, dtype=f64)
                 send(f"metrics/altitude_m/{vid}", indexes=times, columns=rr.Scalars.columns(scalars=altitude))
             if b.pose_t:

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from groundstation.profiles import VEHICLE_CLASSES, nouns, vehicle_profile
+
 TIMESERIES_FIELDS: tuple[str, ...] = (
     "t_s",
     "vehicle",
@@ -45,7 +47,6 @@ TIMESERIES_FIELDS: tuple[str, ...] = (
     "heading_ref_rad",
 )
 EVENTS_FIELDS: tuple[str, ...] = ("t_s", "vehicle", "kind", "text")
-VEHICLE_CLASSES: tuple[str, ...] = ("asv", "quad")
 MAX_EVENTS_MD = 200  # report.md lists at most this many events; events.csv has them all
 
 # matplotlib's tab10, so colours match between the Rerun viewer and the PNG figures.
@@ -301,7 +302,7 @@ def write_report(run_dir: Path) -> list[Path]:
     ids = sorted(set(series) | set(paths), key=natural_key)
     colour = {vid: _hex(rgb) for vid, rgb in vehicle_colours(ids).items()}
     ts_ids = [vid for vid in ids if vid in series]
-    quads = [vid for vid in ts_ids if series[vid].vclass == "quad"]
+    flying = [vid for vid in ts_ids if vehicle_profile(series[vid].vclass).flies]
     width = {vid: _line_width(k, len(ts_ids)) for k, vid in enumerate(ts_ids)}
     figures: list[tuple[str, str, Any]] = []  # (file name, caption, figure)
 
@@ -333,10 +334,11 @@ def write_report(run_dir: Path) -> list[Path]:
     fig.tight_layout()
     figures.append(("trajectories_plan.png", "Trajectories in plan view (planned paths dashed)", fig))
 
-    if quads:
+    if flying:
+        kinds = nouns(series[vid].vclass for vid in flying)
         fig = plt.figure(figsize=(8, 7), dpi=110)
         ax3 = fig.add_subplot(projection="3d")
-        for vid in quads:
+        for vid in flying:
             s = series[vid]
             if vid in paths and paths[vid]:
                 ax3.plot(
@@ -363,7 +365,7 @@ def write_report(run_dir: Path) -> list[Path]:
         ax3.set_ylabel("North [m]", labelpad=12)
         ax3.set_zlabel("Altitude [m]")
         # Altitude from the surface up, so a level flight does not look like a wild climb at mm scale.
-        alts = [-d for vid in quads for d in series[vid]["down_m"] if not math.isnan(d)]
+        alts = [-d for vid in flying for d in series[vid]["down_m"] if not math.isnan(d)]
         if alts:
             ax3.set_zlim(min(0.0, min(alts)), max(1.0, max(alts)) * 1.15)
         # Box edges in proportion to the data (true shape), but none shorter than 40 % (horizontal) or 30 %
@@ -376,9 +378,10 @@ def write_report(run_dir: Path) -> list[Path]:
             (max(x_hi - x_lo, 0.4 * span), max(y_hi - y_lo, 0.4 * span), max(z_hi - z_lo, 0.3 * span)),
             zoom=0.95,
         )
-        ax3.set_title(f"{mission}: quadcopter trajectories in 3D")
+        ax3.set_title(f"{mission}: {kinds} trajectories in 3D")
         fig.legend(loc="lower right", bbox_to_anchor=(0.98, 0.04), fontsize=8, framealpha=0.85)
-        figures.append(("trajectories_3d.png", "Quadcopter trajectories in 3D (altitude up)", fig))
+        caption = f"{kinds[:1].upper()}{kinds[1:]} trajectories in 3D (altitude up)"
+        figures.append(("trajectories_3d.png", caption, fig))
 
     def time_plot(name: str, caption: str, column: str, ylabel: str, title: str, seg_lines: bool) -> None:
         fig, ax = plt.subplots(figsize=(10, 4.5), dpi=110)

@@ -14,21 +14,7 @@ from groundstation.angles import wrap_pi
 from groundstation.coordination import Coordinator, NeighbourState
 from groundstation.guidance import Guidance, VehicleKinematics
 from groundstation.mission.path import Path, PathTracker, TrackState
-
-# Report section 4.4.4: the quadcopter flies with a fixed yaw reference (45 deg; its code used 30 deg) and
-# reaches any direction of travel through eq. 59, so all the yaw must do is stay constant. The agent keeps
-# the yaw the quadcopter has when path following starts (None below): commanding 45 deg from another
-# take-off yaw (the SITL starts at the path's heading) is a yaw step at the start of the first segment, and
-# with the report's rotor inertia that step throws the velocity off by ~0.7 m/s and the vehicle ~1 m off
-# the path. To fly the report's 45 deg exactly, start the quadcopter at yaw_deg = 45 in the mission.
-QUAD_YAW_RAD: float | None = None
-# Altitude hold while path following: climb-rate command = gain x altitude error, limited.
-ALT_GAIN_1PS = 0.8
-ALT_RATE_LIMIT_MPS = 1.0
-# Rise of the speed reference [m/s^2]: the speed reference starts at the vehicle's speed and climbs at
-# most this fast. A step from hover to 0.5 m/s overshoots the quadcopter's velocity loop by ~35 %, and on
-# a 1 m arc that overshoot alone carries it 0.3 m outside; decreases (v_corr braking) are not limited.
-SPEED_RAMP_MPS2: dict[str, float] = {"asv": math.inf, "quad": 0.5}
+from groundstation.profiles import VehicleProfile
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,29 +53,32 @@ class VehicleAgent:
     def __init__(
         self,
         vehicle_id: str,
-        vclass: str,
+        profile: VehicleProfile,
         path: Path,
         guidance: Guidance,
         coordinator: Coordinator,
         nominal_speed_mps: float,
         *,
-        max_speed_mps: float,
         altitude_m: float | None = None,
     ) -> None:
         self.vehicle_id = vehicle_id
-        self.vclass = vclass
+        self.profile = profile
         self.path = path
         self.tracker = PathTracker(path)
         self.guidance = guidance
         self.coordinator = coordinator
         self.nominal_speed_mps = nominal_speed_mps
-        self.max_speed_mps = max_speed_mps
+        self.max_speed_mps = profile.max_speed_mps
         self.down_ref_m = -(altitude_m or 0.0)
         self.track: TrackState | None = None
         self.obs: Observation | None = None
         self._prev: tuple[float, int, float] | None = None  # (t, segment, gamma) for gamma_rate
         self.gamma_rate = 0.0
-        self._quad_yaw_rad = QUAD_YAW_RAD
+        # The profile's per-frame numbers, read once (command() runs every frame for every vehicle).
+        self._ramp_mps2 = profile.speed_ramp_mps2
+        self._flight = profile.flight
+        self._latches_yaw = profile.latches_yaw
+        self._latched_yaw_rad: float | None = None  # the yaw held for the whole mission (latches_yaw)
         self._speed_cmd_mps: float | None = None  # the ramped speed reference of the last period
 
     @property
@@ -104,8 +93,8 @@ class VehicleAgent:
                 self.gamma_rate = (track.gamma - g0) / (obs.t_s - t0)
         self._prev = (obs.t_s, track.segment_index, track.gamma)
         self.track, self.obs = track, obs
-        if self._quad_yaw_rad is None:
-            self._quad_yaw_rad = obs.yaw_rad  # latched once: the yaw held for the whole mission
+        if self._latched_yaw_rad is None:
+            self._latched_yaw_rad = obs.yaw_rad  # latched once, at the first observation
         return track
 
     def command(self, neighbour_states: Iterable[NeighbourState], dt_s: float) -> Command:
@@ -128,7 +117,7 @@ class VehicleAgent:
             )
         speed_ref = min(max(self.nominal_speed_mps + v_corr, 0.0), self.max_speed_mps)
         prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
-        speed_ref = min(speed_ref, prev + SPEED_RAMP_MPS2.get(self.vclass, math.inf) * dt_s)
+        speed_ref = min(speed_ref, prev + self._ramp_mps2 * dt_s)
         self._speed_cmd_mps = speed_ref
         course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
         kin = VehicleKinematics(obs.north_m, obs.east_m, obs.yaw_rad, obs.speed_mps, course)
@@ -138,12 +127,14 @@ class VehicleAgent:
         vn = speed_ref * math.cos(heading)
         ve = speed_ref * math.sin(heading)
         vd = 0.0
-        if self.vclass == "quad":
+        flight = self._flight
+        if flight is not None:  # altitude hold: climb rate = gain x altitude error, limited
             err = self.down_ref_m - obs.down_m
-            vd = max(-ALT_RATE_LIMIT_MPS, min(ALT_RATE_LIMIT_MPS, ALT_GAIN_1PS * err))
+            limit = flight.altitude_rate_limit_mps
+            vd = max(-limit, min(limit, flight.altitude_gain_1ps * err))
         return Command(vn, ve, vd, self._yaw(heading), heading, speed_ref, v_corr, eps, hold=False)
 
     def _yaw(self, heading_rad: float) -> float:
-        if self.vclass == "quad" and self._quad_yaw_rad is not None:
-            return self._quad_yaw_rad
+        if self._latches_yaw and self._latched_yaw_rad is not None:
+            return self._latched_yaw_rad
         return wrap_pi(heading_rad)

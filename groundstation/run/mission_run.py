@@ -36,13 +36,11 @@ from groundstation.mission import Mission, MissionError, VehicleSpec, load_missi
 from groundstation.mission.path import Arc
 from groundstation.outputs import metrics
 from groundstation.outputs.report import EVENTS_FIELDS, TIMESERIES_FIELDS
+from groundstation.profiles import nouns
 from groundstation.run.agent import Command, Observation, VehicleAgent
 from groundstation.vehicles.fleet import Fleet, LaunchError, SitlSpec, free_tcp_port, home_of
 from groundstation.vehicles.link import LinkError, VehicleLink, ground_station_streams
 
-# Top speeds the guidance may ask for (the ASV's thrusters top out near 1 m/s in the report, section 4.1.3).
-MAX_SPEED_MPS = {"asv": 1.0, "quad": 3.0}
-TAKEOFF_TOLERANCE_M = 0.3
 TELEMETRY_TIMEOUT_S = 5.0  # wall seconds without the frame's telemetry before a vehicle counts as lost
 BUS_WAIT_S = 5.0
 BRING_UP_WAIT_S = 60.0
@@ -117,17 +115,17 @@ class MissionRun:
         for vid in ids:
             spec = mission.vehicle(vid)
             g = mission.guidance_for(vid)
+            profile = spec.profile
             coordinator = mission.make_coordinator(
-                vid, max_speed_up_mps=MAX_SPEED_MPS[spec.vehicle_class] - spec.nominal_speed_mps
+                vid, max_speed_up_mps=profile.max_speed_mps - spec.nominal_speed_mps
             )
             agent = VehicleAgent(
                 vid,
-                spec.vehicle_class,
+                profile,
                 paths[vid],
                 make_guidance(g.law, g.gains),
                 coordinator,
                 spec.nominal_speed_mps,
-                max_speed_mps=MAX_SPEED_MPS[spec.vehicle_class],
                 altitude_m=spec.altitude_m,
             )
             self.vehicles[vid] = _Vehicle(spec, agent)
@@ -283,28 +281,30 @@ class MissionRun:
             self._frame({vid: v.mav.send_tick for vid, v in self.vehicles.items()})
         if pending:
             raise RunError(f"vehicles {sorted(pending)} did not arm within 60 s of sim time: {last}")
-        quads = [v for v in self.vehicles.values() if v.spec.vehicle_class == "quad"]
-        for v in quads:
-            v.mav.takeoff(v.spec.altitude_m or 10.0)
-            self.event(v.id, "takeoff", f"taking off to {v.spec.altitude_m or 10.0:.1f} m")
+        flying = [(v, v.spec.profile.flight) for v in self.vehicles.values() if v.spec.profile.flies]
+        for v, flight in flying:
+            altitude_m = v.spec.altitude_m or flight.default_altitude_m
+            v.mav.takeoff(altitude_m)
+            self.event(v.id, "takeoff", f"taking off to {altitude_m:.1f} m")
         for _ in range(int(120.0 / self.dt_s)):
             climbing = [
                 v
-                for v in quads
-                if abs(-v.mav.telemetry.down_m - (v.spec.altitude_m or 10.0)) > TAKEOFF_TOLERANCE_M
+                for v, flight in flying
+                if abs(-v.mav.telemetry.down_m - (v.spec.altitude_m or flight.default_altitude_m))
+                > flight.takeoff_tolerance_m
             ]
             if not climbing:
                 break
             senders = {}
             for vid, v in self.vehicles.items():
+                # Surface vehicles are held where they are while the others climb.
                 senders[vid] = (
-                    v.mav.send_tick
-                    if v.spec.vehicle_class == "quad"
-                    else (lambda v=v: self._hold_setpoint(v))
+                    v.mav.send_tick if v.spec.profile.flies else (lambda v=v: self._hold_setpoint(v))
                 )
             self._frame(senders)
         else:
-            raise RunError("quadcopters did not reach their altitude within 120 s of sim time")
+            kinds = nouns((v.spec.vehicle_class for v, _ in flying), plural=True)
+            raise RunError(f"{kinds} did not reach their altitude within 120 s of sim time")
         self._t0_ms = {vid: v.mav.telemetry.time_boot_ms for vid, v in self.vehicles.items()}
 
     # ----------------------------------------------------------------- mission loop
@@ -415,12 +415,12 @@ class MissionRun:
         return vehicle_id not in self._remote_lost and vehicle_id in self.bus.alive()
 
     def finish(self) -> None:
-        """Hold every live vehicle at the end (quads land when the mission says so)."""
+        """Hold every live vehicle at the end (flying ones land when the mission says so)."""
         for v in self.vehicles.values():
             if not v.live:
                 continue
             try:
-                if v.spec.vehicle_class == "quad" and self.mission.end_behaviour == "land":
+                if v.spec.profile.flies and self.mission.end_behaviour == "land":
                     v.mav.command(21)  # type: ignore[union-attr]  # MAV_CMD_NAV_LAND
                     self.event(v.id, "land", "landing")
             except LinkError as exc:

@@ -37,7 +37,7 @@ def home_of(lat_deg: float, lon_deg: float, north_m: float, east_m: float) -> tu
 @dataclass
 class SitlSpec:
     vehicle_id: str
-    vclass: str  # "asv" | "quad"
+    vclass: str  # vehicle class, the SITL's --vehicle
     params: str | None
     instance: int
     home: tuple[float, float, float, float]  # lat_deg, lon_deg, alt_m, heading_deg

@@ -1,5 +1,5 @@
 """Path-following acceptance through the full stack: SITL processes + ground-station runner in lockstep,
-the shipped default guidance gains (groundstation.mission.DEFAULT_GUIDANCE, docs/path-following.md).
+the shipped default guidance gains (the classes' profiles in groundstation.profiles, docs/path-following.md).
 
 Report figures (RMS / max cross-track on the arc, 0.5 m/s): Table 10 quadcopter on a 3 m half circle
 0.0460 / 0.116 m; Table 9 ASV on a 16 m half circle 0.1037 / 0.156 m. Budget: < 60 s for the module.
@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.mission import DEFAULT_GUIDANCE, load_mission, parse_mission
+from groundstation.mission import load_mission, parse_mission
+from groundstation.profiles import vehicle_profile
 from groundstation.run.mission_run import MissionRun, RunOptions
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
@@ -22,13 +23,13 @@ def _arc_mission(name: str, vclass: str, diameter_m: float, duration_s: float) -
     vehicle = {
         "id": f"{vclass}1",
         "class": vclass,
-        "params": "quad-cole2018" if vclass == "quad" else "medusa",
+        "params": vehicle_profile(vclass).params,
         "nominal_speed_mps": 0.5,
         # The report's "CW" arc from (0, 0) to (d, 0) (report X = north), as in missions/table9/table10.
         "path": {"segments": [{"type": "arc", "start": [0.0, 0.0], "end": [diameter_m, 0.0],
                                "direction": "ccw"}]},
     }
-    if vclass == "quad":
+    if vehicle_profile(vclass).flies:
         vehicle["altitude_m"] = 10.0
     return {
         "schema": 1,
@@ -80,4 +81,5 @@ def test_table_missions_fly_the_default_gains() -> None:
     for name, vclass in (("table9_asv_arcs", "asv"), ("asv_lawnmower", "asv"),
                          ("table10_quad_arcs", "quad"), ("quad_lawnmower", "quad")):
         spec = load_mission(MISSIONS / f"{name}.toml").guidance[vclass]
-        assert spec.law == "cole2018" and spec.gains == DEFAULT_GUIDANCE[vclass], name
+        profile = vehicle_profile(vclass)
+        assert spec.law == profile.guidance_law and spec.gains == profile.guidance_gains, name

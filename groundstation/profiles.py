@@ -1,0 +1,158 @@
+"""Vehicle profiles: what the ground station knows about a vehicle class, declared once per class.
+
+A mission's ``class = "..."`` picks a profile; everything in the ground station that differs between
+classes is read from it, and nothing else compares class names:
+
+- the mission reader: the default parameter set, the minimum turn diameter (report section 5.3), the
+  default guidance law and gains, whether ``altitude_m`` is required (flying) or refused (surface);
+- the run: the top speed guidance may ask for, take-off at bring-up (flying) or a position hold while
+  the others take off (surface), landing at the end when the mission asks for it;
+- the agent: the speed-reference ramp, altitude hold and the latched yaw;
+- the outputs: the hull marker in the recording, the altitude panel and the 3D figure (flying).
+
+The class name is also the SITL's ``--vehicle`` and the key of the other layers' own profiles (the
+simulation's and the firmware's); the ground station reaches a vehicle only through MAVLink, so this is
+the only place it knows what a class is. A new class: ``register_profile(VehicleProfile(...))`` before
+its missions are read (tests/groundstation/test_toy_vehicle_class.py registers one in-process).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from groundstation.guidance import GUIDANCE_LAWS, Cole2018Gains
+
+
+@dataclass(frozen=True)
+class Flight:
+    """How a class that flies is brought up, held and finished.
+
+    Bring-up: armed, then MAV_CMD_NAV_TAKEOFF to the vehicle's ``altitude_m``; path following starts once
+    every flying vehicle is within ``takeoff_tolerance_m`` of its altitude. While following, the climb-rate
+    command is ``altitude_gain_1ps`` x the altitude error, limited to ``altitude_rate_limit_mps``. At the
+    end it lands when the mission's ``end_behaviour`` is "land".
+    """
+
+    takeoff_tolerance_m: float = 0.3
+    default_altitude_m: float = 10.0  # take-off height of a vehicle built without altitude_m
+    altitude_gain_1ps: float = 0.8
+    altitude_rate_limit_mps: float = 1.0
+
+
+@dataclass(frozen=True)
+class VehicleProfile:
+    name: str  # the mission's class and the SITL's --vehicle
+    noun: str  # what messages and figure titles call one ("ASV", "quadcopter")
+    noun_plural: str
+    max_speed_mps: float  # top speed the guidance may ask for
+    min_turn_diameter_m: float  # smallest arc diameter a mission may give (unless allow_small_arcs)
+    guidance_law: str  # a name in groundstation.guidance.GUIDANCE_LAWS
+    guidance_gains: Any  # that law's gains dataclass
+    params: str  # default parameter set (the SITL's params/<name>.toml)
+    flight: Flight | None  # None: a surface vehicle (no altitude; holds position while others take off)
+    # True: the vehicle keeps the yaw it has when path following starts and steers by the direction of
+    # its velocity setpoint (eq. 59); False: the heading reference is its yaw reference.
+    latches_yaw: bool
+    speed_ramp_mps2: float  # how fast the speed reference may rise (inf: no limit)
+    hull_half_sizes_m: tuple[float, float, float]  # recording marker (forward, left, up)
+
+    def __post_init__(self) -> None:
+        if self.guidance_law not in GUIDANCE_LAWS:
+            raise ValueError(
+                f"profile {self.name!r}: guidance_law {self.guidance_law!r} is not one of "
+                f"{', '.join(GUIDANCE_LAWS)}"
+            )
+        gains_cls = GUIDANCE_LAWS[self.guidance_law][0]
+        if type(self.guidance_gains) is not gains_cls:
+            raise ValueError(
+                f"profile {self.name!r}: guidance_gains must be {gains_cls.__name__} for law "
+                f"{self.guidance_law!r}, got {type(self.guidance_gains).__name__}"
+            )
+        for name in ("max_speed_mps", "min_turn_diameter_m", "speed_ramp_mps2"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"profile {self.name!r}: {name} = {getattr(self, name)!r} must be > 0")
+
+    @property
+    def flies(self) -> bool:
+        return self.flight is not None
+
+
+_PROFILES: dict[str, VehicleProfile] = {}
+# The registered class names, in registration order (a live view: a class registered later is in it).
+VEHICLE_CLASSES = _PROFILES.keys()
+
+
+def register_profile(profile: VehicleProfile) -> VehicleProfile:
+    """Add a class; its name must be new."""
+    if profile.name in _PROFILES:
+        raise ValueError(f"vehicle class {profile.name!r} is already registered")
+    _PROFILES[profile.name] = profile
+    return profile
+
+
+def vehicle_profile(vehicle_class: str) -> VehicleProfile:
+    try:
+        return _PROFILES[vehicle_class]
+    except KeyError:
+        raise ValueError(
+            f"vehicle class {vehicle_class!r} is unknown; use one of {', '.join(VEHICLE_CLASSES)}"
+        ) from None
+
+
+def nouns(vehicle_classes: Any, *, plural: bool = False) -> str:
+    """The classes' nouns, first appearance first, joined for a title ("quadcopter", "ASV / quadcopter")."""
+    seen = dict.fromkeys(vehicle_classes)
+    attr = "noun_plural" if plural else "noun"
+    return " / ".join(getattr(_PROFILES[c], attr) for c in seen)
+
+
+# Eq. 62-63 gains per class in SI radians (docs/path-following.md): the report's section 5.2 values (ASV
+# K_Pe 5, K_Ie 0.2; quadcopter 10, 1) were tuned for its code's degree form and saturate the asin at
+# |e| > U/K_Pe (2.5-5 cm) here. Linearised, e'' + K_Pe e' + K_Ie e = 0: K_Pe [1/s] sits below each inner
+# loop's bandwidth, and the curvature feed-forward time is the inner loop's lag on an arc.
+
+ASV = register_profile(
+    VehicleProfile(
+        name="asv",
+        noun="ASV",
+        noun_plural="ASVs",
+        # The thrusters top out near 1 m/s (the report, section 4.1.3).
+        max_speed_mps=1.0,
+        min_turn_diameter_m=10.0,  # report section 5.3: d_arc,min = 10 m
+        guidance_law="cole2018",
+        guidance_gains=Cole2018Gains(k_p_e=0.5, k_i_e=0.04, curvature_ff_time_s=2.7),
+        params="medusa",
+        flight=None,
+        latches_yaw=False,
+        speed_ramp_mps2=math.inf,
+        hull_half_sizes_m=(0.52, 0.25, 0.12),  # MEDUSA is ~1.0 m long
+    )
+)
+
+QUAD = register_profile(
+    VehicleProfile(
+        name="quad",
+        noun="quadcopter",
+        noun_plural="quadcopters",
+        max_speed_mps=3.0,
+        min_turn_diameter_m=3.0,  # report section 5.3
+        guidance_law="cole2018",
+        guidance_gains=Cole2018Gains(k_p_e=2.0, k_i_e=1.0, curvature_ff_time_s=0.15),
+        params="quad-cole2018",
+        flight=Flight(),
+        # Report section 4.4.4: the quadcopter flies with a fixed yaw reference (45 deg; its code used
+        # 30 deg) and reaches any direction of travel through eq. 59, so all the yaw must do is stay
+        # constant. It keeps the yaw it has when path following starts: commanding 45 deg from another
+        # take-off yaw (the SITL starts at the path's heading) is a yaw step at the start of the first
+        # segment, and with the report's rotor inertia that step throws the velocity off by ~0.7 m/s and
+        # the vehicle ~1 m off the path. To fly the report's 45 deg, start it at yaw_deg = 45.
+        latches_yaw=True,
+        # The speed reference starts at the vehicle's speed and climbs at most this fast: a step from
+        # hover to 0.5 m/s overshoots the velocity loop by ~35 %, and on a 1 m arc that overshoot alone
+        # carries it 0.3 m outside; decreases (v_corr braking) are not limited.
+        speed_ramp_mps2=0.5,
+        hull_half_sizes_m=(0.25, 0.25, 0.06),  # ~0.5 m across
+    )
+)
