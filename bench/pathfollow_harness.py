@@ -29,7 +29,7 @@ from groundstation.mission import Mission, load_mission
 from groundstation.mission.path import Arc
 from groundstation.outputs import metrics
 from groundstation.profiles import vehicle_profile
-from groundstation.run.agent import Observation, VehicleAgent
+from groundstation.run.agent import HoldCommand, Observation, VehicleAgent
 from groundstation.vehicles.link import MASK_POSITION_YAW, MASK_VELOCITY_YAW
 from sitl.vehicle import make_vehicle
 
@@ -120,8 +120,8 @@ def run_vehicle(
         rows.append((t, obs.north_m, obs.east_m, track.cross_track_error_m, kind))
         if k == n_frames:
             break
-        if cmd.hold:
-            hold_at = (cmd.vn_mps - n0, cmd.ve_mps - e0, cmd.vd_mps)  # a hold command carries the end point
+        if isinstance(cmd, HoldCommand):
+            hold_at = (cmd.north_m - n0, cmd.east_m - e0, cmd.down_m)
             setpoint(MASK_POSITION_YAW, hold_at, (0.0, 0.0, 0.0), cmd.yaw_rad)
         else:
             setpoint(MASK_VELOCITY_YAW, (0.0, 0.0, 0.0), (cmd.vn_mps, cmd.ve_mps, cmd.vd_mps), cmd.yaw_rad)

@@ -19,13 +19,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from groundstation.outputs.contract import TIMESERIES_FIELDS
+from groundstation.profiles import vehicle_profile
+
 DURATION_S = 600.0
 RATE_HZ = 10.0
 VEHICLES = {"asv1": "asv", "asv2": "asv", "quad1": "quad", "quad2": "quad"}
-FIELDS = (
-    "t_s,vehicle,vclass,north_m,east_m,down_m,yaw_rad,roll_rad,pitch_rad,segment,gamma,cross_track_m,eps,"
-    "v_corr_mps,speed_ref_mps,speed_mps,heading_ref_rad"
-).split(",")
+FIELDS = list(TIMESERIES_FIELDS)
 
 
 def _row(t: float, k: int, vid: str, vclass: str) -> dict[str, object]:
@@ -39,10 +39,10 @@ def _row(t: float, k: int, vid: str, vclass: str) -> dict[str, object]:
         "vclass": vclass,
         "north_m": north,
         "east_m": 10.0 * lane + 2.0 * k + 0.1 * math.sin(t),
-        "down_m": -10.0 if vclass == "quad" else 0.0,
+        "down_m": -10.0 if vehicle_profile(vclass).flies else 0.0,
         "yaw_rad": 0.0 if lane % 2 == 0 else math.pi,
         "roll_rad": 0.01 * math.sin(t),
-        "pitch_rad": -0.03 if vclass == "quad" else 0.0,
+        "pitch_rad": -0.03 if vehicle_profile(vclass).flies else 0.0,
         "segment": lane,
         "gamma": along / 100.0,
         "cross_track_m": 0.1 * math.sin(t),

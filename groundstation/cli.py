@@ -1,10 +1,19 @@
-"""`groundstation` command line: run a mission, run one agent, render a report, sweep a grid."""
+"""`groundstation` command line: run a mission, run one agent, render a report, sweep a grid.
+
+Each command imports what it needs when it runs (a report does not load Zenoh or pymavlink).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from groundstation.mission import Mission
+    from groundstation.outputs.contract import Summary
+    from groundstation.run.options import RunOptions
 
 
 def _clock_args(p: argparse.ArgumentParser) -> None:
@@ -86,16 +95,136 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def print_summary(summary: Summary, out_dir: Path) -> None:
+    cols = [
+        ("vehicle", "{}"),
+        ("class", "{}"),
+        ("rms e line", "{:.3f}"),
+        ("max e line", "{:.3f}"),
+        ("rms e arc", "{:.3f}"),
+        ("max e arc", "{:.3f}"),
+        ("segments", "{}"),
+        ("max|v_corr|", "{:.4f}"),
+        ("sent", "{}"),
+        ("dropped", "{}"),
+        ("lost at", "{}"),
+    ]
+    print(
+        f"\nMission {summary['mission']} ({summary['clock']}, seed {summary['seed']}, "
+        f"coordination {summary['coordination_law']})"
+    )
+    print("  " + "  ".join(f"{name:>11}" for name, _ in cols))
+    for vid, m in summary["vehicles"].items():
+        values = [
+            vid,
+            m["class"],
+            m["rms_cross_track_line_m"],
+            m["max_cross_track_line_m"],
+            m["rms_cross_track_arc_m"],
+            m["max_cross_track_arc_m"],
+            m["completed_segments"],
+            m["max_abs_v_corr_mps"],
+            m["messages_sent"],
+            m["messages_dropped"],
+            "-" if m["lost_at_s"] is None else f"{m['lost_at_s']:.1f} s",
+        ]
+        cells = []
+        for (_name, fmt), value in zip(cols, values, strict=True):
+            try:
+                cells.append(f"{fmt.format(value):>11}")
+            except (TypeError, ValueError):
+                cells.append(f"{value!s:>11}")
+        print("  " + "  ".join(cells))
+    spreads = summary["completion_spread_s"]
+    if spreads:
+        print("  segment completion spread [s]: " + ", ".join(f"{s:.2f}" for s in spreads))
+        print(f"  max arc completion spread: {summary['max_arc_completion_spread_s']:.3f} s")
+    if summary["lost"]:
+        for vid, t in summary["lost"].items():
+            print(f"  LOST: {vid} at t = {t:.1f} s")
+    print(f"\nResults in {out_dir}/ (summary.json, timeseries.csv, events.csv, run.rrd)")
+    print(f"Open the recording with:  rerun {out_dir}/run.rrd")
+
+
+def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions:
+    from groundstation.run.options import RunError, RunOptions
+
+    clock = mission.clock.mode
+    speedup = mission.clock.speedup
+    if getattr(args, "lockstep", False):
+        clock = "lockstep"
+    elif getattr(args, "speedup", None):
+        clock, speedup = "speedup", args.speedup
+    elif getattr(args, "realtime", False):
+        clock, speedup = "realtime", 1.0
+    kills = {}
+    for item in getattr(args, "kill", []) or []:
+        vid, _, at = item.partition("@")
+        try:
+            kills[vid] = float(at)
+        except ValueError:
+            raise RunError(f"--kill {item!r}: use ID@SECONDS, e.g. --kill quad2@120") from None
+    port_base = getattr(args, "port_base", "5760")
+    return RunOptions(
+        clock=clock,
+        speedup=speedup,
+        seed=args.seed,
+        out_dir=args.out,
+        attach=getattr(args, "attach", False),
+        viewer=getattr(args, "viewer", None),
+        port_base=None if port_base == "auto" else int(port_base),
+        kills=kills,
+        quiet=args.quiet,
+        duration_s=args.duration,
+        record=not getattr(args, "no_record", False),
+    )
+
+
+def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
+    """Load, run and summarise; every expected failure is one line naming the cause, exit code 2."""
+    from groundstation.mission import MissionError, load_mission
+    from groundstation.run.mission_run import MissionRun
+    from groundstation.run.options import RunError
+    from groundstation.vehicles.fleet import LaunchError
+    from groundstation.vehicles.link import LinkError
+
+    try:
+        mission = load_mission(args.mission)
+        opts = _options_from_args(args, mission)
+        for vid in opts.kills:
+            mission.vehicle(vid)
+        if agent is not None:
+            mission.vehicle(agent)
+            opts.only = (agent,)
+            if args.connect:
+                opts.connect = {agent: args.connect}
+            opts.bus_listen = tuple(args.bus_listen or ())
+            opts.bus_connect = tuple(args.bus_connect or ())
+            opts.out_dir = args.out or Path("runs") / f"{mission.name}-{agent}"
+        run = MissionRun(mission, opts)
+        summary = run.run()
+    except (MissionError, RunError, LinkError, LaunchError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print_summary(summary, run.out_dir)
+    return 0
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    return _run_and_report(args)
+
+
+def agent_from_args(args: argparse.Namespace) -> int:
+    """One agent alone: its own vehicle link and bus session; the others run in other processes."""
+    return _run_and_report(args, agent=args.vehicle)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "run":
-            from groundstation.run.mission_run import run_from_args
-
             return run_from_args(args)
         if args.command == "agent":
-            from groundstation.run.mission_run import agent_from_args
-
             return agent_from_args(args)
         if args.command == "report":
             from groundstation.outputs.report import main as report_main

@@ -52,7 +52,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from groundstation.outputs.report import natural_key, vehicle_colours
+from groundstation.outputs.colours import natural_key, vehicle_colours
+from groundstation.outputs.contract import RECORDING_RRD
 from groundstation.profiles import VEHICLE_CLASSES, nouns, vehicle_profile
 
 APPLICATION_ID = "coopsim"
@@ -200,7 +201,7 @@ class RunRecorder:
 
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        self.rrd_path = self.out_dir / "run.rrd"
+        self.rrd_path = self.out_dir / RECORDING_RRD
         self.mission = mission
         self.vehicles = dict(vehicles)
         self._flying = {vid: vehicle_profile(vclass).flies for vid, vclass in self.vehicles.items()}

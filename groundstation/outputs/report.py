@@ -1,15 +1,9 @@
-"""Report figures and results table of one run, read back from its output directory.
-
-The run-output contract (written by the run loop, read here and by the recorder):
-
-- ``timeseries.csv``: header :data:`TIMESERIES_FIELDS`, one row per vehicle per guidance period;
-- ``summary.json``: ``{"mission": str, "vehicles": {id: {metric: value}}, ...}``;
-- ``events.csv``: ``t_s,vehicle,kind,text``;
-- ``paths.json``: ``{id: [[north_m, east_m, down_m], ...]}``, the planned path polyline per vehicle.
+"""Report figures and results table of one run, read back from its output directory (the files of
+:mod:`groundstation.outputs.contract`).
 
 Figures follow the report's conventions for plan views: north up, east to the right, equal aspect;
-planned paths dashed, one colour per vehicle (:func:`vehicle_colours`, shared with the Rerun recorder).
-matplotlib is imported only inside :func:`write_report` so that the recorder can import the contract cheaply.
+planned paths dashed, one colour per vehicle (:mod:`groundstation.outputs.colours`, shared with the Rerun
+recorder). matplotlib is imported only inside :func:`write_report`, so reading a run back stays cheap.
 """
 
 from __future__ import annotations
@@ -18,63 +12,26 @@ import argparse
 import csv
 import json
 import math
-import re
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from groundstation.outputs.colours import natural_key, vehicle_colours
+from groundstation.outputs.contract import (
+    EVENTS_CSV,
+    EVENTS_FIELDS,
+    PATHS_JSON,
+    SUMMARY_JSON,
+    TIMESERIES_CSV,
+    TIMESERIES_FIELDS,
+)
 from groundstation.profiles import VEHICLE_CLASSES, nouns, vehicle_profile
 
-TIMESERIES_FIELDS: tuple[str, ...] = (
-    "t_s",
-    "vehicle",
-    "vclass",
-    "north_m",
-    "east_m",
-    "down_m",
-    "yaw_rad",
-    "roll_rad",
-    "pitch_rad",
-    "segment",
-    "gamma",
-    "cross_track_m",
-    "eps",
-    "v_corr_mps",
-    "speed_ref_mps",
-    "speed_mps",
-    "heading_ref_rad",
-)
-EVENTS_FIELDS: tuple[str, ...] = ("t_s", "vehicle", "kind", "text")
 MAX_EVENTS_MD = 200  # report.md lists at most this many events; events.csv has them all
 
-# matplotlib's tab10, so colours match between the Rerun viewer and the PNG figures.
-PALETTE_RGB: tuple[tuple[int, int, int], ...] = (
-    (31, 119, 180),
-    (255, 127, 14),
-    (44, 160, 44),
-    (214, 39, 40),
-    (148, 103, 189),
-    (140, 86, 75),
-    (227, 119, 194),
-    (127, 127, 127),
-    (188, 189, 34),
-    (23, 190, 207),
-)
-
 _NUMERIC_FIELDS = tuple(f for f in TIMESERIES_FIELDS if f not in ("vehicle", "vclass"))
-
-
-def natural_key(vehicle_id: str) -> list[Any]:
-    """Sort key that orders ``asv2`` before ``asv10``."""
-    return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", vehicle_id)]
-
-
-def vehicle_colours(vehicle_ids: Sequence[str]) -> dict[str, tuple[int, int, int]]:
-    """One stable RGB colour per vehicle: palette index by natural sort order of the ids."""
-    ordered = sorted(set(vehicle_ids), key=natural_key)
-    return {vid: PALETTE_RGB[k % len(PALETTE_RGB)] for k, vid in enumerate(ordered)}
 
 
 def parse_float(text: str, where: str) -> float:
@@ -294,10 +251,10 @@ def write_report(run_dir: Path) -> list[Path]:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"{run_dir}: not a directory; pass the run output directory (DIR of the run)")
-    series = read_timeseries(run_dir / "timeseries.csv")
-    paths = read_paths(run_dir / "paths.json")
-    summary = read_summary(run_dir / "summary.json")
-    events = read_events(run_dir / "events.csv")
+    series = read_timeseries(run_dir / TIMESERIES_CSV)
+    paths = read_paths(run_dir / PATHS_JSON)
+    summary = read_summary(run_dir / SUMMARY_JSON)
+    events = read_events(run_dir / EVENTS_CSV)
     mission = str(summary.get("mission", run_dir.name))
     ids = sorted(set(series) | set(paths), key=natural_key)
     colour = {vid: _hex(rgb) for vid, rgb in vehicle_colours(ids).items()}
@@ -489,7 +446,7 @@ def write_report(run_dir: Path) -> list[Path]:
         md += ["| t [s] | vehicle | kind | text |", "|---:|---|---|---|"]
         md += [f"| {t:.2f} | {v or '–'} | {k} | {format_value(x)} |" for t, v, k, x in events[:MAX_EVENTS_MD]]
         if len(events) > MAX_EVENTS_MD:
-            md += ["", f"... and {len(events) - MAX_EVENTS_MD} more in events.csv."]
+            md += ["", f"... and {len(events) - MAX_EVENTS_MD} more in {EVENTS_CSV}."]
     else:
         md.append("No events.")
     report = run_dir / "report.md"

@@ -1,7 +1,9 @@
-"""One vehicle's agent: path tracker + guidance + coordinator -> a velocity setpoint.
+"""One vehicle's agent: path tracker + guidance + coordinator -> a setpoint (a velocity, or a position
+hold once past the end of the path).
 
-Pure (no I/O): the runner feeds it telemetry and neighbour states and sends what it returns, so
-the same agent runs inside the ground station or alone on a companion computer.
+Pure (no I/O): the run loop feeds it telemetry and neighbour states and sends what it returns, so the
+same agent runs inside the ground station or alone on a companion computer. What differs between
+vehicle classes comes from the class's profile (groundstation.profiles).
 """
 
 from __future__ import annotations
@@ -36,17 +38,32 @@ class Observation:
 
 @dataclass(frozen=True, slots=True)
 class Command:
-    """The setpoint for one guidance period and the quantities behind it (logged)."""
+    """What the agent decided for one guidance period: the setpoint (a subclass) with its yaw, and the
+    quantities behind it (logged)."""
 
-    vn_mps: float
-    ve_mps: float
-    vd_mps: float
     yaw_rad: float
     heading_ref_rad: float
     speed_ref_mps: float
     v_corr_mps: float
     eps: float
-    hold: bool  # past the end of the path: hold at the end point instead
+
+
+@dataclass(frozen=True, slots=True)
+class VelocityCommand(Command):
+    """Following the path: the speed reference along the heading reference, as NED velocity (eq. 59)."""
+
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class HoldCommand(Command):
+    """Past the end of the path: hold at its end point (mission-frame NED position)."""
+
+    north_m: float
+    east_m: float
+    down_m: float
 
 
 class VehicleAgent:
@@ -104,16 +121,15 @@ class VehicleAgent:
         eps = self.coordinator.eps
         if track.finished:
             end_n, end_e = self.path.end
-            return Command(
-                end_n,
-                end_e,
-                self.down_ref_m,
-                self._yaw(track.path_heading_rad),
-                track.path_heading_rad,
-                0.0,
-                v_corr,
-                eps,
-                hold=True,
+            return HoldCommand(
+                yaw_rad=self._yaw(track.path_heading_rad),
+                heading_ref_rad=track.path_heading_rad,
+                speed_ref_mps=0.0,
+                v_corr_mps=v_corr,
+                eps=eps,
+                north_m=end_n,
+                east_m=end_e,
+                down_m=self.down_ref_m,
             )
         speed_ref = min(max(self.nominal_speed_mps + v_corr, 0.0), self.max_speed_mps)
         prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
@@ -132,7 +148,16 @@ class VehicleAgent:
             err = self.down_ref_m - obs.down_m
             limit = flight.altitude_rate_limit_mps
             vd = max(-limit, min(limit, flight.altitude_gain_1ps * err))
-        return Command(vn, ve, vd, self._yaw(heading), heading, speed_ref, v_corr, eps, hold=False)
+        return VelocityCommand(
+            yaw_rad=self._yaw(heading),
+            heading_ref_rad=heading,
+            speed_ref_mps=speed_ref,
+            v_corr_mps=v_corr,
+            eps=eps,
+            vn_mps=vn,
+            ve_mps=ve,
+            vd_mps=vd,
+        )
 
     def _yaw(self, heading_rad: float) -> float:
         if self._latches_yaw and self._latched_yaw_rad is not None:

@@ -3,7 +3,7 @@
 Two vehicles follow a 50 m line due north (segment 0, 0-30 s) and then a half circle turning east (segment 1,
 30-60 s), sampled at 10 Hz: ``asv1`` on the water (arc radius 25 m) and ``quad1`` 5 m to the east at 10 m
 altitude (arc radius 20 m). The actual track is the planned one plus a decaying lateral error.
-Loaded by file path from the tests (pytest runs with --import-mode=importlib).
+Imported by the tests as ``from tests.groundstation import synthetic_run``.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ import json
 import math
 from pathlib import Path
 
-FIELDS = (
-    "t_s,vehicle,vclass,north_m,east_m,down_m,yaw_rad,roll_rad,pitch_rad,segment,gamma,cross_track_m,eps,"
-    "v_corr_mps,speed_ref_mps,speed_mps,heading_ref_rad"
-).split(",")
+from groundstation.outputs.contract import TIMESERIES_FIELDS
+from groundstation.profiles import vehicle_profile
+
+FIELDS = list(TIMESERIES_FIELDS)
 VEHICLES = {"asv1": "asv", "quad1": "quad"}
 RATE_HZ = 10.0
 DURATION_S = 60.0
@@ -53,10 +53,11 @@ def rows() -> list[dict[str, object]]:
     for k in range(n):
         t = k / RATE_HZ
         for vid, vclass in VEHICLES.items():
+            flies = vehicle_profile(vclass).flies
             segment = 0 if t < SEGMENT_S else 1
             gamma = (t - segment * SEGMENT_S) / SEGMENT_S
             north, east, down, heading = planned_point(vid, segment, gamma)
-            xte = 1.5 * math.exp(-t / 12.0) * math.sin(0.7 * t) + (0.3 if vclass == "asv" else 0.05)
+            xte = 1.5 * math.exp(-t / 12.0) * math.sin(0.7 * t) + (0.05 if flies else 0.3)
             # lateral offset to the right of the path direction
             north_a = north - xte * math.sin(heading)
             east_a = east + xte * math.cos(heading)
@@ -69,10 +70,10 @@ def rows() -> list[dict[str, object]]:
                     "vclass": vclass,
                     "north_m": north_a,
                     "east_m": east_a,
-                    "down_m": down + (0.2 * math.sin(0.5 * t) if vclass == "quad" else 0.0),
+                    "down_m": down + (0.2 * math.sin(0.5 * t) if flies else 0.0),
                     "yaw_rad": heading + 0.05 * math.sin(0.7 * t),
                     "roll_rad": 0.02 * math.sin(0.3 * t),
-                    "pitch_rad": -0.04 if vclass == "quad" else 0.0,
+                    "pitch_rad": -0.04 if flies else 0.0,
                     "segment": segment,
                     "gamma": gamma,
                     "cross_track_m": xte,

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from groundstation.outputs.report import PALETTE_RGB, main, read_timeseries, write_report
+from groundstation.outputs.colours import PALETTE_RGB
+from groundstation.outputs.report import main, read_timeseries, write_report
 from tests.groundstation import synthetic_run
 
 FIGURES = (

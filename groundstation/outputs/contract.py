@@ -1,0 +1,76 @@
+"""The run-output contract: what a run leaves in its output directory. The writers (the results writer,
+the recorder, the SITL launcher) and the readers (the report, the sweep, tests) all import it from here.
+
+- ``timeseries.csv``: header :data:`TIMESERIES_FIELDS`, one row per vehicle per guidance period, in
+  frame order; floats with 6 decimals (``t_s`` rounded to the microsecond first), ``segment`` an
+  integer, ``vclass`` the vehicle class;
+- ``events.csv``: header :data:`EVENTS_FIELDS`; ``t_s`` with 3 decimals, ``vehicle`` empty for a
+  run-wide event;
+- ``summary.json``: a :class:`Summary`, keys sorted; a figure with nothing to measure (no arc to
+  spread over, a vehicle never on a line) is NaN, which Python's json writes as ``NaN``;
+- ``paths.json``: ``{id: [[north_m, east_m, down_m], ...]}``, the planned path polyline per vehicle;
+- ``runinfo.json``: ``{"wall_time_s": ..., "sim_time_s": ...}``;
+- ``run.rrd``: the Rerun recording (:mod:`groundstation.outputs.recorder`);
+- ``logs/sitl-<id>.log``: each launched SITL's output.
+"""
+
+from __future__ import annotations
+
+from typing import Any, TypedDict
+
+TIMESERIES_CSV = "timeseries.csv"
+EVENTS_CSV = "events.csv"
+SUMMARY_JSON = "summary.json"
+PATHS_JSON = "paths.json"
+RUNINFO_JSON = "runinfo.json"
+RECORDING_RRD = "run.rrd"
+LOGS_DIR = "logs"
+
+TIMESERIES_FIELDS: tuple[str, ...] = (
+    "t_s",
+    "vehicle",
+    "vclass",
+    "north_m",
+    "east_m",
+    "down_m",
+    "yaw_rad",
+    "roll_rad",
+    "pitch_rad",
+    "segment",
+    "gamma",
+    "cross_track_m",
+    "eps",
+    "v_corr_mps",
+    "speed_ref_mps",
+    "speed_mps",
+    "heading_ref_rad",
+)
+EVENTS_FIELDS: tuple[str, ...] = ("t_s", "vehicle", "kind", "text")
+
+SUMMARY_SCHEMA = 1
+
+
+class LinkSummary(TypedDict):
+    sent: int
+    delivered: int
+    dropped: int
+
+
+class Summary(TypedDict):
+    """summary.json. ``vehicles``: per vehicle id, the fields of
+    :class:`groundstation.outputs.metrics.VehicleMetrics` and ``class``; ``links``: per directed link
+    ``"sender->receiver"`` of the coordination bus. Readers rely on ``mission`` and ``vehicles``."""
+
+    schema: int  # SUMMARY_SCHEMA
+    mission: str
+    seed: int
+    clock: str  # "lockstep" | "speedup" | "realtime"
+    duration_s: float
+    coordination_law: str
+    loss: dict[str, Any]  # the mission's [network.loss] table
+    vehicles: dict[str, dict[str, Any]]
+    completion_spread_s: list[float]  # per segment: last minus first vehicle to complete it
+    max_arc_completion_spread_s: float | None
+    max_line_completion_spread_s: float | None
+    lost: dict[str, float]  # vehicle id -> sim time it was lost at
+    links: dict[str, LinkSummary]

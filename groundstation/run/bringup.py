@@ -1,0 +1,159 @@
+"""Bring-up: from a mission's vehicles to vehicles ready to follow their paths.
+
+1. connect: launch a SITL for every ``connection = "launch"`` vehicle (unless attaching), open the
+   MAVLink links, wait for a heartbeat, and ask for the ground station's streams only;
+2. GUIDED and armed, retried once a second of sim time while the vehicles' position estimate and
+   pre-arm checks are not ready (as ArduPilot's are not at boot);
+3. take-off of the flying classes to their altitude, the surface vehicles held where they are
+   meanwhile (groundstation.profiles).
+
+Frames run all along (in lockstep nothing moves otherwise), from the same :class:`FrameClock` as the
+mission loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from groundstation.mission import Mission
+from groundstation.profiles import nouns
+from groundstation.run.frames import FrameClock, RunVehicle
+from groundstation.run.options import RunError, RunOptions
+from groundstation.vehicles.fleet import Fleet, SitlSpec, free_tcp_port, home_of
+from groundstation.vehicles.link import LinkError, VehicleLink, ground_station_streams
+
+ARM_WITHIN_S = 60.0  # sim time
+TAKEOFF_WITHIN_S = 120.0  # sim time
+
+
+class BringUp:
+    """``event(vehicle, kind, text)`` reports what happens (the run's event log)."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        options: RunOptions,
+        vehicles: dict[str, RunVehicle],
+        fleet: Fleet,
+        clock: FrameClock,
+        event: Callable[[str | None, str, str], None],
+    ) -> None:
+        self.mission = mission
+        self.opt = options
+        self.vehicles = vehicles
+        self.fleet = fleet
+        self.clock = clock
+        self.event = event
+
+    def run(self) -> None:
+        self.clock.start()
+        self.connect()
+        self.arm()
+        self.take_off()
+
+    # ----------------------------------------------------------------- connect
+    def _sitl_clock_args(self) -> list[str]:
+        if self.opt.clock == "lockstep":
+            return ["--lockstep", "--frame-ms", str(self.clock.frame_ms)]
+        if self.opt.clock == "speedup":
+            return ["--speedup", f"{self.opt.speedup:g}"]
+        return []
+
+    def _connection_for(self, v: RunVehicle) -> str:
+        if v.id in self.opt.connect:
+            return self.opt.connect[v.id]
+        if not self.opt.attach and v.spec.connection == "launch":
+            h = self.mission.home
+            lat, lon = home_of(h.lat_deg, h.lon_deg, v.spec.start.north_m, v.spec.start.east_m)
+            port = (
+                free_tcp_port() if self.opt.port_base is None else self.opt.port_base + 10 * v.spec.instance
+            )
+            spec = SitlSpec(
+                v.id,
+                v.spec.vehicle_class,
+                v.spec.params,
+                v.spec.instance,
+                (lat, lon, h.alt_m, v.spec.start.yaw_deg),
+                port,
+                self._sitl_clock_args(),
+            )
+            conn = self.fleet.launch(spec)
+            self.event(v.id, "launch", f"SITL started (pid {self.fleet.pid(v.id)}) on {conn}")
+            return conn
+        if v.spec.connection == "launch":
+            raise RunError(
+                f"vehicle {v.id!r}: --attach needs a connection string in the mission "
+                '(connection = "tcp:HOST:PORT"), or pass --connect'
+            )
+        return v.spec.connection
+
+    def connect(self) -> None:
+        for v in self.vehicles.values():
+            conn = self._connection_for(v)
+            v.link = VehicleLink(conn)
+        for v in self.vehicles.values():
+            v.mav.wait_heartbeat(20.0)
+            # Only the streams the loop reads (position, attitude, landed state): less to encode,
+            # send and parse every frame; the numbers are unchanged.
+            v.mav.use_streams(ground_station_streams(self.clock.dt_s))
+            self.event(v.id, "connect", f"connected (sysid {v.mav.target_system})")
+
+    # ----------------------------------------------------------------- arm
+    def arm(self) -> None:
+        dt_s = self.clock.dt_s
+        pending = set(self.vehicles)
+        last = ""
+        for frame in range(int(ARM_WITHIN_S / dt_s)):
+            if frame % int(1.0 / dt_s) == 1:
+                for vid in sorted(pending):
+                    link = self.vehicles[vid].mav
+                    try:
+                        if link.mode_name() != "GUIDED":
+                            link.set_mode("GUIDED")
+                            self.event(vid, "mode", "GUIDED")
+                        link.arm()
+                        pending.discard(vid)
+                        self.event(vid, "arm", "armed")
+                    except LinkError as exc:
+                        last = str(exc)
+            if not pending:
+                break
+            self.clock.frame({vid: v.mav.send_tick for vid, v in self.vehicles.items()})
+        if pending:
+            raise RunError(
+                f"vehicles {sorted(pending)} did not arm within {ARM_WITHIN_S:.0f} s of sim time: {last}"
+            )
+
+    # ----------------------------------------------------------------- take-off
+    def take_off(self) -> None:
+        flying = [(v, v.spec.profile.flight) for v in self.vehicles.values()]
+        flying = [(v, flight) for v, flight in flying if flight is not None]
+        for v, flight in flying:
+            altitude_m = v.spec.altitude_m or flight.default_altitude_m
+            v.mav.takeoff(altitude_m)
+            self.event(v.id, "takeoff", f"taking off to {altitude_m:.1f} m")
+        # Flying vehicles climb on their own (a tick only advances their clock); the others are held.
+        senders = {
+            vid: v.mav.send_tick if v.spec.profile.flies else (lambda v=v: self._hold_setpoint(v))
+            for vid, v in self.vehicles.items()
+        }
+        for _ in range(int(TAKEOFF_WITHIN_S / self.clock.dt_s)):
+            climbing = [
+                v
+                for v, flight in flying
+                if abs(-v.mav.telemetry.down_m - (v.spec.altitude_m or flight.default_altitude_m))
+                > flight.takeoff_tolerance_m
+            ]
+            if not climbing:
+                break
+            self.clock.frame(senders)
+        else:
+            kinds = nouns((v.spec.vehicle_class for v, _ in flying), plural=True)
+            raise RunError(
+                f"{kinds} did not reach their altitude within {TAKEOFF_WITHIN_S:.0f} s of sim time"
+            )
+
+    @staticmethod
+    def _hold_setpoint(v: RunVehicle) -> None:
+        tel = v.mav.telemetry
+        v.mav.send_position_yaw(tel.north_m, tel.east_m, tel.down_m, tel.yaw_rad)

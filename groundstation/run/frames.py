@@ -1,0 +1,120 @@
+"""The frame clock: one guidance period ("frame") at a time, every live vehicle gets its setpoint, then
+the clock waits for the frame to end.
+
+Lockstep: a SITL advances one frame per setpoint, so the end of the frame is the vehicle's
+LOCAL_POSITION_NED stamped one frame after the telemetry the setpoint was computed from; a vehicle
+that sends none within TELEMETRY_TIMEOUT_S of wall time is lost. Real-time and speed-up: the frame ends
+on the wall clock (1 / rate of a frame), and a launched SITL whose process has exited is lost.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from groundstation.mission import VehicleSpec
+from groundstation.outputs import metrics
+from groundstation.run.agent import VehicleAgent
+from groundstation.vehicles.fleet import Fleet
+from groundstation.vehicles.link import LinkError, VehicleLink
+
+TELEMETRY_TIMEOUT_S = 5.0  # wall seconds without the frame's telemetry before a vehicle counts as lost
+
+
+@dataclass
+class RunVehicle:
+    """One vehicle of the run: its mission entry, its agent, its link and what the run learnt of it."""
+
+    spec: VehicleSpec
+    agent: VehicleAgent
+    link: VehicleLink | None = None
+    samples: list[metrics.Sample] = field(default_factory=list)
+    lost_at_s: float | None = None
+    sent_at_ms: int = -1  # time_boot_ms of the frame the last setpoint was sent in
+    # Mission-frame NED position of the vehicle's local origin (its own home, where it starts).
+    origin_north_m: float = field(init=False)
+    origin_east_m: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.origin_north_m = self.spec.start.north_m
+        self.origin_east_m = self.spec.start.east_m
+
+    @property
+    def id(self) -> str:
+        return self.spec.id
+
+    @property
+    def mav(self) -> VehicleLink:
+        """The vehicle's link (set by bring-up before anything uses it)."""
+        assert self.link is not None, "not connected yet"
+        return self.link
+
+    @property
+    def live(self) -> bool:
+        return self.lost_at_s is None and self.link is not None
+
+
+class FrameClock:
+    """Runs frames over ``vehicles``; ``lose(vehicle, why)`` is called when a vehicle stops answering."""
+
+    def __init__(
+        self,
+        vehicles: dict[str, RunVehicle],
+        *,
+        dt_s: float,
+        frame_ms: int,
+        clock: str,
+        speedup: float,
+        fleet: Fleet,
+        attach: bool,
+        lose: Callable[[RunVehicle, str], None],
+    ) -> None:
+        self.vehicles = vehicles
+        self.dt_s = dt_s
+        self.frame_ms = frame_ms
+        self.lockstep = clock == "lockstep"
+        self.rate = speedup if clock == "speedup" else 1.0
+        self.fleet = fleet
+        self.attach = attach
+        self.lose = lose
+        self.wall0_s = time.monotonic()
+        self.frames = 0
+
+    def start(self) -> None:
+        """Frame 0 starts now (pacing counts from here)."""
+        self.wall0_s = time.monotonic()
+        self.frames = 0
+
+    def frame(self, senders: dict[str, Callable[[], None]]) -> None:
+        """Send each vehicle its setpoint for this frame, then wait for (lockstep) or pace to the next."""
+        for vid, send in senders.items():
+            v = self.vehicles[vid]
+            if not v.live:
+                continue
+            v.sent_at_ms = v.mav.telemetry.time_boot_ms
+            send()
+        if self.lockstep:
+            for vid in senders:
+                v = self.vehicles[vid]
+                if not v.live:
+                    continue
+                try:
+                    v.mav.wait_position_after(v.sent_at_ms + self.frame_ms, TELEMETRY_TIMEOUT_S)
+                except LinkError as exc:
+                    self.lose(v, str(exc))
+        else:
+            target = self.wall0_s + (self.frames + 1) * self.dt_s / self.rate
+            delay = target - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            for v in self.vehicles.values():
+                if v.live:
+                    try:
+                        v.mav.pump()
+                    except LinkError as exc:
+                        self.lose(v, str(exc))
+                        continue
+                    if not self.attach and v.spec.connection == "launch" and not self.fleet.alive(v.id):
+                        self.lose(v, "SITL process exited")
+        self.frames += 1
