@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -22,6 +21,7 @@ from pathlib import Path
 
 from groundstation.coordination.bus import BusConfig, CoordinationBus
 from groundstation.coordination.state import CoordState
+from groundstation.vehicles.fleet import free_port
 
 MISSION = "bench-latency"
 REPO = Path(__file__).resolve().parent.parent
@@ -87,9 +87,7 @@ def main() -> int:
 
     warmup = 100
     total = warmup + args.rounds + args.paced_rounds
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     print(f"coordination-state latency, 2 processes over {endpoint}, {os.cpu_count()} cores")
     with CoordinationBus(BusConfig(MISSION, listen=(endpoint,))) as bus:
         ping = bus.agent("ping")

@@ -5,7 +5,7 @@
 One probe with N vehicles: N ``python -m sitl`` processes in real time (speed-up 1; ASVs and quads
 alternating, default 10 ms physics step, default stream rates on their TCP link), each with ``--stats``;
 plus one ground-station-like client process holding a MAVLink link to every vehicle (GUIDED, armed,
-quads taken off to 5 m, then a 10 Hz velocity + yaw setpoint to each) and one Zenoh agent per vehicle
+flying classes taken off to 5 m, then a 10 Hz velocity + yaw setpoint to each) and one Zenoh agent per vehicle
 publishing a 10 Hz coordination state. After ``--seconds`` of flight every SITL is stopped by PID
 (SIGTERM) and writes its timing statistics.
 
@@ -32,15 +32,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from groundstation.profiles import vehicle_profile
+from groundstation.vehicles.fleet import free_port
+
 REPO = Path(__file__).resolve().parent.parent
 LATE_LIMIT = 0.01
 MISSION = "bench-realtime"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _kinds(n: int) -> list[str]:
@@ -67,7 +64,7 @@ def _client(ports: list[int], kinds: list[str], seconds: float, out: Path, minim
                 if links[i].mode_name() != "GUIDED":
                     links[i].set_mode("GUIDED")
                 links[i].arm()
-                if kinds[i] == "quad":
+                if vehicle_profile(kinds[i]).flies:
                     links[i].takeoff(5.0)
                 pending.discard(i)
             except Exception:  # noqa: BLE001 - not ready yet: retry
@@ -99,7 +96,7 @@ def _client(ports: list[int], kinds: list[str], seconds: float, out: Path, minim
             for i, link in enumerate(links):
                 link.pump()
                 heading = 0.5 * i + 0.02 * k
-                speed = 0.3 if kinds[i] == "asv" else 1.0
+                speed = 1.0 if vehicle_profile(kinds[i]).flies else 0.3
                 link.send_velocity_yaw(speed * math.cos(heading), speed * math.sin(heading), 0.0, heading)
                 agents[i].publish(CoordState(ids[i], 0, 0.001 * k, 0.01, k * period, k))
             for agent in agents:
@@ -132,7 +129,7 @@ def probe(n: int, seconds: float, minimal: bool, work: Path) -> dict:
     load0 = os.getloadavg()[0]
     try:
         for i, kind in enumerate(kinds):
-            port = _free_port()
+            port = free_port()
             ports.append(port)
             argv = [sys.executable, "-m", "sitl", "--vehicle", kind, "--instance", str(i % 250),
                     "--sysid", str(i + 1), "--tcp-port", str(port), "--no-udp",

@@ -29,11 +29,11 @@ TABLE10 = {4.0: (0.0963, 0.0378), 3.0: (0.1164, 0.0460), 2.0: (0.1674, 0.0551), 
 WHY = {
     "table9": "ours is lower: the path follower runs the report's eq. 62-63 with gains retuned for radians "
     "(K_Pe 0.5, K_Ie 0.04 as bandwidths) and curvature feed-forward (docs/path-following.md), where the "
-    "report's degree-tuned gains and its code's arc cross-track sign bug off Y = 0 (seed-code.md 5) "
-    "left the ASV swinging about the arc",
+    "report's degree-tuned gains and its code's arc cross-track sign bug off Y = 0 "
+    "(docs/reference/report-code.md §5) left the ASV swinging about the arc",
     "table10": "ours is lower: quad guidance gains retuned for radians (K_Pe 2, K_Ie 1) with curvature "
     "feed-forward and a speed ramp; the report's gains saturate |psi_c| <= 1 at 2.5 cm and its "
-    "figure includes the end-of-path position hold (seed-code.md 7)",
+    "figure includes the end-of-path position hold (docs/reference/report-code.md §7)",
     "fig18": "ours is lower: same retuned guidance; the report's 4.5 mm is read off Fig. 18",
     "coop": "our cooperative missions run eq. 75 as the report's code did (|eps| + 0.01, average over all "
     "vehicles, docs/coordination.md); the largest correction comes at the start, when all vehicles "

@@ -92,6 +92,11 @@ def register_profile(profile: VehicleProfile) -> VehicleProfile:
     return profile
 
 
+def unregister_profile(vehicle_class: str) -> None:
+    """Remove a class (a test's or a plug-in's); the shipped classes are meant to stay."""
+    del _PROFILES[vehicle_class]
+
+
 def vehicle_profile(vehicle_class: str) -> VehicleProfile:
     try:
         return _PROFILES[vehicle_class]

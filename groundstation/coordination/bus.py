@@ -4,7 +4,7 @@ One ``CoordinationBus`` is one Zenoh session (one per process). It hosts any num
 (``bus.agent(vehicle_id)``): all agents inside the ground station process, or one agent per process as on a
 vehicle's companion computer; both run the same code, since local agents also hear each other through Zenoh.
 
-Key expressions (design.md): ``coopsim/<mission>/<vehicle>/state`` (CoordState, see coordstate.py),
+Key expressions (docs/architecture.md): ``coopsim/<mission>/<vehicle>/state`` (CoordState, see state.py),
 ``coopsim/<mission>/<vehicle>/alive`` (liveliness token, one per agent), ``coopsim/<mission>/events`` (JSON).
 
 The link model (netmodel.py) is applied on the RECEIVING side, per directed link sender -> receiver agent:
@@ -18,8 +18,12 @@ memory off. Peers do not forward for other peers when gossip is off, so several 
 connect to each other (full mesh), or run ``mode="client"`` against one peer/router that they all connect to.
 
 Threads: two daemon threads drain FIFO subscribers (data, liveliness). No Python callback is handed to
-Zenoh, so no Zenoh thread holds up the interpreter at exit (zenoh-rerun.md pitfall 1), and an atexit hook
-closes any bus left open: otherwise a drain thread woken during interpreter finalisation aborts the process.
+Zenoh, so no Zenoh thread holds up the interpreter at exit (docs/reference/zenoh-rerun.md pitfall 1), and
+an atexit hook closes any bus left open: otherwise a drain thread woken during interpreter finalisation
+aborts the process.
+
+Longer than ~500 lines because :class:`Agent` and :class:`CoordinationBus` share one lock, the pending
+queues and the link model's counters; apart, those internals would have to cross a module boundary.
 """
 
 from __future__ import annotations

@@ -9,8 +9,8 @@ Pure: no I/O, no clocks, no global RNG. Every random number is a function of
   whether message ``seq`` on a link is lost and how late it is, without talking to anybody.
 
 ``seq`` is the sender's message counter (one per control period, counted from 0). Delays are in SIMULATION
-seconds. Loss models follow sim-anchors.md section 3: Bernoulli, and Gilbert-Elliott (two-state Markov chain,
-loss rate P = beta / (alpha + beta), mean burst length B = 1 / alpha, alpha = P(bad -> good),
+seconds. Loss models follow docs/reference/literature.md §3: Bernoulli, and Gilbert-Elliott (two-state
+Markov chain, loss rate P = beta / (alpha + beta), mean burst length B = 1 / alpha, alpha = P(bad -> good),
 beta = P(good -> bad)).
 """
 
@@ -97,8 +97,8 @@ class BernoulliLoss:
 class GilbertElliottLoss:
     """Bursty loss: a good/bad Markov chain stepped once per message, with a loss probability per state.
 
-    ``p_good_to_bad`` is beta and ``p_bad_to_good`` is alpha in sim-anchors.md section 3. The chain starts
-    from its stationary distribution at seq 0, so the loss rate has no start-up transient.
+    ``p_good_to_bad`` is beta and ``p_bad_to_good`` is alpha in docs/reference/literature.md §3. The chain
+    starts from its stationary distribution at seq 0, so the loss rate has no start-up transient.
     """
 
     p_good_to_bad: float
@@ -122,7 +122,7 @@ class GilbertElliottLoss:
     def from_rate_and_burst(cls, mean_loss_rate: float, mean_burst_length: float) -> GilbertElliottLoss:
         """Simple Gilbert model (no loss in good, all lost in bad) with loss rate P and mean burst length B.
 
-        B = 1 / alpha and P = beta / (alpha + beta) (sim-anchors.md section 3), so alpha = 1 / B and
+        B = 1 / alpha and P = beta / (alpha + beta) (docs/reference/literature.md §3), so alpha = 1 / B and
         beta = alpha * P / (1 - P).
         """
         _check_probability("mean_loss_rate", mean_loss_rate)

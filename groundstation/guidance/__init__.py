@@ -16,8 +16,9 @@ Laws (select by name with :func:`make_guidance`):
   integral stops growing while psi_c is saturated (conditional integration) and is clamped so that
   K_Ie |int e| / U_ref <= 1.
 - ``los``: psi_d = psi_path - atan(e / Delta).
-- ``ilos``: integral LOS in the form of MSS ``ILOSpsi`` (sim-anchors.md 1.2): psi_d = psi_path -
-  atan(K_p (e + kappa y_int)), K_p = 1/Delta, y_int' = Delta e / (Delta^2 + (e + kappa y_int)^2).
+- ``ilos``: integral LOS in the form of MSS ``ILOSpsi`` (docs/reference/literature.md §1.2):
+  psi_d = psi_path - atan(K_p (e + kappa y_int)), K_p = 1/Delta,
+  y_int' = Delta e / (Delta^2 + (e + kappa y_int)^2).
 
 Curvature feed-forward (``los`` and ``ilos``; optional for ``cole2018``): on an arc the vehicle's heading
 lags its reference, so a pure feedback law settles off the path. The term curvature x U_ref x

@@ -94,7 +94,8 @@ def multi_lawnmower(
     heading_rad: float = math.pi / 2.0,
     first_turn: str = "ccw",
 ) -> list[Path]:
-    """n parallel lawnmowers with concentric arcs (seed-code.md section 5, waypointsMultiLawnmower).
+    """n parallel lawnmowers with concentric arcs (docs/reference/report-code.md §5,
+    waypointsMultiLawnmower).
 
     Vehicle j = 1..n starts ``(j-1) * lateral_offset_m`` from ``start`` in the step direction. Its first-turn
     (the report's CW, top) arcs have diameter d_min + (n - j) 2 l_off and its second-turn (CCW, bottom) arcs

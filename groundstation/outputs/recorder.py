@@ -29,6 +29,10 @@ gets the live view's small batches: measured 53 MB instead of 5.8 MB for a 600 s
 CPU. So a live view gets its own RecordingStream with the same recording id (the viewer shows one recording):
 the file stream always gets 30 s batches and the same chunks whatever the viewer; the live stream gets
 batches every ``live_latency_s`` of wall time.
+
+Longer than ~500 lines: it is one class, whose streams, per-vehicle buffers and worker thread every
+method shares; the pure helpers (attitude conversion, colours, time columns) are the small functions at
+the end.
 """
 
 from __future__ import annotations

@@ -22,8 +22,10 @@ class LaunchError(RuntimeError):
     """A SITL process did not start or did not become ready in time."""
 
 
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    """A port on 127.0.0.1 that is free right now (TCP, or UDP with ``socket.SOCK_DGRAM``): the one
+    free-port helper of the ground station and its benchmarks."""
+    with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 

@@ -293,7 +293,8 @@ def test_vanished_process_leaves_alive_within_its_lease(processes, how: signal.S
 
 
 def test_process_that_never_closes_its_bus_still_exits(processes) -> None:
-    # The worst case for zenoh-rerun.md pitfall 1: data flowed both ways, then exit without close().
+    # The worst case for docs/reference/zenoh-rerun.md pitfall 1: data flowed both ways, then exit
+    # without close().
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with CoordinationBus(BusConfig("t-exit", listen=(endpoint,))) as bus:
         gs = bus.agent("gs")

@@ -101,7 +101,7 @@ def test_curvature_feed_forward_reduces_arc_error():
 
 def test_los_offset_in_cross_current_and_integral_laws_remove_it():
     # 0.1 m/s current across a line, U = 0.5 m/s: LOS settles at Delta tan(asin(Vc/U)) = 0.612 m
-    # (sim-anchors.md section 4); ILOS and the report's integral law go to zero.
+    # (docs/reference/literature.md §4); ILOS and the report's integral law go to zero.
     line = Path([Line((0.0, 0.0), (400.0, 0.0))])
     expected = 3.0 * math.tan(math.asin(0.1 / 0.5))
     log, _ = simulate("los", LosGains(3.0, 0.0), line, (0.0, 0.0), 0.0, t_end_s=300.0, current=(0.0, 0.1))

@@ -47,7 +47,7 @@ def test_bernoulli_loss_rate_within_binomial_tolerance(p: float) -> None:
 
 def test_gilbert_elliott_loss_rate_and_mean_burst_length() -> None:
     model = GilbertElliottLoss.from_rate_and_burst(mean_loss_rate=0.2, mean_burst_length=4.0)
-    # sim-anchors.md section 3: B = 1/alpha, P = beta / (alpha + beta)
+    # docs/reference/literature.md §3: B = 1/alpha, P = beta / (alpha + beta)
     assert model.p_bad_to_good == pytest.approx(0.25)
     assert model.p_good_to_bad == pytest.approx(0.0625)
     assert model.mean_loss_rate == pytest.approx(0.2)

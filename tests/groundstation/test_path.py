@@ -1,8 +1,8 @@
 """Path geometry: projections, signs, gamma by projection, tracker switching, builders.
 
-Includes the cases that broke the report's Matlab code (seed-code.md section 5): lines of non-unit slope,
-lines parallel to an axis, arcs not centred on Y = 0, gamma by distance instead of projection, overshoot at
-a segment end, arcs of both directions.
+Includes the cases that broke the report's Matlab code (docs/reference/report-code.md §5): lines of
+non-unit slope, lines parallel to an axis, arcs not centred on Y = 0, gamma by distance instead of
+projection, overshoot at a segment end, arcs of both directions.
 """
 
 from __future__ import annotations

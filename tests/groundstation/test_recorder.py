@@ -24,14 +24,9 @@ import pytest
 
 from groundstation.outputs.recorder import RunRecorder, enu_flu_quaternion_xyzw
 from tests.groundstation import synthetic_run
+from tests.support import free_port
 
 POSE_RATE_HZ = 2.0
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _wait_port(port: int, timeout_s: float = 15.0) -> None:
@@ -279,7 +274,7 @@ def test_url_viewer_gets_the_same_data_as_the_file(tmp_path, recorded):
     """viewer=rerun+http URL: the stream gets the run, and run.rrd is chunked as without a viewer."""
     import rerun_cli
 
-    port = _free_port()
+    port = free_port()
     agg = tmp_path / "agg.rrd"
     binary = os.path.join(os.path.dirname(rerun_cli.__file__), "rerun")
     proc = subprocess.Popen(
@@ -347,7 +342,7 @@ def _layout(summary: str) -> dict[tuple[str, bool], tuple[int, int | None]]:
 
 
 def test_web_viewer_served_on_loopback_and_stopped(tmp_path):
-    grpc_port, web_port = _free_port(), _free_port()
+    grpc_port, web_port = free_port(), free_port()
     printed: list[str] = []
     rec = RunRecorder(
         tmp_path,
