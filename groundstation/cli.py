@@ -1,7 +1,7 @@
-"""`groundstation` command line: run a mission, run one agent, render a report, sweep a grid.
+"""`groundstation` command line: run a mission, run one agent, render a report, sweep a grid."""
 
-Each command imports what it needs when it runs (a report does not load Zenoh or pymavlink).
-"""
+# The docstring is the parser's description (--help). Each command imports what it needs when it runs,
+# so a report does not load Zenoh or pymavlink.
 
 from __future__ import annotations
 
