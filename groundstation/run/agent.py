@@ -121,15 +121,17 @@ class VehicleAgent:
         eps = self.coordinator.eps
         if track.finished:
             end_n, end_e = self.path.end
+            # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, then the setpoint):
+            # this runs every frame for every vehicle.
             return HoldCommand(
-                yaw_rad=self._yaw(track.path_heading_rad),
-                heading_ref_rad=track.path_heading_rad,
-                speed_ref_mps=0.0,
-                v_corr_mps=v_corr,
-                eps=eps,
-                north_m=end_n,
-                east_m=end_e,
-                down_m=self.down_ref_m,
+                self._yaw(track.path_heading_rad),
+                track.path_heading_rad,
+                0.0,
+                v_corr,
+                eps,
+                end_n,
+                end_e,
+                self.down_ref_m,
             )
         speed_ref = min(max(self.nominal_speed_mps + v_corr, 0.0), self.max_speed_mps)
         prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
@@ -148,16 +150,7 @@ class VehicleAgent:
             err = self.down_ref_m - obs.down_m
             limit = flight.altitude_rate_limit_mps
             vd = max(-limit, min(limit, flight.altitude_gain_1ps * err))
-        return VelocityCommand(
-            yaw_rad=self._yaw(heading),
-            heading_ref_rad=heading,
-            speed_ref_mps=speed_ref,
-            v_corr_mps=v_corr,
-            eps=eps,
-            vn_mps=vn,
-            ve_mps=ve,
-            vd_mps=vd,
-        )
+        return VelocityCommand(self._yaw(heading), heading, speed_ref, v_corr, eps, vn, ve, vd)
 
     def _yaw(self, heading_rad: float) -> float:
         if self._latches_yaw and self._latched_yaw_rad is not None:

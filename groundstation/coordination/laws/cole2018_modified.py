@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from groundstation.coordination.laws.cole2018 import Cole2018CoordGains, Cole2018Coordination
+from groundstation.coordination.laws.cole2018 import Cole2018CoordGains, Cole2018Coordination, v_corr_cole2018
 from groundstation.coordination.settings import Rule, option
 
 
@@ -34,9 +34,9 @@ class Cole2018ModifiedCoordination(Cole2018Coordination):
         self._eps_prev: float | None = None
 
     def correction(self, eps: float, gamma: float, dt_s: float, lo_mps: float, hi_mps: float) -> float:
-        v = super().correction(eps, gamma, dt_s, lo_mps, hi_mps)  # eq. 74
+        g = self.gains
+        v = v_corr_cole2018(eps, gamma, g.k_sync_mps, g.k_s, g.denominator)  # eq. 74
         if dt_s > 0.0:
-            g = self.gains
             if self._eps_prev is not None:
                 raw = eps - self._eps_prev
                 self._eps_rate = (g.derivative_filter_s * self._eps_rate + raw) / (
