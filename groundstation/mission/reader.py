@@ -1,7 +1,10 @@
 """Mission files (TOML) -> frozen dataclasses, validated with errors that name the field, the value and
 the fix. Every problem raises :class:`MissionError` (never a bare traceback from deep inside).
 
-The format is documented in ``docs/missions.md``; the shipped missions are in ``missions/``.
+The format is documented in ``docs/missions.md``; the shipped missions are in ``missions/``. What the
+reader allows is not listed here: the vehicle classes and their defaults come from
+:mod:`groundstation.profiles`, the guidance laws and their gains from ``GUIDANCE_LAWS``, the coordination
+laws, their keys and which are required from ``COORDINATION_LAWS`` and ``CoordinationSettings``.
 """
 
 from __future__ import annotations
