@@ -78,9 +78,7 @@ def _read_path(t: Table, shared: bool) -> PathSpec:
                 f"expected a non-empty array of segment tables, got {toml_type(raw)} {raw!r}; or set "
                 f"builder = one of {', '.join(BUILDERS)}",
             )
-        segs = tuple(
-            _read_segment(Table(s, f"{t.where}.segments[{k}]", t.source)) for k, s in enumerate(raw)
-        )
+        segs = tuple(_read_segment(Table(s, f"{t.where}.segments[{k}]", t.source)) for k, s in enumerate(raw))
         t.finish()
         return PathSpec("segments", segments=segs)
     builder = t.string("builder", choices=BUILDERS)
@@ -150,8 +148,12 @@ def _coordination_rules() -> list[tuple[str, Rule]]:
     for cls in [gains_cls for gains_cls, _ in COORDINATION_LAWS.values()] + [CoordinationSettings]:
         for f, rule in rules(cls):
             seen.setdefault(f.name, rule)
-    return [(name, rule) for kind in ("number", "choice", "boolean") for name, rule in seen.items()
-            if rule.kind == kind]
+    return [
+        (name, rule)
+        for kind in ("number", "choice", "boolean")
+        for name, rule in seen.items()
+        if rule.kind == kind
+    ]
 
 
 def _read_coordination(t: Table | None, ids: tuple[str, ...], nominal: dict[str, float]) -> CoordinationSpec:

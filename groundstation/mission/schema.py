@@ -32,7 +32,6 @@ class MissionError(ValueError):
     """A mission file is invalid: the message names the file, the field, the value and the fix."""
 
 
-
 @dataclass(frozen=True)
 class Home:
     lat_deg: float

@@ -65,9 +65,7 @@ class BringUp:
         if not self.opt.attach and v.spec.connection == "launch":
             h = self.mission.home
             lat, lon = home_of(h.lat_deg, h.lon_deg, v.spec.start.north_m, v.spec.start.east_m)
-            port = (
-                free_port() if self.opt.port_base is None else self.opt.port_base + 10 * v.spec.instance
-            )
+            port = free_port() if self.opt.port_base is None else self.opt.port_base + 10 * v.spec.instance
             spec = SitlSpec(
                 v.id,
                 v.spec.vehicle_class,
