@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from groundstation.bus import BusConfig, BusError, CoordinationBus, state_key
-from groundstation.coordstate import CoordState, CoordStateError, decode, encode
-from groundstation.netmodel import BernoulliLoss, LinkModel, NetModel
+from groundstation.coordination.bus import BusConfig, BusError, CoordinationBus, state_key
+from groundstation.coordination.netmodel import BernoulliLoss, LinkModel, NetModel
+from groundstation.coordination.state import CoordState, CoordStateError, decode, encode
 from tests.groundstation import bus_peer
 from tests.support import free_port
 
@@ -293,7 +293,8 @@ def test_vanished_process_leaves_alive_within_its_lease(processes, how: signal.S
 
 
 def test_process_that_never_closes_its_bus_still_exits(processes) -> None:
-    # The worst case for zenoh-and-rerun.md pitfall 1: data flowed both ways, then exit without close().
+    # The worst case for docs/reference/zenoh-and-rerun.md pitfall 1: data flowed both ways, then exit
+    # without close().
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with CoordinationBus(BusConfig("t-exit", listen=(endpoint,))) as bus:
         gs = bus.agent("gs")

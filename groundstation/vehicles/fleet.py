@@ -22,8 +22,10 @@ class LaunchError(RuntimeError):
     """A SITL process did not start or did not become ready in time."""
 
 
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+def free_port(kind: int = socket.SOCK_STREAM) -> int:
+    """A port on 127.0.0.1 that is free right now (TCP, or UDP with ``socket.SOCK_DGRAM``): the one
+    free-port helper of the ground station and its benchmarks."""
+    with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
@@ -37,7 +39,7 @@ def home_of(lat_deg: float, lon_deg: float, north_m: float, east_m: float) -> tu
 @dataclass
 class SitlSpec:
     vehicle_id: str
-    vclass: str  # "asv" | "quad"
+    vclass: str  # vehicle class, the SITL's --vehicle
     params: str | None
     instance: int
     home: tuple[float, float, float, float]  # lat_deg, lon_deg, alt_m, heading_deg

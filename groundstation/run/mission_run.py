@@ -1,0 +1,301 @@
+"""Run a mission: bring up (or attach to) the vehicles, follow the paths in coordination, write results.
+
+The mission loop, one guidance period ("frame", 1/guidance_rate_hz) at a time:
+
+1. read every live vehicle's telemetry of this frame (lockstep: wait for its LOCAL_POSITION_NED stamped
+   with the frame's sim time);
+2. each agent tracks its path and publishes its coordination state (seq = frame number) on the bus;
+3. lockstep: wait until every neighbour state of this frame that the network model delivers has arrived;
+4. each agent computes v_corr, guidance, and sends its setpoint (in lockstep, that setpoint advances its
+   SITL one frame).
+
+Lockstep is deterministic: the SITLs advance only on setpoints, the bus decides drops from (seed, link,
+seq) alone and the loop waits for what it delivers, so the same mission and seed give the same numbers.
+In real-time and speed-up modes the same loop is paced by the wall clock instead.
+
+The parts: bring-up in :mod:`groundstation.run.bringup`, the frame clock (lockstep barrier or pacing,
+lost vehicles) in :mod:`groundstation.run.frames`, rows, events, summary and files in
+:mod:`groundstation.outputs.writer`; :class:`MissionRun` runs them in order.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from groundstation.coordination.bus import Agent, BusConfig, CoordinationBus
+from groundstation.coordination.netmodel import LinkModel, parse_loss
+from groundstation.coordination.state import CoordState
+from groundstation.guidance import make_guidance
+from groundstation.mission import Mission
+from groundstation.outputs.contract import LOGS_DIR, Summary
+from groundstation.outputs.writer import ResultsWriter, path_polylines
+from groundstation.run.agent import Command, HoldCommand, Observation, VehicleAgent
+from groundstation.run.bringup import BringUp
+from groundstation.run.frames import FrameClock, RunVehicle
+from groundstation.run.options import RunError, RunOptions
+from groundstation.vehicles.fleet import Fleet
+from groundstation.vehicles.link import LinkError
+
+BUS_WAIT_S = 5.0  # wall seconds a frame waits for a neighbour's coordination state
+BRING_UP_WAIT_S = 60.0  # the same at frame 0, when agents in other processes may still be bringing up
+AGENTS_APPEAR_S = 30.0  # agent mode: wall seconds for the other processes' agents to join the bus
+MAV_CMD_NAV_LAND = 21
+
+
+class MissionRun:
+    def __init__(self, mission: Mission, options: RunOptions) -> None:
+        self.mission = mission
+        self.opt = options
+        self.dt_s = 1.0 / mission.guidance_rate_hz
+        self.frame_ms = int(round(1000.0 * self.dt_s))
+        self.duration_s = options.duration_s or mission.duration_s
+        self.seed = mission.network.seed if options.seed is None else options.seed
+        self.out_dir = options.out_dir or Path("runs") / mission.name
+        self.fleet = Fleet(self.out_dir / LOGS_DIR)
+        self.t_s = 0.0
+        self._progress_shown = False
+        paths = mission.paths()
+        self.neighbours = mission.neighbours()
+        self.vehicles: dict[str, RunVehicle] = {}
+        for vid in options.only or mission.ids:
+            spec = mission.vehicle(vid)
+            g = mission.guidance_for(vid)
+            profile = spec.profile
+            coordinator = mission.make_coordinator(
+                vid, max_speed_up_mps=profile.max_speed_mps - spec.nominal_speed_mps
+            )
+            agent = VehicleAgent(
+                vid,
+                profile,
+                paths[vid],
+                make_guidance(g.law, g.gains),
+                coordinator,
+                spec.nominal_speed_mps,
+                altitude_m=spec.altitude_m,
+            )
+            self.vehicles[vid] = RunVehicle(spec, agent)
+        self.polylines = path_polylines(self.vehicles.values())  # for the recording and paths.json
+        self.writer = ResultsWriter(self.out_dir)
+        self.clock = FrameClock(
+            self.vehicles,
+            dt_s=self.dt_s,
+            frame_ms=self.frame_ms,
+            clock=options.clock,
+            speedup=options.speedup,
+            fleet=self.fleet,
+            attach=options.attach,
+            lose=self._lose,
+        )
+        self.bring_up = BringUp(mission, options, self.vehicles, self.fleet, self.clock, self.event)
+        # Set when run() opens them.
+        self.recorder = None
+        self.bus: CoordinationBus | None = None
+        self.bus_agents: dict[str, Agent] = {}
+        self._remote_lost: set[str] = set()  # vehicles of other processes that stopped publishing
+
+    # ----------------------------------------------------------------- events
+    def event(self, vehicle: str | None, kind: str, text: str) -> None:
+        self.writer.event(self.t_s, vehicle, kind, text)
+        if not self.opt.quiet:
+            who = f"[{vehicle}] " if vehicle else ""
+            self._clear_progress()
+            print(f"  t={self.t_s:7.1f} s  {who}{text}", flush=True)
+
+    def _clear_progress(self) -> None:
+        if self._progress_shown:
+            print("\r" + " " * 100 + "\r", end="")
+            self._progress_shown = False
+
+    def progress(self, text: str) -> None:
+        if self.opt.quiet:
+            return
+        if sys.stdout.isatty():
+            print("\r" + text.ljust(100), end="", flush=True)
+            self._progress_shown = True
+        else:
+            print(text, flush=True)
+
+    def _lose(self, v: RunVehicle, why: str) -> None:
+        if v.lost_at_s is None:
+            v.lost_at_s = self.t_s
+            self.event(v.id, "lost", f"vehicle lost at t = {self.t_s:.1f} s: {why}")
+
+    # ----------------------------------------------------------------- mission loop
+    def _observation(self, v: RunVehicle) -> Observation:
+        tel = v.mav.telemetry
+        return Observation(
+            self.t_s,
+            tel.north_m + v.origin_north_m,
+            tel.east_m + v.origin_east_m,
+            tel.down_m,
+            tel.vn_mps,
+            tel.ve_mps,
+            tel.yaw_rad,
+        )
+
+    def _command_sender(self, v: RunVehicle, cmd: Command) -> Callable[[], None]:
+        link = v.mav
+        if isinstance(cmd, HoldCommand):  # the hold point is in the mission frame, the vehicle's is local
+            n0, e0 = v.origin_north_m, v.origin_east_m
+            return lambda: link.send_position_yaw(cmd.north_m - n0, cmd.east_m - e0, cmd.down_m, cmd.yaw_rad)
+        return lambda: link.send_velocity_yaw(cmd.vn_mps, cmd.ve_mps, cmd.vd_mps, cmd.yaw_rad)
+
+    def _kill_due(self) -> None:
+        """Test hook (--kill ID@T): SIGKILL a launched SITL once the sim time reaches T."""
+        for vid, at in list(self.opt.kills.items()):
+            if self.t_s >= at and self.fleet.alive(vid):
+                os.kill(self.fleet.pid(vid), signal.SIGKILL)
+                self.event(vid, "kill", f"SITL killed (test hook --kill {vid}@{at:g})")
+                del self.opt.kills[vid]
+
+    def fly(self) -> None:
+        n_frames = int(round(self.duration_s / self.dt_s))
+        lockstep = self.opt.clock == "lockstep"
+        last_progress = -1.0
+        bus_agents = self.bus_agents
+        for k in range(n_frames + 1):
+            self.t_s = k * self.dt_s
+            self._kill_due()
+            live = [v for v in self.vehicles.values() if v.live]
+            if not live:
+                raise RunError("every vehicle was lost")
+            observations: dict[str, Observation] = {}
+            for v in live:
+                obs = self._observation(v)
+                observations[v.id] = obs
+                track = v.agent.observe(obs)
+                bus_agents[v.id].publish(
+                    CoordState(v.id, track.segment_index, track.gamma, v.agent.gamma_rate, self.t_s, k)
+                )
+            if lockstep:
+                for v in live:
+                    others = [n for n in self.neighbours[v.id] if self._peer_alive(n)]
+                    # Frame 0 also waits for agents in other processes to finish their bring-up.
+                    bound = BUS_WAIT_S if k else BRING_UP_WAIT_S
+                    if not bus_agents[v.id].wait_for(others, seq=k, timeout_s=bound):
+                        late = bus_agents[v.id].missing(others, seq=k)
+                        for n in late:
+                            if n in self.vehicles:
+                                continue
+                            self.event(n, "lost", f"no coordination state for {BUS_WAIT_S:.0f} s")
+                            self._remote_lost.add(n)
+            senders = {}
+            for v in live:
+                heard = bus_agents[v.id].neighbour_states(self.t_s)
+                # A lost neighbour's last state stays on the bus; coordinating with it would make the
+                # others wait for a vehicle that is not coming.
+                states = [s for vid, (s, _vis) in heard.items() if self._peer_alive(vid)]
+                cmd = v.agent.command(states, self.dt_s)
+                kind = self.writer.record(self.t_s, v, observations[v.id], cmd)
+                if v.agent.track is not None and v.agent.track.switched:
+                    self.event(v.id, "segment", f"segment {v.agent.track.segment_index} ({kind})")
+                senders[v.id] = self._command_sender(v, cmd)
+            if k == n_frames:
+                break
+            self.clock.frame(senders)
+            every = 5.0 if sys.stdout.isatty() else 60.0
+            if self.t_s - last_progress >= every:
+                last_progress = self.t_s
+                segs = " ".join(
+                    f"{v.id}:{v.agent.track.segment_index + 1}/{len(v.agent.path)}"
+                    for v in live
+                    if v.agent.track is not None
+                )
+                self.progress(f"  t={self.t_s:7.1f}/{self.duration_s:.0f} s  segment {segs}")
+        self._clear_progress()
+
+    def _peer_alive(self, vehicle_id: str) -> bool:
+        local = self.vehicles.get(vehicle_id)
+        if local is not None:
+            return local.live
+        assert self.bus is not None
+        return vehicle_id not in self._remote_lost and vehicle_id in self.bus.alive()
+
+    def finish(self) -> None:
+        """Hold every live vehicle at the end (flying ones land when the mission says so)."""
+        for v in self.vehicles.values():
+            if not v.live:
+                continue
+            try:
+                if v.spec.profile.flies and self.mission.end_behaviour == "land":
+                    v.mav.command(MAV_CMD_NAV_LAND)
+                    self.event(v.id, "land", "landing")
+            except LinkError as exc:
+                self.event(v.id, "error", str(exc))
+
+    # ----------------------------------------------------------------- whole run
+    def _bus_config(self) -> BusConfig:
+        net = self.mission.network
+        link = LinkModel(parse_loss(net.loss_table()), net.delay_ms / 1000.0, net.jitter_ms / 1000.0)
+        return BusConfig(
+            mission=self.mission.name,
+            seed=self.seed,
+            link=link,
+            listen=self.opt.bus_listen,
+            connect=self.opt.bus_connect,
+        )
+
+    def run(self) -> Summary:
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        config = self._bus_config()
+        if self.opt.record:
+            from groundstation.outputs.recorder import RunRecorder  # loads Rerun: only when recording
+
+            self.recorder = RunRecorder(
+                self.out_dir,
+                self.mission.name,
+                {vid: v.spec.vehicle_class for vid, v in self.vehicles.items()},
+                viewer=self.opt.viewer,
+            )
+            self.recorder.log_paths({vid: [tuple(p) for p in pts] for vid, pts in self.polylines.items()})
+            self.writer.recorder = self.recorder
+        wall0 = time.monotonic()
+        try:
+            with CoordinationBus(config, agents=()) as bus:
+                self.bus = bus
+                self.bus_agents = {vid: bus.agent(vid, self.neighbours[vid]) for vid in self.vehicles}
+                if self.opt.only is not None:
+                    others = [vid for vid in self.mission.ids if vid not in self.vehicles]
+                    if not bus.wait_alive(others, timeout_s=AGENTS_APPEAR_S):
+                        raise RunError(
+                            f"agents for {others} did not appear on the bus within {AGENTS_APPEAR_S:.0f} s"
+                        )
+                try:
+                    self.bring_up.run()
+                    self.fly()
+                    self.finish()
+                except KeyboardInterrupt:
+                    self.event(None, "interrupt", "Ctrl-C: holding vehicles and stopping")
+                    self._safe_hold()
+                    raise
+                summary = self.writer.summary(
+                    self.mission,
+                    seed=self.seed,
+                    clock=self.opt.clock,
+                    duration_s=self.duration_s,
+                    vehicles=self.vehicles.values(),
+                    link_counters=bus.counters().links,
+                )
+                self.writer.write(summary, self.polylines)
+        finally:
+            for v in self.vehicles.values():
+                if v.link is not None:
+                    v.link.close()
+            self.fleet.stop()
+            if self.recorder is not None:
+                self.recorder.close()
+        self.writer.write_runinfo(time.monotonic() - wall0, self.duration_s)
+        return summary
+
+    def _safe_hold(self) -> None:
+        for v in self.vehicles.values():
+            if v.live:
+                try:
+                    v.mav.set_mode("LOITER")
+                except LinkError:
+                    pass
