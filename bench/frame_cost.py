@@ -21,6 +21,7 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
+from groundstation.profiles import vehicle_profile  # noqa: E402
 from groundstation.vehicles.link import VehicleLink, ground_station_streams  # noqa: E402
 from sitl.runner import SitlConfig, SitlRunner  # noqa: E402
 
@@ -63,7 +64,7 @@ def _setup(kind: str, minimal: bool):
     fw.set_mode(fw.guided_mode)
     if fw.arm() != mavlink.MAV_RESULT_ACCEPTED:
         raise SystemExit(f"{kind}: arming refused")
-    if kind == "quad":
+    if vehicle_profile(kind).flies:
         fw.command(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, 10.0))
         for _ in range(150):
             frame(link.send_tick)

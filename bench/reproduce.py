@@ -18,6 +18,7 @@ from pathlib import Path
 from groundstation.mission import parse_mission
 from groundstation.mission.path import Arc
 from groundstation.outputs.sweep import run_many
+from groundstation.profiles import vehicle_profile
 
 REPO = Path(__file__).resolve().parent.parent
 MISSIONS = REPO / "missions"
@@ -90,16 +91,21 @@ def _load(name: str) -> dict:
     return tomllib.loads((MISSIONS / f"{name}.toml").read_text())
 
 
+def _vehicle_params(v: dict) -> str:
+    return v.get("params", vehicle_profile(v["class"]).params)
+
+
 def _with_asv_params(data: dict, params: str) -> dict:
+    """The mission with every vehicle that flies one of the ASV parameter sets switched to ``params``."""
     data = copy.deepcopy(data)
     for v in data["vehicles"]:
-        if v.get("class") == "asv":
+        if _vehicle_params(v) in PARAM_SETS:
             v["params"] = params
     return data
 
 
 def _has_asv(data: dict) -> bool:
-    return any(v.get("class") == "asv" for v in data["vehicles"])
+    return any(_vehicle_params(v) in PARAM_SETS for v in data["vehicles"])
 
 
 def _diameters(data: dict) -> dict[str, float]:

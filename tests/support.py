@@ -14,17 +14,12 @@ import sys
 import time
 from pathlib import Path
 
+from groundstation.vehicles.fleet import free_port  # noqa: F401 - the one free-port helper, re-exported
+
 REPO = Path(__file__).resolve().parent.parent
 
 # Zenoh's shared memory is off in every test process (and in the processes they start).
 os.environ.setdefault("ZENOH_SHM", "off")
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    """A port on 127.0.0.1 that is free right now (TCP or UDP)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def free_port_block(size: int = 10, attempts: int = 200) -> int:

@@ -39,12 +39,11 @@ from groundstation.run.bringup import BringUp
 from groundstation.run.frames import FrameClock, RunVehicle
 from groundstation.run.options import RunError, RunOptions
 from groundstation.vehicles.fleet import Fleet
-from groundstation.vehicles.link import LinkError
+from groundstation.vehicles.link import LinkError, mavlink
 
 BUS_WAIT_S = 5.0  # wall seconds a frame waits for a neighbour's coordination state
 BRING_UP_WAIT_S = 60.0  # the same at frame 0, when agents in other processes may still be bringing up
 AGENTS_APPEAR_S = 30.0  # agent mode: wall seconds for the other processes' agents to join the bus
-MAV_CMD_NAV_LAND = 21
 
 
 class MissionRun:
@@ -223,7 +222,7 @@ class MissionRun:
                 continue
             try:
                 if v.spec.profile.flies and self.mission.end_behaviour == "land":
-                    v.mav.command(MAV_CMD_NAV_LAND)
+                    v.mav.command(mavlink.MAV_CMD_NAV_LAND)
                     self.event(v.id, "land", "landing")
             except LinkError as exc:
                 self.event(v.id, "error", str(exc))
