@@ -131,7 +131,8 @@ def probe(n: int, seconds: float, minimal: bool, work: Path) -> dict:
         for i, kind in enumerate(kinds):
             port = free_port()
             ports.append(port)
-            argv = [sys.executable, "-m", "sitl", "--vehicle", kind, "--instance", str(i % 250),
+            argv = [sys.executable, "-m", "sitl", "--vehicle", kind, "--state-dir", "",
+                    "--instance", str(i % 250),
                     "--sysid", str(i + 1), "--tcp-port", str(port), "--no-udp",
                     "--stats", str(work / f"stats-{i}.json")]
             procs.append(subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL,

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink.signing import signing_key_from_text
+from autopilot.storage import StorageError
 from sitl.vehicles import SIM_PROFILES
 
 SIGNING_ENV = "COOPSIM_SIGNING_KEY"
@@ -105,6 +106,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sysid", type=int, help="MAVLink system id (default instance+1)")
     p.add_argument("--tlog", metavar="FILE", help="write a telemetry log (both directions) to FILE")
     p.add_argument(
+        "--state-dir",
+        metavar="DIR",
+        help="where the vehicle keeps what survives a restart (ArduPilot SITL's eeprom.bin), one file per "
+        "system id (default $XDG_STATE_HOME/coopsim or ~/.local/state/coopsim; '' = memory only)",
+    )
+    p.add_argument(
+        "--wipe", "-w", action="store_true", help="start with an empty state (ArduPilot SITL's -w)"
+    )
+    p.add_argument(
         "--stats",
         metavar="FILE",
         help="on exit (SIGTERM/SIGINT), write timing statistics as JSON to FILE: frames, late frames, "
@@ -178,10 +188,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             signing_key=_signing_key(args, parser),
             current_ne_mps=args.current,
             wind_ned_mps=args.wind,
+            state_dir=args.state_dir,
+            wipe=args.wipe,
         )
         runner = SitlRunner(config)
         runner.open()
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, StorageError) as exc:
         print(f"coopsim-sitl: error: {exc}", file=sys.stderr)
         return 2
 

@@ -12,12 +12,14 @@ import math
 import sys
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 from autopilot.firmware import make_firmware
 from autopilot.firmware.base import Firmware
 from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
 from autopilot.nav import NavState
+from autopilot.storage import VehicleStore, default_state_dir, state_file
 from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
 from sitl.environment import Current, Environment, Wind
 from sitl.vehicles import SIM_PROFILES, SimVehicle, make_vehicle, sim_profile
@@ -48,6 +50,10 @@ class SitlConfig:
     signing_key: bytes | None = field(default=None, repr=False)
     current_ne_mps: tuple[float, float] = (0.0, 0.0)
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # The vehicle's persistent state (autopilot.storage): a directory, "" = in memory only (nothing
+    # survives the process), None = autopilot.storage.default_state_dir(); wipe = start afresh.
+    state_dir: str | None = None
+    wipe: bool = False
 
     def __post_init__(self) -> None:
         if self.vehicle not in SIM_PROFILES:
@@ -94,6 +100,7 @@ class SitlRunner:
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
         self.firmware: Firmware = make_firmware(c.vehicle, c.params, c.home)
+        self.firmware.store = VehicleStore(self.state_path, wipe=c.wipe)
         self.dt_s = self.vehicle.physics_dt_s
         steps_per_frame = frame_steps(c.frame_s, self.dt_s)  # checked in every mode: a bad value is an error
         self.lockstep = LockstepClock(steps_per_frame) if c.lockstep else None
@@ -122,6 +129,15 @@ class SitlRunner:
         # Paced: a step is late when it starts more than one physics step (wall) after it fell due.
         self.deadlines = DeadlineStats(self.dt_s / self.clock.speedup if self.clock else self.dt_s)
         self._run_wall_s = 0.0
+
+    @property
+    def state_path(self) -> Path | None:
+        """The vehicle's state file (one per system id), or None when kept in memory."""
+        c = self.config
+        if c.state_dir == "":
+            return None
+        base = Path(c.state_dir) if c.state_dir is not None else default_state_dir()
+        return state_file(base, c.resolved_sysid)
 
     @property
     def sim_time_s(self) -> float:

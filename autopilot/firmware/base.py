@@ -34,6 +34,7 @@ from autopilot.firmware.setpoints import (
 from autopilot.geodetic import Home
 from autopilot.nav import NavState
 from autopilot.parameters import ParameterTable, ParamSpec
+from autopilot.storage import VehicleStore
 
 if TYPE_CHECKING:
     from autopilot.firmware.profiles import OutputScaling
@@ -130,6 +131,9 @@ class Firmware:
         self.battery_consumed_mah = 0.0
         self.battery_current_a = 0.0
         self.actuators: tuple[float, ...] = ()
+        # What survives a restart (signing timestamp, missions, saved parameters): the SITL runner gives
+        # the vehicle's state file; a firmware built alone keeps it in memory.
+        self.store = VehicleStore(None)
 
     # ---------------------------------------------------------------- messages
     def say(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO, *, key: str | None = None) -> None:

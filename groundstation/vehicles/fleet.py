@@ -65,6 +65,9 @@ class SitlSpec:
             "--sysid",
             str(self.instance + 1),
             "--no-udp",
+            # A launched vehicle starts afresh and leaves no state behind: runs are repeatable.
+            "--state-dir",
+            "",
             *self.clock_args,
             *self.extra_args,
         ]

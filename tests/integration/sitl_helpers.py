@@ -101,6 +101,8 @@ def start_sitl(
             cmd += ["--out", f"udp:127.0.0.1:{p}"]
     else:
         cmd += ["--no-udp"]
+    if "--state-dir" not in args:
+        cmd += ["--state-dir", ""]  # memory only: no state leaks from one test's vehicle to the next
     cmd += list(args)
     proc = processes.start(cmd, env=env)
     line = read_line(proc, ready_timeout_s)

@@ -1,0 +1,31 @@
+"""The SITL's persistent state file (--state-dir, --wipe), as ArduPilot SITL's eeprom.bin and -w."""
+
+from __future__ import annotations
+
+import json
+
+from tests.integration import sitl_helpers as h
+
+
+def test_state_dir_is_where_the_vehicle_keeps_its_state_and_wipe_clears_it(processes, tmp_path):
+    state = tmp_path / "state"
+    state.mkdir()
+    path = state / "vehicle-7.json"
+    path.write_text(json.dumps({"format": "coopsim-vehicle-state", "version": 1,
+                                "sections": {"probe": {"kept": True}}}))
+    sitl = h.start_sitl(processes, "asv", "--lockstep", "--state-dir", str(state), sysid=7)
+    assert processes.stop(sitl.proc) == 0
+    assert json.loads(path.read_text())["sections"] == {"probe": {"kept": True}}  # read, kept, not rewritten
+    sitl = h.start_sitl(processes, "asv", "--lockstep", "--state-dir", str(state), "--wipe", sysid=7)
+    assert processes.stop(sitl.proc) == 0
+    assert not path.exists()
+
+
+def test_a_broken_state_file_is_one_error_line_naming_the_file_and_the_fix(processes, tmp_path):
+    (tmp_path / "vehicle-1.json").write_text("not json")
+    proc = processes.python("-m", "sitl", "--vehicle", "quad", "--no-udp", "--tcp-port", "0",
+                            "--state-dir", str(tmp_path))
+    out, _ = proc.communicate(timeout=30)
+    text = out.decode()
+    assert proc.returncode == 2 and "Traceback" not in text
+    assert "coopsim-sitl: error:" in text and "vehicle-1.json" in text and "--wipe" in text
