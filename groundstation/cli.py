@@ -137,8 +137,34 @@ def print_summary(summary: Summary, out_dir: Path) -> None:
         print("  " + "  ".join(cells))
     spreads = summary["completion_spread_s"]
     if spreads:
-        print("  segment completion spread [s]: " + ", ".join(f"{s:.2f}" for s in spreads))
-        print(f"  max arc completion spread: {summary['max_arc_completion_spread_s']:.3f} s")
+        print(
+            "  segment completion spread [s]: " + ", ".join("-" if s is None else f"{s:.2f}" for s in spreads)
+        )
+        arc = summary["max_arc_completion_spread_s"]
+        if arc is not None:
+            print(f"  max arc completion spread: {arc:.3f} s")
+    for row in summary.get("completion", []):
+        if row["not_finished"]:
+            print(f"  segment {row['segment']}: not finished by {', '.join(row['not_finished'])}")
+    truth = summary.get("truth")
+    if truth:
+
+        def fmt(x, unit):
+            return "-" if x is None else f"{x:.3f} {unit}"
+
+        after = fmt(truth["spread_after_convergence_max_s"], "s")
+        print(
+            f"  truth: converged at {fmt(truth['time_to_converge_s'], 's')} (spread <= "
+            f"{truth['converged_threshold_s']:g} s), spread after: max {after}"
+            f", RMS {fmt(truth['spread_after_convergence_rms_s'], 's')}; max |v_corr| after "
+            f"{fmt(truth['max_abs_v_corr_after_convergence_mps'], 'm/s')} "
+            f"({fmt(truth['max_abs_v_corr_after_convergence_pct'], '%')} of U)"
+        )
+        msgs = summary["messages"]
+        print(
+            f"  messages: {msgs['sent_per_s']:.1f} sent/s, {msgs['delivered_per_s']:.1f} delivered/s "
+            f"({msgs['broadcast']})"
+        )
     if summary["lost"]:
         for vid, t in summary["lost"].items():
             print(f"  LOST: {vid} at t = {t:.1f} s")

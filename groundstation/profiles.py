@@ -7,7 +7,9 @@ classes is read from it, and nothing else compares class names:
   default guidance law and gains, whether ``altitude_m`` is required (flying) or refused (surface);
 - the run: the top speed guidance may ask for, take-off at bring-up (flying) or a position hold while
   the others take off (surface), landing at the end when the mission asks for it;
-- the agent: the speed-reference ramp, altitude hold and the latched yaw;
+- the agent: the speed-reference rate limit, altitude hold and the latched yaw;
+- coordination: the speed loop's lag (the stability bound, the feed-forward's lead at segment switches);
+- the launcher: which part of the SITL's environment (``--current``, ``--wind``) the class feels;
 - the outputs: the hull marker in the recording, the altitude panel and the 3D figure (flying).
 
 The class name is also the SITL's ``--vehicle`` and the key of the other layers' own profiles (the
@@ -55,8 +57,17 @@ class VehicleProfile:
     # True: the vehicle keeps the yaw it has when path following starts and steers by the direction of
     # its velocity setpoint (eq. 59); False: the heading reference is its yaw reference.
     latches_yaw: bool
-    speed_ramp_mps2: float  # how fast the speed reference may rise (inf: no limit)
+    # How fast the speed reference may change, up or down (inf: no limit): symmetric, so a chattering
+    # correction cannot drag the reference down faster than the vehicle can follow.
+    speed_ramp_mps2: float
     hull_half_sizes_m: tuple[float, float, float]  # recording marker (forward, left, up)
+    # The speed loop from reference to speed over ground, as first order + dead time (fitted to the SITL's
+    # step response, docs/coordination.md): the coordination loop's lag, and (their sum, the step
+    # response's area) how early the feed-forward speed changes before a segment switch.
+    speed_time_constant_s: float = 0.0
+    speed_dead_time_s: float = 0.0
+    # The SITL environment options the class feels: "current" (--current N,E) and/or "wind" (--wind N,E,D).
+    environment: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.guidance_law not in GUIDANCE_LAWS:
@@ -73,6 +84,18 @@ class VehicleProfile:
         for name in ("max_speed_mps", "min_turn_diameter_m", "speed_ramp_mps2"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"profile {self.name!r}: {name} = {getattr(self, name)!r} must be > 0")
+        for name in ("speed_time_constant_s", "speed_dead_time_s"):
+            value = getattr(self, name)
+            if not (value >= 0.0 and math.isfinite(value)):
+                raise ValueError(f"profile {self.name!r}: {name} = {value!r} must be a finite number >= 0")
+        unknown = set(self.environment) - {"current", "wind"}
+        if unknown:
+            raise ValueError(f"profile {self.name!r}: environment {sorted(unknown)}: use 'current', 'wind'")
+
+    @property
+    def speed_lag_s(self) -> float:
+        """The speed loop's lag to a step (its time constant + dead time: the step response's area)."""
+        return self.speed_time_constant_s + self.speed_dead_time_s
 
     @property
     def flies(self) -> bool:
@@ -131,8 +154,14 @@ ASV = register_profile(
         params="medusa",
         flight=None,
         latches_yaw=False,
-        speed_ramp_mps2=math.inf,
+        # The firmware filters the reference (1.5 s); the limit only keeps a chattering v_corr out of it
+        # (and lets the speed profile's transitions through, groundstation.run.transitions).
+        speed_ramp_mps2=1.0,
         hull_half_sizes_m=(0.52, 0.25, 0.12),  # MEDUSA is ~1.0 m long
+        # bench/speed_step.py, medusa: t63 1.6 s, 10-90 % 1.9-2.4 s, step-response area 1.5 s
+        speed_time_constant_s=0.95,
+        speed_dead_time_s=0.6,
+        environment=("current",),
     )
 )
 
@@ -154,10 +183,15 @@ QUAD = register_profile(
         # segment, and with the report's rotor inertia that step throws the velocity off by ~0.7 m/s and
         # the vehicle ~1 m off the path. To fly the report's 45 deg, start it at yaw_deg = 45.
         latches_yaw=True,
-        # The speed reference starts at the vehicle's speed and climbs at most this fast: a step from
+        # The speed reference starts at the vehicle's speed and changes at most this fast: a step from
         # hover to 0.5 m/s overshoots the velocity loop by ~35 %, and on a 1 m arc that overshoot alone
-        # carries it 0.3 m outside; decreases (v_corr braking) are not limited.
+        # carries it 0.3 m outside; decreases are limited alike (a chattering v_corr at 90 % loss
+        # otherwise dragged the reference, and eq. 63's gain with it, issue 10).
         speed_ramp_mps2=0.5,
         hull_half_sizes_m=(0.25, 0.25, 0.06),  # ~0.5 m across
+        # bench/speed_step.py: t63 0.2 s, 10-90 % 0.2 s, step-response area 0.1 s (overshoot)
+        speed_time_constant_s=0.1,
+        speed_dead_time_s=0.1,
+        environment=("wind",),
     )
 )

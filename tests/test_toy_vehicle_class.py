@@ -18,7 +18,6 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware import make_firmware
-from groundstation.coordination import NeighbourState
 from groundstation.guidance import LosGains
 from groundstation.mission import parse_mission
 from groundstation.profiles import VehicleProfile, register_profile, unregister_profile
@@ -75,8 +74,7 @@ def _mission() -> dict:
             {"id": "toy1", "class": "toy", "nominal_speed_mps": 0.8},
             {"id": "toy2", "class": "toy", "nominal_speed_mps": 0.8},
         ],
-        "coordination": {"law": "cole2018_modified", "k_sync_mps": 0.8, "k_s": 0.01,
-                         "denominator": "eps", "include_self": True},
+        "coordination": {"law": "pi_consensus"},  # the defaults (docs/coordination.md)
     }
 
 
@@ -97,6 +95,7 @@ def test_a_registered_toy_class_flies_a_coordinated_mission_through_firmware_and
             mission.make_coordinator(spec.id, max_speed_up_mps=SPEED_MAX_MPS - spec.nominal_speed_mps),
             spec.nominal_speed_mps,
             altitude_m=spec.altitude_m,
+            **mission.agent_options(spec.id),
         )
         fleet[spec.id] = (spec, sim, fw, agent)
 
@@ -115,13 +114,13 @@ def test_a_registered_toy_class_flies_a_coordinated_mission_through_firmware_and
     for k in range(int(55.0 / FRAME_S)):
         t = k * FRAME_S
         states = []
-        for vid, (spec, _sim, fw, agent) in fleet.items():
+        for spec, _sim, fw, agent in fleet.values():
             n = fw.nav
             # The vehicle's local origin is where it started (as a SITL's home): the mission frame adds it.
             obs = Observation(t, n.north_m + spec.start.north_m, n.east_m + spec.start.east_m, n.down_m,
                               n.vn_mps, n.ve_mps, n.yaw_rad)
-            track = agent.observe(obs)
-            states.append(NeighbourState(vid, track.segment_index, track.gamma, agent.gamma_rate, t))
+            agent.observe(obs)
+            states.append(agent.neighbour_state())
         for vid, (spec, _sim, fw, agent) in fleet.items():
             cmd = agent.command(states, FRAME_S)
             log[vid].append((t, agent.track, cmd))
@@ -151,7 +150,7 @@ def test_a_registered_toy_class_flies_a_coordinated_mission_through_firmware_and
                 last = tr.segment_index
         segment_ends[vid] = ends
     # Coordination: the inner lane is shorter, yet both toys leave each segment within 0.5 s of each
-    # other (eq. 75 at k_sync = U: measured 0.1 s; uncoordinated, the lanes end their arcs 7.8 s apart).
+    # other (the default coordination; uncoordinated, the lanes end their arcs 7.8 s apart).
     spreads = [abs(a - b) for a, b in zip(segment_ends["toy1"], segment_ends["toy2"], strict=False)]
     assert len(spreads) >= 2 and max(spreads) < 0.5, spreads
     assert all(0.0 <= cmd.speed_ref_mps <= SPEED_MAX_MPS for rows in log.values() for _t, _tr, cmd in rows)

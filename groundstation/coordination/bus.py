@@ -5,7 +5,14 @@ One ``CoordinationBus`` is one Zenoh session (one per process). It hosts any num
 vehicle's companion computer; both run the same code, since local agents also hear each other through Zenoh.
 
 Key expressions (docs/architecture.md): ``coopsim/<mission>/<vehicle>/state`` (CoordState, see state.py),
-``coopsim/<mission>/<vehicle>/alive`` (liveliness token, one per agent), ``coopsim/<mission>/events`` (JSON).
+``coopsim/<mission>/<vehicle>/alive`` (liveliness token, one per agent), ``coopsim/<mission>/events`` (JSON),
+``coopsim/<mission>/<vehicle>/frame`` (frame markers, below).
+
+Frame markers. With event-triggered broadcasting a frame may pass without a state, so a lockstep receiver
+cannot tell "not sent" from "still on its way". Each agent then also publishes a marker per frame (frame
+number, seq of the last state it sent): simulation plumbing, not subject to the link model and not
+counted as coordination traffic. ``wait_for(..., frames=True)`` waits for the marker and for the state
+the marker says was sent this frame (unless the link model drops it).
 
 The link model (netmodel.py) is applied on the RECEIVING side, per directed link sender -> receiver agent:
 each arriving state is kept or dropped by the link's seeded draw for its seq, and becomes visible when the
@@ -31,6 +38,7 @@ from __future__ import annotations
 import atexit
 import json
 import math
+import struct
 import threading
 import time
 import weakref
@@ -46,7 +54,11 @@ from groundstation.coordination.state import CoordState, CoordStateError, check_
 
 EVENT_SCHEMA = 1
 _MODES = ("peer", "client", "router")
-_STATE_ENCODING = zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema("coopsim-coordstate-1")
+_STATE_ENCODING = zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema("coopsim-coordstate-2")
+_FRAME_ENCODING = zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema("coopsim-frame-1")
+_FRAME = struct.Struct("<2sBII")  # magic "CF", schema 1, frame seq, seq of the last state sent
+_FRAME_MAGIC = b"CF"
+_NO_STATE = 2**32 - 1
 # Sim times are sums of control periods: a state due at exactly the receiver's time must count as visible
 # even when t_send + delay rounds a few ulps above it.
 _VISIBLE_EPS_S = 1e-9
@@ -77,13 +89,18 @@ def events_key(mission: str) -> str:
     return f"coopsim/{mission}/events"
 
 
+def frame_key(mission: str, vehicle_id: str) -> str:
+    return f"coopsim/{mission}/{vehicle_id}/frame"
+
+
 @dataclass(frozen=True)
 class BusConfig:
     """Transport and link-model settings of one process's bus.
 
     listen/connect: Zenoh endpoints such as ``tcp/127.0.0.1:7447``. lease_ms: transport lease; a peer whose
     process hangs leaves ``alive()`` within about this time (a killed one at once, its TCP link closes).
-    link/links/seed: the default link model, per-(sender, receiver) overrides, and the seed of every draw.
+    link/links/seed: the default link model, per-(sender, receiver) overrides, and the seed of every draw;
+    outages: per (sender, receiver), inclusive seq ranges in which every state is lost.
     """
 
     mission: str
@@ -93,6 +110,7 @@ class BusConfig:
     seed: int = 0
     link: LinkModel = field(default_factory=LinkModel)
     links: Mapping[tuple[str, str], LinkModel] = field(default_factory=dict)
+    outages: Mapping[tuple[str, str], tuple[tuple[int, int], ...]] = field(default_factory=dict)
     lease_ms: int = 2000
     gossip: bool = False
     events_kept: int = 1000
@@ -174,8 +192,10 @@ class Agent:
             congestion_control=zenoh.CongestionControl.BLOCK,  # a full queue must not drop: lockstep waits
             express=True,  # one write per state: latency matters more than throughput here
         )
+        self._frame_publisher: zenoh.Publisher | None = None  # declared on the first marker
         self._token: zenoh.LivelinessToken | None = None
         self._closed = False
+        self.published = 0  # states this agent sent
 
     def _announce(self) -> None:
         """Declare the liveliness token: only once the bus routes arrivals to this agent, since peers may
@@ -199,8 +219,24 @@ class Agent:
             raise BusError(f"agent {self.vehicle_id!r} is closed")
         self.advance_to(state.sim_time_s)
         self._publisher.put(encode(state))
+        self.published += 1
         with self.bus._cond:
             self.bus._published += 1
+
+    def publish_frame(self, seq: int, last_state_seq: int | None) -> None:
+        """The frame marker of frame ``seq``: the seq of the last state sent so far (None: none yet)."""
+        if self._closed:
+            raise BusError(f"agent {self.vehicle_id!r} is closed")
+        if self._frame_publisher is None:
+            self._frame_publisher = self.bus._session.declare_publisher(
+                frame_key(self.bus.config.mission, self.vehicle_id),
+                encoding=_FRAME_ENCODING,
+                reliability=zenoh.Reliability.RELIABLE,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                express=True,
+            )
+        last = _NO_STATE if last_state_seq is None else last_state_seq
+        self._frame_publisher.put(_FRAME.pack(_FRAME_MAGIC, 1, seq, last))
 
     def advance_to(self, sim_time_s: float) -> None:
         """Move this receiver's sim clock forward (never back)."""
@@ -242,21 +278,36 @@ class Agent:
             return dict(self._current)
 
     def missing(
-        self, vehicle_ids: Iterable[str], seq: int | None = None, sim_time_s: float | None = None
+        self,
+        vehicle_ids: Iterable[str],
+        seq: int | None = None,
+        sim_time_s: float | None = None,
+        frames: bool = False,
     ) -> set[str]:
-        """Neighbours whose state of period ``seq`` (or sim time) has not arrived and is not a model drop."""
+        """Neighbours whose state of period ``seq`` (or sim time) has not arrived and is not a model drop;
+        ``frames``: whose frame marker ``seq`` (and the state it announces) has not."""
         if (seq is None) == (sim_time_s is None):
             raise BusError("give exactly one of seq= or sim_time_s= to wait for")
         with self.bus._cond:
-            return self._missing_locked(list(vehicle_ids), seq, sim_time_s)
+            return self._missing_locked(list(vehicle_ids), seq, sim_time_s, frames)
 
-    def _missing_locked(self, vehicle_ids: list[str], seq: int | None, sim_time_s: float | None) -> set[str]:
+    def _missing_locked(
+        self, vehicle_ids: list[str], seq: int | None, sim_time_s: float | None, frames: bool = False
+    ) -> set[str]:
         bus = self.bus
         out = set()
         for v in vehicle_ids:
             if v == self.vehicle_id:
                 continue
             last = bus._last_arrival.get(v)
+            if frames and seq is not None:
+                marker = bus._last_frame.get(v)
+                if marker is None or marker[0] < seq:
+                    out.add(v)
+                elif marker[1] == seq and not (last is not None and last.seq >= seq):
+                    if not (self.hears(v) and bus._net.link(v, self.vehicle_id).lost(seq)):
+                        out.add(v)  # announced, not a drop, not here yet
+                continue
             if seq is not None:
                 if last is not None and last.seq >= seq:
                     continue
@@ -273,10 +324,13 @@ class Agent:
         seq: int | None = None,
         sim_time_s: float | None = None,
         timeout_s: float = 1.0,
+        frames: bool = False,
     ) -> bool:
         """Block until every listed neighbour's state with seq >= ``seq`` (or sim time >= ``sim_time_s``) has
-        arrived, skipping the ones the link model drops (seq mode only). True if all came within ``timeout_s``
-        (wall seconds); False on timeout: ``missing()`` then names the late ones.
+        arrived, skipping the ones the link model drops (seq mode only); with ``frames``, until its frame
+        marker ``seq`` has and the state that marker announces for this frame (event-triggered sending).
+        True if all came within ``timeout_s`` (wall seconds); False on timeout: ``missing()`` then names the
+        late ones.
         """
         if (seq is None) == (sim_time_s is None):
             raise BusError("give exactly one of seq= or sim_time_s= to wait for")
@@ -285,7 +339,7 @@ class Agent:
         ids = list(vehicle_ids)
         deadline = time.monotonic() + timeout_s
         with self.bus._cond:
-            while self._missing_locked(ids, seq, sim_time_s):
+            while self._missing_locked(ids, seq, sim_time_s, frames):
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0 or self.bus._closed:
                     return False
@@ -305,6 +359,8 @@ class Agent:
             if self._token is not None:
                 self._token.undeclare()
             self._publisher.undeclare()
+            if self._frame_publisher is not None:
+                self._frame_publisher.undeclare()
         except zenoh.ZError:
             pass  # the session is already closed: its declarations went with it
         with self.bus._cond:
@@ -318,11 +374,12 @@ class CoordinationBus:
         if not isinstance(config, BusConfig):
             raise TypeError(f"CoordinationBus takes a BusConfig, got {type(config).__name__}")
         self.config = config
-        self._net = NetModel(config.seed, config.link, config.links)
+        self._net = NetModel(config.seed, config.link, config.links, config.outages)
         self._cond = threading.Condition()
         self._agents: dict[str, Agent] = {}
         self._alive: set[str] = set()
         self._last_arrival: dict[str, CoordState] = {}
+        self._last_frame: dict[str, tuple[int, int]] = {}  # sender -> (frame seq, last state seq)
         self._events: deque[dict[str, Any]] = deque(maxlen=config.events_kept)
         self._published = 0
         self._states_received = 0
@@ -352,10 +409,18 @@ class CoordinationBus:
             )
             # Drain threads block in Handler.recv(); undeclaring a subscriber wakes them with an error.
             self._threads = [
-                threading.Thread(target=self._drain_data, args=(self._data_sub.handler,), daemon=True,
-                                 name=f"coopsim-bus-data-{m}"),
-                threading.Thread(target=self._drain_alive, args=(self._alive_sub.handler,), daemon=True,
-                                 name=f"coopsim-bus-alive-{m}"),
+                threading.Thread(
+                    target=self._drain_data,
+                    args=(self._data_sub.handler,),
+                    daemon=True,
+                    name=f"coopsim-bus-data-{m}",
+                ),
+                threading.Thread(
+                    target=self._drain_alive,
+                    args=(self._alive_sub.handler,),
+                    daemon=True,
+                    name=f"coopsim-bus-alive-{m}",
+                ),
             ]
             for th in self._threads:
                 th.start()
@@ -413,6 +478,8 @@ class CoordinationBus:
                     self._on_event(sample.payload.to_bytes())
                 elif key.endswith("/state") and key.startswith(prefix):
                     self._on_state(key[len(prefix) : -len("/state")], sample.payload.to_bytes())
+                elif key.endswith("/frame") and key.startswith(prefix):
+                    self._on_frame(key[len(prefix) : -len("/frame")], sample.payload.to_bytes())
             except Exception as exc:  # noqa: BLE001 - one bad sample must never stop the bus
                 self._reject_state(f"{type(exc).__name__}: {exc}")
 
@@ -436,6 +503,20 @@ class CoordinationBus:
                     if restarted:
                         a._forget(sender)  # the sender started over: its old states are no longer "latest"
                     a._accept(sender, state)
+            self._cond.notify_all()
+
+    def _on_frame(self, sender: str, payload: bytes) -> None:
+        if len(payload) != _FRAME.size:
+            self._reject_state(f"{sender}: frame marker of {len(payload)} bytes, expected {_FRAME.size}")
+            return
+        magic, schema, seq, last = _FRAME.unpack(payload)
+        if magic != _FRAME_MAGIC or schema != 1:
+            self._reject_state(f"{sender}: not a schema-1 frame marker")
+            return
+        with self._cond:
+            prev = self._last_frame.get(sender)
+            if prev is None or seq >= prev[0] or seq == 0:
+                self._last_frame[sender] = (seq, last)
             self._cond.notify_all()
 
     def _on_event(self, payload: bytes) -> None:

@@ -9,9 +9,10 @@ Pure: no I/O, no clocks, no global RNG. Every random number is a function of
   whether message ``seq`` on a link is lost and how late it is, without talking to anybody.
 
 ``seq`` is the sender's message counter (one per control period, counted from 0). Delays are in SIMULATION
-seconds. Loss models follow docs/reference/literature.md §3: Bernoulli, and Gilbert-Elliott (two-state
-Markov chain, loss rate P = beta / (alpha + beta), mean burst length B = 1 / alpha, alpha = P(bad -> good),
-beta = P(good -> bad)).
+seconds. Scheduled outages (mission ``[[network.outages]]``) are ranges of seq on a link where every
+message is lost, so they are as predictable as the random losses. Loss models follow
+docs/reference/literature.md §3: Bernoulli, and Gilbert-Elliott (two-state Markov chain, loss rate
+P = beta / (alpha + beta), mean burst length B = 1 / alpha, alpha = P(bad -> good), beta = P(good -> bad)).
 """
 
 from __future__ import annotations
@@ -128,8 +129,10 @@ class GilbertElliottLoss:
         _check_probability("mean_loss_rate", mean_loss_rate)
         if mean_loss_rate >= 1.0:
             raise ValueError("mean_loss_rate must be < 1 for a Gilbert-Elliott link (1 is a cut link)")
-        if isinstance(mean_burst_length, bool) or not isinstance(mean_burst_length, int | float) or not (
-            mean_burst_length >= 1.0 and math.isfinite(mean_burst_length)
+        if (
+            isinstance(mean_burst_length, bool)
+            or not isinstance(mean_burst_length, int | float)
+            or not (mean_burst_length >= 1.0 and math.isfinite(mean_burst_length))
         ):
             raise ValueError(
                 f"mean_burst_length must be a finite number of messages >= 1, got {mean_burst_length!r}"
@@ -213,8 +216,10 @@ class LinkModel:
             )
         for name in ("delay_s", "jitter_s"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not (
-                value >= 0.0 and math.isfinite(value)
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not (value >= 0.0 and math.isfinite(value))
             ):
                 raise ValueError(
                     f"LinkModel.{name} must be a finite number of sim seconds >= 0, got {value!r}"
@@ -239,10 +244,18 @@ class LinkCounters:
 class Link:
     """One directed link's random stream. ``fate(seq)`` is pure; ``transmit(seq)`` also counts."""
 
-    def __init__(self, seed: int, sender: str, receiver: str, model: LinkModel) -> None:
+    def __init__(
+        self,
+        seed: int,
+        sender: str,
+        receiver: str,
+        model: LinkModel,
+        outages: tuple[tuple[int, int], ...] = (),
+    ) -> None:
         self.sender = sender
         self.receiver = receiver
         self.model = model
+        self.outages = outages  # (first seq, last seq) ranges, inclusive
         self._key = link_key(seed, sender, receiver)
         # Gilbert-Elliott chain: state of message _chain_seq, advanced forward; a query about an earlier seq
         # (or far ahead of it) restarts from the checkpoint below it (one saved state every _CHECKPOINT_EVERY
@@ -281,6 +294,9 @@ class Link:
         """Whether message ``seq`` is lost on this link (pure function of seed, link and seq)."""
         if isinstance(seq, bool) or not isinstance(seq, int) or seq < 0:
             raise ValueError(f"seq must be an int >= 0 (the sender's message counter), got {seq!r}")
+        for first, last in self.outages:
+            if first <= seq <= last:
+                return True
         loss = self.model.loss
         if isinstance(loss, NoLoss):
             return False
@@ -312,18 +328,21 @@ class Link:
 
 
 class NetModel:
-    """All directed links of a mission: one default link model, optional per-link overrides."""
+    """All directed links of a mission: one default link model, optional per-link overrides and scheduled
+    outages (per (sender, receiver): inclusive seq ranges)."""
 
     def __init__(
         self,
         seed: int,
         default: LinkModel | None = None,
         links: Mapping[tuple[str, str], LinkModel] | None = None,
+        outages: Mapping[tuple[str, str], tuple[tuple[int, int], ...]] | None = None,
     ) -> None:
         link_key(seed, "", "")  # validates the seed type
         self.seed = seed
         self.default = default if default is not None else LinkModel()
         self.overrides = dict(links or {})
+        self.outages = dict(outages or {})
         for pair, model in self.overrides.items():
             if not (isinstance(pair, tuple) and len(pair) == 2):
                 raise ValueError(f"per-link override keys must be (sender, receiver) pairs, got {pair!r}")
@@ -335,7 +354,13 @@ class NetModel:
         pair = (sender, receiver)
         link = self._links.get(pair)
         if link is None:
-            link = Link(self.seed, sender, receiver, self.overrides.get(pair, self.default))
+            link = Link(
+                self.seed,
+                sender,
+                receiver,
+                self.overrides.get(pair, self.default),
+                self.outages.get(pair, ()),
+            )
             self._links[pair] = link
         return link
 

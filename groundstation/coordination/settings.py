@@ -29,6 +29,7 @@ class Rule:
     allow_inf: bool = False  # number: +inf allowed (e.g. a timeout that never fires)
     choices: tuple[str, ...] = ()  # choice: the allowed strings
     hint: str = ""  # the fix named in a check's error
+    auto: bool = False  # number: None allowed, meaning "derived from the mission" (stability module)
     required: str = ""  # non-empty: a mission must give the field; the value shown in the error
     required_note: str = ""  # appended to the "missing" error
 
@@ -47,6 +48,8 @@ def check_rules(obj: Any) -> None:
     """Raise :class:`CoordinationError` for the first field of ``obj`` outside its rule."""
     for f, rule in rules(obj):
         value = getattr(obj, f.name)
+        if rule.kind == "number" and value is None and rule.auto:
+            continue
         if rule.kind == "number":
             usable = math.isfinite(value) or (rule.allow_inf and value == math.inf)
             if rule.min_value is not None:
@@ -75,13 +78,41 @@ class CoordinationSettings:
     neighbour_timeout_s: float = option(
         math.inf, Rule("number", above=0.0, allow_inf=True, hint="(inf = never)")
     )
-    # "off": gamma per segment; "count" | "length": one gamma over the whole path.
+    # Schedule progress: a neighbour is predicted at its own theta rate for at most this age [s], at the
+    # schedule's 1 s/s beyond (a rate measured seconds ago says little about now).
+    prediction_horizon_s: float = option(1.0, Rule("number", min_value=0.0))
+    # Event-triggered broadcasting: send when the neighbours' prediction of this vehicle would be off by
+    # more than event_threshold_s, and at least every event_max_silence_s.
+    event_threshold_s: float = option(0.05, Rule("number", above=0.0))
+    event_max_silence_s: float = option(1.0, Rule("number", above=0.0))
+    # "schedule": theta [s] on the fleet's common timetable (the default); "segment": the report's gamma
+    # per segment (eq. 71-72) with the same-segment rule or whole_path.
+    progress: str = option(
+        "schedule",
+        Rule(
+            "choice",
+            choices=("schedule", "segment"),
+            hint="use 'schedule' (the default) or 'segment' (the report's per-segment gamma)",
+        ),
+    )
+    # "off": gamma per segment; "count" | "length": one gamma over the whole path (segment progress).
     whole_path: str = option(
         "off", Rule("choice", choices=("off", "count", "length"), hint="use 'off', 'count' or 'length'")
     )
-    same_segment: bool = option(True, Rule("boolean"))  # eps only from neighbours on the own segment
+    # "periodic": a state every guidance period; "event": event-triggered (ISR's ETC, Kang et al.).
+    broadcast: str = option(
+        "periodic", Rule("choice", choices=("periodic", "event"), hint="use 'periodic' or 'event'")
+    )
+    # The speed profile: u_ik = L_ik / T_k on the schedule, the law only corrects (false: the nominal speed
+    # everywhere, as the report ran its scenarios).
+    feed_forward: bool = option(True, Rule("boolean"))
+    same_segment: bool = option(True, Rule("boolean"))  # segment progress: eps only from the own segment
     include_self: bool = option(False, Rule("boolean"))  # the vehicle counts in its own mean (report code)
-    predict_neighbours: bool | None = option(None, Rule("boolean"))  # None: the law's own default
+    # Reject a mission whose loop sits above the stability bound (groundstation.coordination.stability);
+    # false only to run a scenario as the report ran it.
+    check_stability: bool = option(True, Rule("boolean"))
+    predict_neighbours: bool | None = option(None, Rule("boolean"))  # None: on with schedule progress,
+    # else the law's own default
     topology: str = "all"  # see groundstation.coordination.topology
     neighbours: Mapping[str, tuple[str, ...]] = field(default_factory=lambda: types.MappingProxyType({}))
 
@@ -89,5 +120,12 @@ class CoordinationSettings:
         check_rules(self)
 
     def predicts(self, law: Any) -> bool:
-        """Neighbour prediction for ``law`` (a ``CoordinationLaw``): the setting, or the law's default."""
-        return law.predicts_by_default if self.predict_neighbours is None else self.predict_neighbours
+        """Neighbour prediction for ``law`` (a ``CoordinationLaw``): the setting, or on with schedule
+        progress, or the law's default with segment progress."""
+        if self.predict_neighbours is not None:
+            return self.predict_neighbours
+        return self.progress == "schedule" or law.predicts_by_default
+
+    @property
+    def event_triggered(self) -> bool:
+        return self.broadcast == "event"

@@ -1,16 +1,26 @@
 """The coordination state one agent broadcasts to its neighbours each control period, and its wire format.
 
-Wire format (little-endian, schema 1): 37 bytes + vehicle id (+ 8 per optional field):
+Wire format (little-endian, schema 2): 61 bytes + vehicle id (+ 8 per optional field):
 
     magic  "CS"          2 s
     schema u8            1
-    flags  u8            bit 0: north/east present, bit 1: speed present
-    seq    u32           sender's message counter, one per control period from 0
+    flags  u8            bit 0: north/east present, bit 1: speed present, bit 2: vn/ve present
+    seq    u32           sender's frame counter when the state was taken (one per control period from 0;
+                         with event-triggered broadcasting some numbers are never sent)
     segment u32          path segment index the vehicle is on (gamma is per segment, eq. 71-72)
-    gamma, gamma_rate, sim_time_s   3 x f64
+    gamma, gamma_rate    2 x f64: progress on that segment and its rate [1/s], both of THAT segment (on a
+                         switch frame the rate is the new segment's, from the along-track speed)
+    theta_s, theta_rate  2 x f64: whole-path progress on the fleet's schedule [s] and its rate [s/s]
+                         (groundstation.coordination.schedule): continuous across switches
+    z                    f64: the coordination law's integrator state (PI consensus, 0 without one)
+    sim_time_s           f64: the sender's simulation time when the state was taken
     [north_m, east_m]    2 x f64 (flag bit 0)
     [speed_mps]          f64     (flag bit 1)
+    [vn_mps, ve_mps]     2 x f64 (flag bit 2): NED velocity, for the safety layer
     id_len u8, vehicle_id utf-8
+
+Schema 1 (no theta, no z) is refused: a schema-1 sender's gamma_rate on a switch frame belonged to the
+previous segment, which neighbour prediction then extrapolated (issue 10).
 
 Floats travel as f64 so a state decodes to exactly the numbers that were sent (lockstep runs in one process
 and across processes then agree bit for bit). A reader rejects any other magic or schema with
@@ -23,13 +33,14 @@ import math
 import struct
 from dataclasses import dataclass
 
-SCHEMA = 1
+SCHEMA = 2
 _MAGIC = b"CS"
-_HEAD = struct.Struct("<2sBBIIddd")
+_HEAD = struct.Struct("<2sBBIIdddddd")
 _F64 = struct.Struct("<d")
 _NE = struct.Struct("<dd")
 _FLAG_NE = 0x01
 _FLAG_SPEED = 0x02
+_FLAG_VEL = 0x04
 _U32_MAX = 2**32 - 1
 _ID_FORBIDDEN = set("/*$?#@ ")
 
@@ -64,9 +75,10 @@ def _count(name: str, value: object) -> None:
 class CoordState:
     """Coordination state of one vehicle at one control period.
 
-    gamma: path parameter on the current segment (eq. 71-72), gamma_rate: its time derivative (1/s),
-    sim_time_s: the sender's simulation time when the state was taken, seq: per-sender message counter.
-    Optional: north_m/east_m (NED position, both or neither) and speed_mps.
+    gamma: path parameter on the current segment (eq. 71-72), gamma_rate: its time derivative (1/s) on
+    that segment, sim_time_s: the sender's simulation time when the state was taken, seq: its frame
+    counter. theta_s / theta_rate: progress on the fleet's schedule [s] and its rate; z: the law's
+    integrator state. Optional: north_m/east_m (NED position, both or neither), speed_mps, vn_mps/ve_mps.
     """
 
     vehicle_id: str
@@ -79,6 +91,11 @@ class CoordState:
     north_m: float | None = None
     east_m: float | None = None
     speed_mps: float | None = None
+    theta_s: float = 0.0
+    theta_rate: float = 0.0
+    z: float = 0.0
+    vn_mps: float | None = None
+    ve_mps: float | None = None
 
     def __post_init__(self) -> None:
         check_key_chunk("CoordState.vehicle_id", self.vehicle_id)
@@ -90,8 +107,14 @@ class CoordState:
         _finite("north_m", self.north_m, optional=True)
         _finite("east_m", self.east_m, optional=True)
         _finite("speed_mps", self.speed_mps, optional=True)
+        for name in ("theta_s", "theta_rate", "z"):
+            _finite(name, getattr(self, name))
+        _finite("vn_mps", self.vn_mps, optional=True)
+        _finite("ve_mps", self.ve_mps, optional=True)
         if (self.north_m is None) != (self.east_m is None):
             raise CoordStateError("CoordState.north_m and east_m go together: give both or neither")
+        if (self.vn_mps is None) != (self.ve_mps is None):
+            raise CoordStateError("CoordState.vn_mps and ve_mps go together: give both or neither")
         if self.schema != SCHEMA:
             raise CoordStateError(
                 f"CoordState.schema {self.schema!r} is not supported; this build writes {SCHEMA}"
@@ -107,9 +130,22 @@ def encode(state: CoordState) -> bytes:
     if state.speed_mps is not None:
         flags |= _FLAG_SPEED
         tail += _F64.pack(state.speed_mps)
+    if state.vn_mps is not None:
+        flags |= _FLAG_VEL
+        tail += _NE.pack(state.vn_mps, state.ve_mps)
     vid = state.vehicle_id.encode()
     head = _HEAD.pack(
-        _MAGIC, SCHEMA, flags, state.seq, state.segment, state.gamma, state.gamma_rate, state.sim_time_s
+        _MAGIC,
+        SCHEMA,
+        flags,
+        state.seq,
+        state.segment,
+        state.gamma,
+        state.gamma_rate,
+        state.theta_s,
+        state.theta_rate,
+        state.z,
+        state.sim_time_s,
     )
     return head + tail + bytes((len(vid),)) + vid
 
@@ -121,7 +157,9 @@ def decode(payload: bytes) -> CoordState:
     data = bytes(payload)
     if len(data) < _HEAD.size + 1:
         raise CoordStateError(f"payload of {len(data)} bytes is too short for a coordination state")
-    magic, schema, flags, seq, segment, gamma, gamma_rate, sim_time_s = _HEAD.unpack_from(data, 0)
+    magic, schema, flags, seq, segment, gamma, gamma_rate, theta_s, theta_rate, z, sim_time_s = (
+        _HEAD.unpack_from(data, 0)
+    )
     if magic != _MAGIC:
         raise CoordStateError(
             f"payload does not start with {_MAGIC!r} (got {magic!r}): not a coordination state"
@@ -130,10 +168,10 @@ def decode(payload: bytes) -> CoordState:
         raise CoordStateError(
             f"coordination-state schema {schema} is not supported; this build reads {SCHEMA}"
         )
-    if flags & ~(_FLAG_NE | _FLAG_SPEED):
+    if flags & ~(_FLAG_NE | _FLAG_SPEED | _FLAG_VEL):
         raise CoordStateError(f"unknown flag bits 0x{flags:02x} in a schema-{SCHEMA} coordination state")
     pos = _HEAD.size
-    north = east = speed = None
+    north = east = speed = vn = ve = None
     try:
         if flags & _FLAG_NE:
             north, east = _NE.unpack_from(data, pos)
@@ -141,6 +179,9 @@ def decode(payload: bytes) -> CoordState:
         if flags & _FLAG_SPEED:
             (speed,) = _F64.unpack_from(data, pos)
             pos += _F64.size
+        if flags & _FLAG_VEL:
+            vn, ve = _NE.unpack_from(data, pos)
+            pos += _NE.size
         id_len = data[pos]
     except (struct.error, IndexError):
         raise CoordStateError("coordination-state payload is truncated in its optional fields") from None
@@ -164,4 +205,9 @@ def decode(payload: bytes) -> CoordState:
         north_m=north,
         east_m=east,
         speed_mps=speed,
+        theta_s=theta_s,
+        theta_rate=theta_rate,
+        z=z,
+        vn_mps=vn,
+        ve_mps=ve,
     )

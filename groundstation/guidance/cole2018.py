@@ -22,7 +22,8 @@ class Cole2018Gains:
 
     k_p_e: float = 5.0  # [m/s per m]
     k_i_e: float = 0.2  # [m/s per m s]
-    min_speed_mps: float = 0.05  # U_ref floor in the division, so a stopped vehicle does not divide by 0
+    # Floor of the speed eq. 63 divides by, so a stopped vehicle does not divide by 0.
+    min_speed_mps: float = 0.05
     compensate_sideslip: bool = False
     curvature_ff_time_s: float = 0.0
     reset_integral_on_switch: bool = True  # the report's code resets int e at every segment change
@@ -46,7 +47,10 @@ class Cole2018Guidance(IntegratingLaw):
     ) -> GuidanceOutput:
         g = self.gains
         self._on_segment(track.segment_index, g.reset_integral_on_switch)
-        u_ref = max(speed_ref_mps, g.min_speed_mps)
+        # eq. 63 divides by U_ref so that e' = U sin(psi_c) is K_Pe e whatever the speed; divided by the
+        # larger of the reference and the measured speed, the loop gain never exceeds K_Pe when the
+        # reference drops below the vehicle's actual speed (a chattering v_corr: issue 10).
+        u_ref = max(speed_ref_mps, vehicle.speed_mps, g.min_speed_mps)
         e = track.cross_track_error_m
         candidate = self.integral + e * dt_s  # [m s]
         if g.k_i_e > 0.0:

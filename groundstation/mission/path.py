@@ -90,6 +90,12 @@ class Line:
     def heading_at(self, gamma: float) -> float:
         return self.heading_rad
 
+    def gamma_rate(
+        self, path_heading_rad: float, cross_track_error_m: float, vn_mps: float, ve_mps: float
+    ) -> float:
+        """d(gamma)/dt [1/s] of a vehicle moving at (vn, ve): its along-track speed / the length (eq. 72)."""
+        return (vn_mps * math.cos(path_heading_rad) + ve_mps * math.sin(path_heading_rad)) / self.length_m
+
     def project(self, north_m: float, east_m: float) -> Projection:
         dn_path = self.end[0] - self.start[0]
         de_path = self.end[1] - self.start[1]
@@ -187,6 +193,16 @@ class Arc:
     def heading_at(self, gamma: float) -> float:
         # eq. 66 in this frame: tangent = radial angle + 90 deg when turning clockwise, - 90 deg otherwise.
         return wrap_pi(self.start_angle_rad + gamma * self.sweep_rad + self.direction * math.pi / 2.0)
+
+    def gamma_rate(
+        self, path_heading_rad: float, cross_track_error_m: float, vn_mps: float, ve_mps: float
+    ) -> float:
+        """d(gamma)/dt [1/s] of a vehicle ``cross_track_error_m`` off the arc moving at (vn, ve): its angular
+        rate about the centre over the sweep (eq. 71), the tangential speed (along ``path_heading_rad``,
+        the tangent at its projection) over its own radius rho = R - direction e."""
+        rho = max(self.radius_m - self.direction * cross_track_error_m, 0.1 * self.radius_m)
+        along = vn_mps * math.cos(path_heading_rad) + ve_mps * math.sin(path_heading_rad)
+        return along / (rho * abs(self.sweep_rad))
 
     @property
     def start(self) -> Point:

@@ -16,7 +16,9 @@ from groundstation.coordination import (
     make_coordination_law,
     make_topology,
 )
+from groundstation.coordination.coordinator import NeighbourWindow
 from groundstation.coordination.laws import NoneCoordGains
+from groundstation.coordination.schedule import Schedule
 from groundstation.guidance import Cole2018Gains, Guidance, IlosGains, LosGains, make_guidance
 from groundstation.mission.builders import lawnmower, multi_lawnmower, racetrack
 from groundstation.mission.path import Arc, Line, Path, Segment
@@ -118,6 +120,24 @@ class PathSpec:
 
 
 @dataclass(frozen=True)
+class EnvironmentSpec:
+    """``[vehicles.environment]``: what the vehicle's SITL simulates around it (``--current``, ``--wind``)."""
+
+    current_ne_mps: tuple[float, float] = (0.0, 0.0)
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def sitl_args(self) -> list[str]:
+        """The SITL's command-line options for this environment (none for a calm one)."""
+        args: list[str] = []
+        # "--opt=value": a value starting with "-" would read as an option of its own.
+        if any(self.current_ne_mps):
+            args.append("--current=" + ",".join(f"{x:.6g}" for x in self.current_ne_mps))
+        if any(self.wind_ned_mps):
+            args.append("--wind=" + ",".join(f"{x:.6g}" for x in self.wind_ned_mps))
+        return args
+
+
+@dataclass(frozen=True)
 class VehicleSpec:
     id: str
     vehicle_class: str  # a class of groundstation.profiles
@@ -128,6 +148,8 @@ class VehicleSpec:
     connection: str  # "launch" or a mavutil connection string
     instance: int
     path: PathSpec
+    segment_speeds_mps: tuple[float, ...] | None = None  # the nominal speed per segment (optional)
+    environment: EnvironmentSpec = field(default_factory=EnvironmentSpec)
 
     @property
     def profile(self) -> VehicleProfile:
@@ -141,13 +163,26 @@ class GuidanceSpec:
 
 
 @dataclass(frozen=True)
+class TopologyWindow:
+    """``[[coordination.topology_changes]]``: N_i from ``start_s`` (inclusive) to ``end_s`` (exclusive)."""
+
+    start_s: float
+    end_s: float
+    topology: str
+    neighbours: Mapping[str, tuple[str, ...]] = field(default_factory=lambda: types.MappingProxyType({}))
+
+
+@dataclass(frozen=True)
 class CoordinationSpec:
-    """The ``[coordination]`` table: a law of ``groundstation.coordination.laws`` with its gains, and the
-    settings every law shares (no table: no coordination)."""
+    """The ``[coordination]`` table: a law of ``groundstation.coordination.laws`` with its gains (the ones
+    the mission left out derived from it), the settings every law shares (no table: no coordination),
+    topology changes in time windows, and the loop's gain margin (groundstation.coordination.stability)."""
 
     law: str = "none"
     gains: LawGains = field(default_factory=NoneCoordGains)
     settings: CoordinationSettings = field(default_factory=CoordinationSettings)
+    topology_windows: tuple[TopologyWindow, ...] = ()
+    gain_margin: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -160,6 +195,8 @@ class NetworkSpec:
     delay_ms: float = 0.0
     jitter_ms: float = 0.0
     seed: int = 0
+    links: tuple[LinkSpec, ...] = ()  # per-link overrides, directed
+    outages: tuple[OutageSpec, ...] = ()  # scheduled link outages
 
     @property
     def loss_kind(self) -> str:
@@ -167,6 +204,35 @@ class NetworkSpec:
 
     def loss_table(self) -> dict[str, Any]:
         return dict(self.loss)
+
+    @property
+    def worst_delay_s(self) -> float:
+        """The largest delay + jitter of any link [s] (the stability bound's network delay)."""
+        worst = self.delay_ms + self.jitter_ms
+        for link in self.links:
+            worst = max(worst, link.delay_ms + link.jitter_ms)
+        return worst / 1000.0
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """``[[network.links]]``: the link model of one directed link sender -> receiver."""
+
+    sender: str
+    receiver: str
+    loss: Mapping[str, Any]
+    delay_ms: float
+    jitter_ms: float
+
+
+@dataclass(frozen=True)
+class OutageSpec:
+    """``[[network.outages]]``: every state sent on ``pairs`` (sender, receiver) from ``start_s`` to ``end_s``
+    (sim time of the sender, end exclusive) is lost."""
+
+    start_s: float
+    end_s: float
+    pairs: frozenset[tuple[str, str]]
 
 
 @dataclass(frozen=True)
@@ -194,6 +260,7 @@ class Mission:
         default_factory=lambda: types.MappingProxyType(min_turn_diameters_m())
     )
     _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
+    _schedule: Schedule | None = field(default=None, repr=False, compare=False)
 
     def paths(self) -> dict[str, Path]:
         """{vehicle id: Path}."""
@@ -213,10 +280,57 @@ class Mission:
         return self.guidance[self.vehicle(vehicle_id).vehicle_class]
 
     def neighbours(self) -> dict[str, tuple[str, ...]]:
-        """N_i for every vehicle, from the mission's topology."""
+        """N_i for every vehicle, from the mission's topology (outside any topology change window)."""
         s = self.coordination.settings
         topo = make_topology(s.topology, self.ids, s.neighbours or None)
         return {v: topo(v) for v in self.ids}
+
+    def window_neighbours(self) -> list[tuple[float, float, dict[str, tuple[str, ...]]]]:
+        """(start_s, end_s, N_i for every vehicle) of each topology change window."""
+        out = []
+        for w in self.coordination.topology_windows:
+            topo = make_topology(w.topology, self.ids, w.neighbours or None)
+            out.append((w.start_s, w.end_s, {v: topo(v) for v in self.ids}))
+        return out
+
+    def neighbours_at(self, time_s: float) -> dict[str, tuple[str, ...]]:
+        """N_i for every vehicle at sim time ``time_s``."""
+        for start, end, table in self.window_neighbours():
+            if start <= time_s < end:
+                return table
+        return self.neighbours()
+
+    def heard(self) -> dict[str, tuple[str, ...]]:
+        """Every vehicle any vehicle coordinates with at some time (what its bus agent must hear)."""
+        union = {v: dict.fromkeys(n) for v, n in self.neighbours().items()}
+        for _start, _end, table in self.window_neighbours():
+            for v, n in table.items():
+                union[v].update(dict.fromkeys(n))
+        return {v: tuple(n) for v, n in union.items()}
+
+    @property
+    def schedule(self) -> Schedule:
+        """The fleet's common schedule (groundstation.coordination.schedule)."""
+        if self._schedule is None:
+            return build_schedule(self.vehicles, self._paths)
+        return self._schedule
+
+    def agent_options(self, vehicle_id: str) -> dict[str, Any]:
+        """The keyword arguments of ``VehicleAgent`` that come from the mission's coordination set-up."""
+        v = self.vehicle(vehicle_id)
+        feed_forward = self.coordination.settings.feed_forward and self.coordination.law != "none"
+        # With the speed profile every vehicle's feed-forward is shaped to the fleet's slowest speed loop,
+        # so all of them follow the start from rest and each change of the profile alike.
+        slowest = (
+            max(s.profile.speed_dead_time_s for s in self.vehicles),
+            max(s.profile.speed_time_constant_s for s in self.vehicles),
+        )
+        return {
+            "timetable": self.schedule[vehicle_id],
+            "feed_forward": feed_forward,
+            "segment_speeds_mps": v.segment_speeds_mps,
+            "match_speed_loop": slowest if feed_forward else None,
+        }
 
     def make_guidance(self, vehicle_id: str) -> Guidance:
         """A fresh guidance law for the vehicle, with its class's gains."""
@@ -228,6 +342,10 @@ class Mission:
         progress tables; ``max_speed_up_mps`` bounds v_corr from above."""
         v = self.vehicle(vehicle_id)
         c = self.coordination
+        windows = [
+            NeighbourWindow(start, end, frozenset(table[vehicle_id]))
+            for start, end, table in self.window_neighbours()
+        ]
         return Coordinator(
             vehicle_id,
             make_coordination_law(c.law, c.gains),
@@ -236,6 +354,8 @@ class Mission:
             self.progress_tables(),
             max_speed_up_mps,
             settings=c.settings,
+            theta_max_s=self.schedule.total_s,
+            windows=windows,
         )
 
     def progress_tables(self, by: str | None = None) -> dict[str, tuple[float, ...]]:
@@ -244,3 +364,17 @@ class Mission:
         whole_path = self.coordination.settings.whole_path
         mode = by or (whole_path if whole_path != "off" else "count")
         return {vid: p.progress_table(mode) for vid, p in self._paths.items()}
+
+
+def build_schedule(
+    vehicles: tuple[VehicleSpec, ...] | list[VehicleSpec], paths: Mapping[str, Path]
+) -> Schedule:
+    """The fleet's schedule from each vehicle's path and its nominal (or per-segment) speeds."""
+    lengths = {v.id: [seg.length_m for seg in paths[v.id].segments] for v in vehicles}
+    speeds = {
+        v.id: list(v.segment_speeds_mps)
+        if v.segment_speeds_mps
+        else [v.nominal_speed_mps] * len(lengths[v.id])
+        for v in vehicles
+    }
+    return Schedule(lengths, speeds)

@@ -143,6 +143,51 @@ class Table:
             raise self.error(key, f"expected [north_m, east_m], two numbers, got {value!r}")
         return (float(value[0]), float(value[1]))
 
+    def numbers(
+        self,
+        key: str,
+        default: Any = REQUIRED,
+        *,
+        count: int | None = None,
+        example: str = "[0.0, 0.0]",
+        above: float | None = None,
+        max_value: float | None = None,
+    ) -> tuple[float, ...]:
+        """An array of numbers (``count`` of them if given), each finite, > ``above``, <= ``max_value``."""
+        value = self.get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if (
+            not isinstance(value, list)
+            or not value
+            or (count is not None and len(value) != count)
+            or any(
+                isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in value
+            )
+        ):
+            n = f"{count} " if count is not None else ""
+            raise self.error(
+                key, f"expected an array of {n}finite numbers, got {value!r}; e.g. {key} = {example}"
+            )
+        for v in value:
+            if above is not None and v <= above:
+                raise self.error(key, f"{v:g} in {value!r} must be > {above:g}")
+            if max_value is not None and v > max_value:
+                raise self.error(
+                    key, f"{v:g} in {value!r} is above {max_value:g}; use values <= {max_value:g}"
+                )
+        return tuple(float(v) for v in value)
+
+    def tables(self, key: str) -> list[Table]:
+        """An array of tables (``[[key]]``), each as a :class:`Table`; [] if absent."""
+        self.used.add(key)
+        raw = self.data.get(key, [])
+        if not isinstance(raw, list):
+            raise self.error(
+                key, f"expected an array of tables ([[{self._child(key)}]]), got {toml_type(raw)}"
+            )
+        return [Table(item, f"{self._child(key)}[{k}]", self.source) for k, item in enumerate(raw)]
+
     def table(self, key: str, required: bool = False) -> Table | None:
         self.used.add(key)
         if key not in self.data:

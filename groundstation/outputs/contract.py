@@ -6,8 +6,8 @@ the recorder, the SITL launcher) and the readers (the report, the sweep, tests) 
   integer, ``vclass`` the vehicle class;
 - ``events.csv``: header :data:`EVENTS_FIELDS`; ``t_s`` with 3 decimals, ``vehicle`` empty for a
   run-wide event;
-- ``summary.json``: a :class:`Summary`, keys sorted; a figure with nothing to measure (no arc to
-  spread over, a vehicle never on a line) is NaN, which Python's json writes as ``NaN``;
+- ``summary.json``: a :class:`Summary`, keys sorted, strict JSON: a figure with nothing to measure (no arc
+  to spread over, a vehicle never on a line) is ``null``, never NaN;
 - ``paths.json``: ``{id: [[north_m, east_m, down_m], ...]}``, the planned path polyline per vehicle;
 - ``runinfo.json``: ``{"wall_time_s": ..., "sim_time_s": ...}``;
 - ``run.rrd``: the Rerun recording (:mod:`groundstation.outputs.recorder`);
@@ -44,10 +44,18 @@ TIMESERIES_FIELDS: tuple[str, ...] = (
     "speed_ref_mps",
     "speed_mps",
     "heading_ref_rad",
+    # Coordination, truth beside belief (groundstation.outputs.metrics): the vehicle's progress on the
+    # schedule from its own telemetry, the eps its agent believed (in seconds), the true eps against its
+    # neighbours' true progress now, the fleet's true spread, and the feed-forward speed.
+    "theta_s",
+    "eps_belief_s",
+    "eps_true_s",
+    "spread_true_s",
+    "feed_forward_mps",
 )
 EVENTS_FIELDS: tuple[str, ...] = ("t_s", "vehicle", "kind", "text")
 
-SUMMARY_SCHEMA = 1
+SUMMARY_SCHEMA = 2
 
 
 class LinkSummary(TypedDict):
@@ -56,10 +64,35 @@ class LinkSummary(TypedDict):
     dropped: int
 
 
+class Truth(TypedDict):
+    """The coordination's true figures (groundstation.outputs.metrics.coordination_truth)."""
+
+    converged_threshold_s: float
+    capture_threshold_m: float
+    time_to_capture_s: float | None
+    time_to_converge_s: float | None
+    spread_after_convergence_max_s: float | None
+    spread_after_convergence_rms_s: float | None
+    spread_max_s: float | None
+    max_abs_v_corr_after_convergence_mps: float | None
+    max_abs_v_corr_after_convergence_pct: float | None  # of that vehicle's nominal speed
+    max_abs_v_corr_after_convergence_vehicle: str | None
+
+
+class Messages(TypedDict):
+    """Coordination traffic per second of sim time: states sent (all vehicles), deliveries (all links)."""
+
+    sent_per_s: float
+    delivered_per_s: float
+    sent_per_vehicle_per_s: float
+    broadcast: str  # "periodic" | "event"
+
+
 class Summary(TypedDict):
-    """summary.json. ``vehicles``: per vehicle id, the fields of
+    """summary.json (schema 2). ``vehicles``: per vehicle id, the fields of
     :class:`groundstation.outputs.metrics.VehicleMetrics` and ``class``; ``links``: per directed link
-    ``"sender->receiver"`` of the coordination bus. Readers rely on ``mission`` and ``vehicles``."""
+    ``"sender->receiver"`` of the coordination bus; ``completion``: per segment, the spread and the
+    vehicles that did not finish it. Readers rely on ``mission`` and ``vehicles``."""
 
     schema: int  # SUMMARY_SCHEMA
     mission: str
@@ -69,8 +102,14 @@ class Summary(TypedDict):
     coordination_law: str
     loss: dict[str, Any]  # the mission's [network.loss] table
     vehicles: dict[str, dict[str, Any]]
-    completion_spread_s: list[float]  # per segment: last minus first vehicle to complete it
+    progress: str  # "schedule" | "segment"
+    feed_forward: bool
+    completion_spread_s: list[float | None]  # per segment: last minus first vehicle to complete it
+    completion: list[dict[str, Any]]  # per segment: kind, spread_s, completed, not_finished
+    all_segments_completed: bool
     max_arc_completion_spread_s: float | None
     max_line_completion_spread_s: float | None
+    truth: Truth
+    messages: Messages
     lost: dict[str, float]  # vehicle id -> sim time it was lost at
     links: dict[str, LinkSummary]

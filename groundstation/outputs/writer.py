@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -44,21 +43,44 @@ class ResultsWriter:
         self.recorder: RunRecorder | None = None  # gets every row and event too, once the run opens it
         self.rows: list[dict[str, Any]] = []
         self.events: list[tuple[float, str, str, str]] = []
+        self.frames: list[metrics.FrameTruth] = []  # the fleet's true spread, frame by frame
 
     def event(self, t_s: float, vehicle: str | None, kind: str, text: str) -> None:
         self.events.append((t_s, vehicle or "", kind, text))
         if self.recorder is not None:
             self.recorder.log_event(t_s, vehicle, kind, text)
 
-    def record(self, t_s: float, v: RunVehicle, obs: Observation, cmd: Command) -> str:
-        """One vehicle's frame: its metrics sample and its timeseries row; returns the kind of segment it is
-        on ("line", "arc", or "end" once past the end of its path)."""
-        track = v.agent.track
+    def record_frame(self, t_s: float, spread_s: float, following: bool, captured: bool) -> None:
+        """The fleet's truth in one frame (after every vehicle's :meth:`record`)."""
+        self.frames.append(metrics.FrameTruth(t_s, spread_s, following, captured))
+
+    def record(
+        self,
+        t_s: float,
+        v: RunVehicle,
+        obs: Observation,
+        cmd: Command,
+        eps_true_s: float = 0.0,
+        spread_true_s: float = 0.0,
+    ) -> str:
+        """One vehicle's frame: its metrics sample and its timeseries row (belief and truth side by side);
+        returns the kind of segment it is on ("line", "arc", or "end" once past the end of its path)."""
+        agent = v.agent
+        track = agent.track
         assert track is not None
-        seg = v.agent.path[track.segment_index]
+        seg = agent.path[track.segment_index]
         kind = "end" if track.finished else ("arc" if isinstance(seg, Arc) else "line")
         v.samples.append(
-            metrics.Sample(t_s, track.segment_index, kind, track.cross_track_error_m, cmd.v_corr_mps, cmd.eps)
+            metrics.Sample(
+                t_s,
+                track.segment_index,
+                kind,
+                track.cross_track_error_m,
+                cmd.v_corr_mps,
+                cmd.eps,
+                agent.theta_s,
+                eps_true_s,
+            )
         )
         tel = v.mav.telemetry
         row = {
@@ -79,6 +101,11 @@ class ResultsWriter:
             "speed_ref_mps": cmd.speed_ref_mps,
             "speed_mps": obs.speed_mps,
             "heading_ref_rad": cmd.heading_ref_rad,
+            "theta_s": agent.theta_s,
+            "eps_belief_s": agent.eps_belief_s,
+            "eps_true_s": eps_true_s,
+            "spread_true_s": spread_true_s,
+            "feed_forward_mps": cmd.feed_forward_mps,
         }
         self.rows.append(row)
         if self.recorder is not None:
@@ -94,13 +121,17 @@ class ResultsWriter:
         duration_s: float,
         vehicles: Iterable[RunVehicle],
         link_counters: Mapping[tuple[str, str], LinkCounters],
+        published: Mapping[str, int] | None = None,
     ) -> Summary:
         vehicles = list(vehicles)
         per_vehicle = {}
         completions: dict[str, list[float]] = {}
+        counts: dict[str, int] = {}
+        published = published or {}
         for v in vehicles:
             m = metrics.vehicle_metrics(v.samples)
             m.lost_at_s = v.lost_at_s
+            m.states_published = published.get(v.id, 0)
             for (src, dst), c in link_counters.items():
                 if src == v.id:
                     m.messages_sent += c.sent
@@ -110,32 +141,63 @@ class ResultsWriter:
             d = m.to_dict()
             d["class"] = v.spec.vehicle_class
             per_vehicle[v.id] = d
-            if v.lost_at_s is None:  # spreads are between the vehicles that carried on
+            # Completion spreads are between the vehicles that carried on; a lost one is named in "lost".
+            if v.lost_at_s is None:
                 completions[v.id] = m.segment_completion_s
-        spread = metrics.completion_spread(completions)
+                counts[v.id] = len(v.agent.path)
         any_path = vehicles[0].agent.path
-        arc_spread = [s for k, s in enumerate(spread) if k < len(any_path) and isinstance(any_path[k], Arc)]
-        line_spread = [
-            s for k, s in enumerate(spread) if k < len(any_path) and not isinstance(any_path[k], Arc)
+        kinds = ["arc" if isinstance(seg, Arc) else "line" for seg in any_path.segments]
+        if any(len(v.agent.path) != len(any_path) for v in vehicles):
+            kinds = []  # paths of different lengths: a segment index is no common kind
+        table = metrics.completion_table(completions, counts, kinds)
+        spread = [row["spread_s"] for row in table]
+        arc_spread = [
+            row["spread_s"] for row in table if row["kind"] == "arc" and row["spread_s"] is not None
         ]
-        return {
-            "schema": SUMMARY_SCHEMA,
-            "mission": mission.name,
-            "seed": seed,
-            "clock": clock,
-            "duration_s": duration_s,
-            "coordination_law": mission.coordination.law,
-            "loss": mission.network.loss_table(),
-            "vehicles": per_vehicle,
-            "completion_spread_s": spread,
-            "max_arc_completion_spread_s": metrics.max_spread(arc_spread),
-            "max_line_completion_spread_s": metrics.max_spread(line_spread),
-            "lost": {v.id: v.lost_at_s for v in vehicles if v.lost_at_s is not None},
-            "links": {
-                f"{s}->{r}": {"sent": c.sent, "delivered": c.delivered, "dropped": c.dropped}
-                for (s, r), c in sorted(link_counters.items())
-            },
-        }
+        line_spread = [
+            row["spread_s"] for row in table if row["kind"] == "line" and row["spread_s"] is not None
+        ]
+        truth = metrics.coordination_truth(
+            self.frames,
+            {v.id: v.samples for v in vehicles if v.lost_at_s is None},
+            {v.id: v.spec.nominal_speed_mps for v in vehicles},
+        )
+        sent = sum(published.values())
+        delivered = sum(c.delivered for c in link_counters.values())
+        span = max(duration_s, 1e-9)
+        settings = mission.coordination.settings
+        return metrics.strict_json(
+            {
+                "schema": SUMMARY_SCHEMA,
+                "mission": mission.name,
+                "seed": seed,
+                "clock": clock,
+                "duration_s": duration_s,
+                "coordination_law": mission.coordination.law,
+                "progress": settings.progress,
+                "feed_forward": settings.feed_forward,
+                "loss": mission.network.loss_table(),
+                "vehicles": per_vehicle,
+                "completion_spread_s": spread,
+                "completion": table,
+                "all_segments_completed": all(not row["not_finished"] for row in table)
+                and not any(v.lost_at_s is not None for v in vehicles),
+                "max_arc_completion_spread_s": metrics.max_spread(arc_spread),
+                "max_line_completion_spread_s": metrics.max_spread(line_spread),
+                "truth": truth,
+                "messages": {
+                    "sent_per_s": sent / span,
+                    "delivered_per_s": delivered / span,
+                    "sent_per_vehicle_per_s": sent / span / max(len(vehicles), 1),
+                    "broadcast": settings.broadcast,
+                },
+                "lost": {v.id: v.lost_at_s for v in vehicles if v.lost_at_s is not None},
+                "links": {
+                    f"{s}->{r}": {"sent": c.sent, "delivered": c.delivered, "dropped": c.dropped}
+                    for (s, r), c in sorted(link_counters.items())
+                },
+            }
+        )
 
     def write(self, summary: Summary, polylines: Mapping[str, list[list[float]]]) -> None:
         """timeseries.csv, events.csv, summary.json and paths.json."""
@@ -151,7 +213,8 @@ class ResultsWriter:
             w.writerow(EVENTS_FIELDS)
             for t, vid, kind, text in self.events:
                 w.writerow((f"{t:.3f}", vid, kind, text))
-        (out / SUMMARY_JSON).write_text(json.dumps(summary, indent=2, sort_keys=True, default=_json_default))
+        text = json.dumps(metrics.strict_json(summary), indent=2, sort_keys=True, allow_nan=False)
+        (out / SUMMARY_JSON).write_text(text)
         (out / PATHS_JSON).write_text(json.dumps(polylines, indent=1))
 
     def write_runinfo(self, wall_time_s: float, sim_time_s: float) -> None:
@@ -172,9 +235,3 @@ def path_polylines(vehicles: Iterable[RunVehicle]) -> dict[str, list[list[float]
                 pts.append([round(p[0], 4), round(p[1], 4), v.agent.down_ref_m])
         out[v.id] = pts
     return out
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    raise TypeError(type(o).__name__)

@@ -4,6 +4,17 @@ hold once past the end of the path).
 Pure (no I/O): the run loop feeds it telemetry and neighbour states and sends what it returns, so the
 same agent runs inside the ground station or alone on a companion computer. What differs between
 vehicle classes comes from the class's profile (groundstation.profiles).
+
+Progress. Every observation gives the vehicle's gamma on its segment (eq. 71-72), the gamma rate OF THAT
+SEGMENT from the along-track speed (on a switch frame the new segment's, never the old one's), and its
+place on the fleet's schedule, theta [s] and its rate (groundstation.coordination.schedule).
+
+Speed. The reference is the feed-forward speed u_ff plus v_corr: u_ff is the vehicle's speed on the
+schedule (the speed profile), changed at each boundary by a transition planned on the speed loop's
+model (groundstation.run.transitions), so the loop's lag does not show up as a progress error at each
+switch, and shaped to the fleet's slowest speed loop, so that every vehicle follows the profile alike;
+with ``feed_forward = false`` it is the nominal speed (the report's form). The reference is rate
+limited both ways (the profile's ``speed_ramp_mps2``).
 """
 
 from __future__ import annotations
@@ -14,9 +25,11 @@ from dataclasses import dataclass
 
 from groundstation.angles import wrap_pi
 from groundstation.coordination import Coordinator, NeighbourState
+from groundstation.coordination.schedule import Timetable
 from groundstation.guidance import Guidance, VehicleKinematics
 from groundstation.mission.path import Path, PathTracker, TrackState
 from groundstation.profiles import VehicleProfile
+from groundstation.run.transitions import SpeedLoop, plan
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +59,7 @@ class Command:
     speed_ref_mps: float
     v_corr_mps: float
     eps: float
+    feed_forward_mps: float  # u_ff: the speed v_corr is added to
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,7 +91,17 @@ class VehicleAgent:
         nominal_speed_mps: float,
         *,
         altitude_m: float | None = None,
+        timetable: Timetable | None = None,
+        feed_forward: bool = False,
+        segment_speeds_mps: tuple[float, ...] | None = None,
+        match_speed_loop: tuple[float, float] | None = None,
     ) -> None:
+        """``timetable``: the vehicle's part of the fleet's schedule (None: one built from its own path at
+        its nominal speed); ``feed_forward``: fly the schedule's speed profile; ``segment_speeds_mps``:
+        the nominal speed per segment without the profile (default: ``nominal_speed_mps`` everywhere);
+        ``match_speed_loop``: (dead time, time constant) [s] of the fleet's slowest speed loop; the
+        feed-forward is delayed and lagged by what this vehicle's own loop lacks of it, so every vehicle
+        follows a change of the speed profile (and the start from rest) alike."""
         self.vehicle_id = vehicle_id
         self.profile = profile
         self.path = path
@@ -89,8 +113,38 @@ class VehicleAgent:
         self.down_ref_m = -(altitude_m or 0.0)
         self.track: TrackState | None = None
         self.obs: Observation | None = None
-        self._prev: tuple[float, int, float] | None = None  # (t, segment, gamma) for gamma_rate
-        self.gamma_rate = 0.0
+        self.gamma_rate = 0.0  # d(gamma)/dt on the current segment [1/s]
+        if timetable is None:
+            lengths = tuple(seg.length_m for seg in path.segments)
+            taus = tuple(length / nominal_speed_mps for length in lengths)
+            starts = tuple(sum(taus[:k]) for k in range(len(taus)))
+            timetable = Timetable(starts, taus, lengths)
+        self.timetable = timetable
+        self.theta_s = 0.0  # progress on the schedule [s]
+        self.theta_rate = 0.0  # [s/s]
+        self.feed_forward = feed_forward
+        self._segment_speeds = segment_speeds_mps
+        slow_dead, slow_tau = match_speed_loop or (profile.speed_dead_time_s, profile.speed_time_constant_s)
+        slow_dead = max(slow_dead, profile.speed_dead_time_s)
+        slow_tau = max(slow_tau, profile.speed_time_constant_s)
+        self._extra_dead_s = slow_dead - profile.speed_dead_time_s
+        self._extra_tau_s = slow_tau - profile.speed_time_constant_s
+        self._ff_queue: list[float] = []  # the extra dead time, one entry per frame
+        self._ff_mps = 0.0  # the extra lag's state (the vehicle starts at rest)
+        # Each segment boundary's speed transition, planned on the (matched) speed loop's model.
+        # The rate limit acts on the reference after the shaping lag, whose output it rarely limits: a
+        # shaped vehicle's model has none.
+        shaped = self._extra_dead_s > 0.0 or self._extra_tau_s > 0.0
+        ramp = math.inf if shaped else profile.speed_ramp_mps2
+        loop = SpeedLoop(slow_tau, slow_dead, ramp, profile.max_speed_mps)
+        speeds = timetable.speeds_mps
+        self._transitions = (
+            [plan(loop, speeds[b - 1], speeds[b]) for b in range(1, len(speeds))] if feed_forward else []
+        )
+        self._next_boundary = 1  # the first boundary whose transition has not started
+        self._base_mps = speeds[0]  # the profile's speed the vehicle is going to
+        self._pulse_until_s = -math.inf
+        self._pulse_mps = 0.0
         # The profile's per-frame numbers, read once (command() runs every frame for every vehicle).
         self._ramp_mps2 = profile.speed_ramp_mps2
         self._flight = profile.flight
@@ -104,24 +158,103 @@ class VehicleAgent:
 
     def observe(self, obs: Observation) -> TrackState:
         track = self.tracker.update(obs.north_m, obs.east_m)
-        if self._prev is not None and obs.t_s > self._prev[0]:
-            t0, seg0, g0 = self._prev
-            if seg0 == track.segment_index:
-                self.gamma_rate = (track.gamma - g0) / (obs.t_s - t0)
-        self._prev = (obs.t_s, track.segment_index, track.gamma)
+        k = track.segment_index
+        if track.finished:
+            self.gamma_rate = 0.0
+        else:
+            # The rate of THIS segment from the along-track speed: right on a switch frame too.
+            self.gamma_rate = self.path[k].gamma_rate(
+                track.path_heading_rad, track.cross_track_error_m, obs.vn_mps, obs.ve_mps
+            )
+        self.theta_s = self.timetable.theta(k, track.gamma_raw, track.finished)
+        self.theta_rate = self.timetable.theta_rate(k, self.gamma_rate)
         self.track, self.obs = track, obs
         if self._latched_yaw_rad is None:
             self._latched_yaw_rad = obs.yaw_rad  # latched once, at the first observation
         return track
 
+    @property
+    def eps_belief_s(self) -> float:
+        """The coordinator's eps in seconds of schedule (segment progress: a segment fraction x the own
+        segment's duration; whole-path: x the schedule's length)."""
+        c = self.coordinator
+        if c.settings.progress == "schedule":
+            return c.eps
+        if c.settings.whole_path != "off":
+            return c.eps * self.timetable.total_s
+        k = self.track.segment_index if self.track is not None else 0
+        return c.eps * self.timetable.durations_s[k]
+
+    def neighbour_state(self) -> NeighbourState:
+        """This vehicle's coordination state after the last observation (what goes on the wire)."""
+        assert self.track is not None and self.obs is not None, "observe() first"
+        return NeighbourState(
+            self.vehicle_id,
+            self.track.segment_index,
+            self.track.gamma,
+            self.gamma_rate,
+            self.obs.t_s,
+            self.theta_s,
+            self.theta_rate,
+            self.coordinator.law.z,
+        )
+
+    def _profile_command(self) -> float:
+        """The speed profile's command now: each boundary's transition (groundstation.run.transitions)
+        starts when the vehicle's own theta is its lead short of the boundary."""
+        tt = self.timetable
+        t = self.obs.t_s if self.obs is not None else 0.0
+        while self._next_boundary < len(tt.starts_s):
+            b = self._next_boundary
+            tr = self._transitions[b - 1]
+            if self.theta_s < tt.starts_s[b] - tr.lead_s:
+                break
+            self._base_mps = tt.speeds_mps[b]
+            self._pulse_until_s = t + tr.pulse_s
+            self._pulse_mps = tr.pulse_mps
+            self._next_boundary += 1
+        return self._pulse_mps if t < self._pulse_until_s else self._base_mps
+
+    def feed_forward_mps(self, dt_s: float = 0.0) -> float:
+        """u_ff: the speed profile's command (shaped to the fleet's slowest speed loop, advanced by
+        ``dt_s``), or the nominal speed."""
+        if self.feed_forward:
+            target = self._profile_command()
+            if self._extra_dead_s <= 0.0 and self._extra_tau_s <= 0.0:
+                return target
+            if dt_s > 0.0:
+                self._ff_queue.append(target)
+                frames = int(round(self._extra_dead_s / dt_s))
+                delayed = self._ff_queue.pop(0) if len(self._ff_queue) > frames else 0.0
+                self._ff_mps += dt_s / (self._extra_tau_s + dt_s) * (delayed - self._ff_mps)
+            return self._ff_mps
+        if self._segment_speeds is not None and self.track is not None:
+            return self._segment_speeds[self.track.segment_index]
+        return self.nominal_speed_mps
+
+    @property
+    def profile_speed_mps(self) -> float:
+        """The speed profile's speed the vehicle is on (or going to): what v_corr is scaled by."""
+        return self._base_mps if self.feed_forward else self.nominal_speed_mps
+
     def command(self, neighbour_states: Iterable[NeighbourState], dt_s: float) -> Command:
         assert self.track is not None and self.obs is not None, "observe() first"
         track, obs = self.track, self.obs
-        v_corr = self.coordinator.update(track.segment_index, track.gamma, obs.t_s, neighbour_states, dt_s)
+        u_ff = self.feed_forward_mps(dt_s)
+        v_corr = self.coordinator.update(
+            track.segment_index,
+            track.gamma,
+            obs.t_s,
+            neighbour_states,
+            dt_s,
+            theta_s=self.theta_s,
+            feed_forward_mps=u_ff,
+            profile_speed_mps=self.profile_speed_mps,
+        )
         eps = self.coordinator.eps
         if track.finished:
             end_n, end_e = self.path.end
-            # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, then the setpoint):
+            # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, u_ff, then the setpoint):
             # this runs every frame for every vehicle.
             return HoldCommand(
                 self._yaw(track.path_heading_rad),
@@ -129,13 +262,15 @@ class VehicleAgent:
                 0.0,
                 v_corr,
                 eps,
+                u_ff,
                 end_n,
                 end_e,
                 self.down_ref_m,
             )
-        speed_ref = min(max(self.nominal_speed_mps + v_corr, 0.0), self.max_speed_mps)
+        speed_ref = min(max(u_ff + v_corr, 0.0), self.max_speed_mps)
         prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
-        speed_ref = min(speed_ref, prev + self._ramp_mps2 * dt_s)
+        step = self._ramp_mps2 * dt_s  # symmetric: the reference never moves faster than this either way
+        speed_ref = min(max(speed_ref, prev - step), prev + step)
         self._speed_cmd_mps = speed_ref
         course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
         kin = VehicleKinematics(obs.north_m, obs.east_m, obs.yaw_rad, obs.speed_mps, course)
@@ -150,7 +285,7 @@ class VehicleAgent:
             err = self.down_ref_m - obs.down_m
             limit = flight.altitude_rate_limit_mps
             vd = max(-limit, min(limit, flight.altitude_gain_1ps * err))
-        return VelocityCommand(self._yaw(heading), heading, speed_ref, v_corr, eps, vn, ve, vd)
+        return VelocityCommand(self._yaw(heading), heading, speed_ref, v_corr, eps, u_ff, vn, ve, vd)
 
     def _yaw(self, heading_rad: float) -> float:
         if self._latches_yaw and self._latched_yaw_rad is not None:

@@ -74,6 +74,8 @@ class BringUp:
                 (lat, lon, h.alt_m, v.spec.start.yaw_deg),
                 port,
                 self._sitl_clock_args(),
+                # The vehicle's own environment (mission [vehicles.environment]): --current / --wind.
+                extra_args=v.spec.environment.sitl_args(),
             )
             conn = self.fleet.launch(spec)
             self.event(v.id, "launch", f"SITL started (pid {self.fleet.pid(v.id)}) on {conn}")

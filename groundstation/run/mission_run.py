@@ -4,10 +4,12 @@ The mission loop, one guidance period ("frame", 1/guidance_rate_hz) at a time:
 
 1. read every live vehicle's telemetry of this frame (lockstep: wait for its LOCAL_POSITION_NED stamped
    with the frame's sim time);
-2. each agent tracks its path and publishes its coordination state (seq = frame number) on the bus;
+2. each agent tracks its path and publishes its coordination state (seq = frame number) on the bus
+   (event-triggered broadcasting: only when its neighbours' prediction of it would be off, plus a frame
+   marker); the ground station takes every vehicle's true progress from the same telemetry;
 3. lockstep: wait until every neighbour state of this frame that the network model delivers has arrived;
 4. each agent computes v_corr, guidance, and sends its setpoint (in lockstep, that setpoint advances its
-   SITL one frame).
+   SITL one frame); the frame's rows record belief and truth side by side.
 
 Lockstep is deterministic: the SITLs advance only on setpoints, the bus decides drops from (seed, link,
 seq) alone and the loop waits for what it delivers, so the same mission and seed give the same numbers.
@@ -20,6 +22,7 @@ lost vehicles) in :mod:`groundstation.run.frames`, rows, events, summary and fil
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
@@ -30,8 +33,10 @@ from pathlib import Path
 from groundstation.coordination.bus import Agent, BusConfig, CoordinationBus
 from groundstation.coordination.netmodel import LinkModel, parse_loss
 from groundstation.coordination.state import CoordState
+from groundstation.coordination.trigger import EventTrigger
 from groundstation.guidance import make_guidance
 from groundstation.mission import Mission
+from groundstation.outputs import metrics
 from groundstation.outputs.contract import LOGS_DIR, Summary
 from groundstation.outputs.writer import ResultsWriter, path_polylines
 from groundstation.run.agent import Command, HoldCommand, Observation, VehicleAgent
@@ -59,7 +64,15 @@ class MissionRun:
         self.t_s = 0.0
         self._progress_shown = False
         paths = mission.paths()
-        self.neighbours = mission.neighbours()
+        # Every vehicle a vehicle coordinates with at some time: its bus agent hears and waits for all of
+        # them every frame (so which states arrived never depends on timing when the topology changes).
+        self.neighbours = mission.heard()
+        self.windows = mission.window_neighbours()
+        self.static_neighbours = mission.neighbours()
+        settings = mission.coordination.settings
+        self.event_triggered = settings.event_triggered
+        self.triggers: dict[str, EventTrigger] = {}
+        self.last_sent: dict[str, int | None] = {}
         self.vehicles: dict[str, RunVehicle] = {}
         for vid in options.only or mission.ids:
             spec = mission.vehicle(vid)
@@ -76,8 +89,17 @@ class MissionRun:
                 coordinator,
                 spec.nominal_speed_mps,
                 altitude_m=spec.altitude_m,
+                **mission.agent_options(vid),
             )
             self.vehicles[vid] = RunVehicle(spec, agent)
+            if self.event_triggered:
+                self.triggers[vid] = EventTrigger(
+                    settings.event_threshold_s,
+                    settings.event_max_silence_s,
+                    settings.prediction_horizon_s,
+                    mission.schedule.total_s,
+                )
+            self.last_sent[vid] = None
         self.polylines = path_polylines(self.vehicles.values())  # for the recording and paths.json
         self.writer = ResultsWriter(self.out_dir)
         self.clock = FrameClock(
@@ -152,11 +174,62 @@ class MissionRun:
                 self.event(vid, "kill", f"SITL killed (test hook --kill {vid}@{at:g})")
                 del self.opt.kills[vid]
 
+    def _publish(self, v: RunVehicle, obs: Observation, k: int) -> None:
+        """This frame's coordination state of ``v`` (if due: event-triggered sending) and frame marker."""
+        agent = v.agent
+        ns = agent.neighbour_state()
+        trigger = self.triggers.get(v.id)
+        if trigger is None or trigger.due(self.t_s, ns.theta_s):
+            state = CoordState(
+                v.id,
+                ns.segment,
+                ns.gamma,
+                ns.gamma_rate,
+                self.t_s,
+                k,
+                north_m=obs.north_m,
+                east_m=obs.east_m,
+                speed_mps=obs.speed_mps,
+                theta_s=ns.theta_s,
+                theta_rate=ns.theta_rate,
+                z=ns.z,
+                vn_mps=obs.vn_mps,
+                ve_mps=obs.ve_mps,
+            )
+            self.bus_agents[v.id].publish(state)
+            self.last_sent[v.id] = k
+            if trigger is not None:
+                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate)
+        if self.event_triggered:
+            self.bus_agents[v.id].publish_frame(k, self.last_sent[v.id])
+
+    def _neighbours_now(self) -> dict[str, tuple[str, ...]]:
+        for start, end, table in self.windows:
+            if start <= self.t_s < end:
+                return table
+        return self.static_neighbours
+
+    def _record_truth(self, live: list[RunVehicle]) -> tuple[dict[str, float], float]:
+        """Every live vehicle's true eps [s] and the fleet's true spread, from their own telemetry."""
+        thetas = {v.id: v.agent.theta_s for v in live}
+        eps, spread = metrics.true_progress(
+            thetas, self._neighbours_now(), self.mission.coordination.settings.include_self
+        )
+        following = any(not v.agent.finished for v in live)
+        captured = all(
+            v.agent.finished
+            or (v.agent.track is not None and abs(v.agent.track.cross_track_error_m) <= metrics.CAPTURE_M)
+            for v in live
+        )
+        self.writer.record_frame(self.t_s, spread, following, captured)
+        return eps, spread
+
     def fly(self) -> None:
         n_frames = int(round(self.duration_s / self.dt_s))
         lockstep = self.opt.clock == "lockstep"
         last_progress = -1.0
         bus_agents = self.bus_agents
+        frames = self.event_triggered
         for k in range(n_frames + 1):
             self.t_s = k * self.dt_s
             self._kill_due()
@@ -167,17 +240,16 @@ class MissionRun:
             for v in live:
                 obs = self._observation(v)
                 observations[v.id] = obs
-                track = v.agent.observe(obs)
-                bus_agents[v.id].publish(
-                    CoordState(v.id, track.segment_index, track.gamma, v.agent.gamma_rate, self.t_s, k)
-                )
+                v.agent.observe(obs)
+                self._publish(v, obs, k)
+            eps_true, spread = self._record_truth(live)
             if lockstep:
                 for v in live:
                     others = [n for n in self.neighbours[v.id] if self._peer_alive(n)]
                     # Frame 0 also waits for agents in other processes to finish their bring-up.
                     bound = BUS_WAIT_S if k else BRING_UP_WAIT_S
-                    if not bus_agents[v.id].wait_for(others, seq=k, timeout_s=bound):
-                        late = bus_agents[v.id].missing(others, seq=k)
+                    if not bus_agents[v.id].wait_for(others, seq=k, timeout_s=bound, frames=frames):
+                        late = bus_agents[v.id].missing(others, seq=k, frames=frames)
                         for n in late:
                             if n in self.vehicles:
                                 continue
@@ -190,7 +262,7 @@ class MissionRun:
                 # others wait for a vehicle that is not coming.
                 states = [s for vid, (s, _vis) in heard.items() if self._peer_alive(vid)]
                 cmd = v.agent.command(states, self.dt_s)
-                kind = self.writer.record(self.t_s, v, observations[v.id], cmd)
+                kind = self.writer.record(self.t_s, v, observations[v.id], cmd, eps_true[v.id], spread)
                 if v.agent.track is not None and v.agent.track.switched:
                     self.event(v.id, "segment", f"segment {v.agent.track.segment_index} ({kind})")
                 senders[v.id] = self._command_sender(v, cmd)
@@ -231,10 +303,26 @@ class MissionRun:
     def _bus_config(self) -> BusConfig:
         net = self.mission.network
         link = LinkModel(parse_loss(net.loss_table()), net.delay_ms / 1000.0, net.jitter_ms / 1000.0)
+        links = {
+            (ls.sender, ls.receiver): LinkModel(
+                parse_loss(dict(ls.loss)), ls.delay_ms / 1000.0, ls.jitter_ms / 1000.0
+            )
+            for ls in net.links
+        }
+        # Outage windows in sim time -> the frames (seq) whose states are lost.
+        rate = self.mission.guidance_rate_hz
+        outages: dict[tuple[str, str], list[tuple[int, int]]] = {}
+        for o in net.outages:
+            first = max(0, math.ceil(o.start_s * rate - 1e-6))
+            last = min(2**31, math.ceil(o.end_s * rate - 1e-6) - 1) if math.isfinite(o.end_s) else 2**31
+            for pair in o.pairs:
+                outages.setdefault(pair, []).append((first, last))
         return BusConfig(
             mission=self.mission.name,
             seed=self.seed,
             link=link,
+            links=links,
+            outages={pair: tuple(r) for pair, r in outages.items()},
             listen=self.opt.bus_listen,
             connect=self.opt.bus_connect,
         )
@@ -279,6 +367,7 @@ class MissionRun:
                     duration_s=self.duration_s,
                     vehicles=self.vehicles.values(),
                     link_counters=bus.counters().links,
+                    published={vid: a.published for vid, a in self.bus_agents.items()},
                 )
                 self.writer.write(summary, self.polylines)
         finally:

@@ -65,16 +65,22 @@ def test_coordstate_round_trips_exactly_and_is_small() -> None:
     assert decode(encode(s)) == s
     bare = CoordState("asv1", 3, 0.25, 0.0, 1.0, 1)
     assert decode(encode(bare)) == bare
-    assert len(encode(bare)) == 37 + len("asv1")
-    assert len(encode(s)) == 37 + 4 + 24
+    # Schema 2: 61 bytes of header (seq, segment, gamma and its rate, theta and its rate, z, sim time) + id.
+    assert len(encode(bare)) == 61 + len("asv1")
+    assert len(encode(s)) == 61 + 4 + 24
+    full = CoordState(
+        "asv1", 3, 0.25, 0.01, 1.0, 1, theta_s=-3.5, theta_rate=1.02, z=0.125, vn_mps=0.3, ve_mps=-0.1
+    )
+    assert decode(encode(full)) == full and len(encode(full)) == 61 + 4 + 16
 
 
 @pytest.mark.parametrize(
     ("payload", "match"),
     [
         (b"", "too short"),
-        (b"\x00" * 60, "not a coordination state"),
-        (b"CS\x02" + b"\x00" * 60, "schema 2"),
+        (b"\x00" * 70, "not a coordination state"),
+        # Schema 1 carried the previous segment's gamma rate on a switch frame: refused.
+        (b"CS\x01" + b"\x00" * 70, "schema 1"),
         (encode(CoordState("asv1", 0, 0.5, 0.0, 1.0, 1))[:-2], "truncated"),
         (encode(CoordState("asv1", 0, 0.5, 0.0, 1.0, 1)) + b"x", "truncated or padded"),
     ],
@@ -222,8 +228,8 @@ def test_garbage_on_the_state_key_is_counted_and_dropped() -> None:
             deadline = time.monotonic() + 5.0
             while not pub.matching_status.matching and time.monotonic() < deadline:
                 time.sleep(0.005)
-            pub.put(b"\xff" * 50)  # garbage
-            pub.put(b"CS\x07" + b"\x00" * 50)  # a schema from the future
+            pub.put(b"\xff" * 80)  # garbage
+            pub.put(b"CS\x07" + b"\x00" * 80)  # a schema from the future
             pub.put(encode(_state("v8", 0)))  # a valid state on another vehicle's key
             raw.put("coopsim/t-garbage/events", b"[not json")
             pub.put(encode(_state("v9", 0)))  # then a good one: the bus still works

@@ -22,6 +22,8 @@ from groundstation.coordination import (
 )
 from groundstation.mission.path import Arc, Path
 
+SEG = CoordinationSettings(progress="segment")  # the report's per-segment gamma (eq. 71-74)
+
 
 def test_eq73_mean_over_neighbours():
     assert coordination_error(0.5, [0.4, 0.3]) == pytest.approx(0.15)
@@ -54,13 +56,13 @@ def _gains(name="cole2018", **gains):
 
 
 def test_coordinator_laws_and_no_reverse_clamp():
-    c = Coordinator("a", _law("cole2018", k_sync_mps=0.25, k_s=0.1), 0.25)
+    c = Coordinator("a", _law("cole2018", k_sync_mps=0.25, k_s=0.1), 0.25, settings=SEG)
     v = c.update(0, 0.5, 10.0, [_ns("b", 0.45), _ns("c", 0.35)], 0.1)
     assert c.eps == pytest.approx(0.1)
     assert v == pytest.approx(-0.25 * math.asin(0.1 / 0.6) * 2 / math.pi)
     # eq. 75 with a huge K_I still cannot reverse the vehicle: v_corr >= -U_nominal.
     law = _law("cole2018_modified", k_sync_mps=0.25, k_d=0.0, k_i=100.0, integral_limit_mps=10.0)
-    c = Coordinator("a", law, 0.25)
+    c = Coordinator("a", law, 0.25, settings=SEG)
     for k in range(200):
         v = c.update(0, 0.9, k * 0.1, [_ns("b", 0.1, t=k * 0.1)], 0.1)
         assert v >= -0.25 - 1e-12
@@ -69,7 +71,7 @@ def test_coordinator_laws_and_no_reverse_clamp():
         CoordinationError,
         match=r"k_sync_mps = 0.5 m/s exceeds the nominal speed of vehicle 'a'.*set k_sync_mps <= 0.25",
     ):
-        Coordinator("a", _law(k_sync_mps=0.5), 0.25)
+        Coordinator("a", _law(k_sync_mps=0.5), 0.25, settings=SEG)
     validate_no_reverse(_gains(k_sync_mps=0.25), {"a": 0.25})  # the report's k_sync = U is allowed
     with pytest.raises(CoordinationError, match="k_eps_mps"):
         validate_no_reverse(_gains("tanh", k_eps_mps=1.0), {"a": 0.5})
@@ -77,8 +79,8 @@ def test_coordinator_laws_and_no_reverse_clamp():
 
 def test_eq75_filtered_derivative_and_integral_clamp():
     base = dict(k_sync_mps=0.0, k_i=0.0, k_d=1.0)
-    raw = Coordinator("a", _law("cole2018_modified", **base, derivative_filter_s=0.0), 0.5)
-    filt = Coordinator("a", _law("cole2018_modified", **base, derivative_filter_s=0.9), 0.5)
+    raw = Coordinator("a", _law("cole2018_modified", **base, derivative_filter_s=0.0), 0.5, settings=SEG)
+    filt = Coordinator("a", _law("cole2018_modified", **base, derivative_filter_s=0.9), 0.5, settings=SEG)
     for c in (raw, filt):
         c.update(0, 0.50, 0.0, [_ns("b", 0.50)], 0.1)  # primes the filter: no spike on the first sample
         assert c.v_corr_mps == 0.0
@@ -87,7 +89,7 @@ def test_eq75_filtered_derivative_and_integral_clamp():
     assert filt.update(0, 0.51, 0.1, [_ns("b", 0.50)], 0.1) == pytest.approx(-0.1 * 0.1 / (0.9 + 0.1))
     # Integral: K_I |int eps| is held at integral_limit_mps.
     law = _law("cole2018_modified", k_sync_mps=0.0, k_d=0.0, k_i=1.0, integral_limit_mps=0.05)
-    c = Coordinator("a", law, 0.5)
+    c = Coordinator("a", law, 0.5, settings=SEG)
     for k in range(1000):
         v = c.update(0, 0.6, k * 0.1, [_ns("b", 0.5)], 0.1)
     assert v == pytest.approx(-0.05)
@@ -95,7 +97,10 @@ def test_eq75_filtered_derivative_and_integral_clamp():
 
 def test_tanh_with_neighbour_prediction_and_timeout():
     c = Coordinator(
-        "a", _law("tanh", k_eps_mps=0.5), 0.5, settings=CoordinationSettings(neighbour_timeout_s=5.0)
+        "a",
+        _law("tanh", k_eps_mps=0.5),
+        0.5,
+        settings=CoordinationSettings(neighbour_timeout_s=5.0, progress="segment"),
     )
     # Neighbour at gamma 0.40 two seconds ago moving at 0.01 /s: predicted 0.42.
     v = c.update(0, 0.50, 12.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1)
@@ -104,20 +109,25 @@ def test_tanh_with_neighbour_prediction_and_timeout():
     # Older than the timeout: ignored, no correction.
     assert c.update(0, 0.50, 20.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1) == 0.0
     # Prediction is off by default for the asin laws.
-    c2 = Coordinator("a", _law(k_sync_mps=0.5), 0.5)
+    c2 = Coordinator("a", _law(k_sync_mps=0.5), 0.5, settings=SEG)
     c2.update(0, 0.50, 12.0, [_ns("b", 0.40, rate=0.01, t=10.0)], 0.1)
     assert c2.eps == pytest.approx(0.10)
 
 
 def test_same_segment_rule_and_whole_path():
-    c = Coordinator("a", _law(k_sync_mps=0.25), 0.25)
+    c = Coordinator("a", _law(k_sync_mps=0.25), 0.25, settings=SEG)
     # b has moved on to segment 1 (gamma 0.02): excluded, c on our segment counts.
     c.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1), _ns("c", 0.95)], 0.1)
     assert c.eps == pytest.approx(0.02)
     # Nobody on our segment: no correction (a trailing vehicle is not told to slow down by 0.97 - 0.02).
     assert c.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1) == 0.0 and not c.active
     # Without the rule, the wrong comparison the report describes happens.
-    loose = Coordinator("a", _law(k_sync_mps=0.25), 0.25, settings=CoordinationSettings(same_segment=False))
+    loose = Coordinator(
+        "a",
+        _law(k_sync_mps=0.25),
+        0.25,
+        settings=CoordinationSettings(same_segment=False, progress="segment"),
+    )
     loose.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1)
     assert loose.eps == pytest.approx(0.95)
     # One gamma over the whole path (by count): a at 0.97 of segment 0 is just behind b at 0.02 of segment 1.
@@ -127,20 +137,22 @@ def test_same_segment_rule_and_whole_path():
         _law(k_sync_mps=0.25),
         0.25,
         progress_tables=tables,
-        settings=CoordinationSettings(whole_path="count"),
+        settings=CoordinationSettings(whole_path="count", progress="segment"),
     )
     whole.update(0, 0.97, 0.0, [_ns("b", 0.02, segment=1)], 0.1)
     assert whole.eps == pytest.approx(0.485 - 0.51)
     assert whole.v_corr_mps > 0.0  # behind: speed up
     with pytest.raises(CoordinationError, match="progress_tables"):
-        Coordinator("a", _law(), 0.25, settings=CoordinationSettings(whole_path="length"))
+        Coordinator("a", _law(), 0.25, settings=CoordinationSettings(whole_path="length", progress="segment"))
 
 
 def test_neighbour_set_and_include_self():
-    c = Coordinator("a", _law(k_sync_mps=0.25), 0.25, neighbours=["b"])
+    c = Coordinator("a", _law(k_sync_mps=0.25), 0.25, neighbours=["b"], settings=SEG)
     c.update(0, 0.5, 0.0, [_ns("a", 0.0), _ns("b", 0.4), _ns("c", 0.0)], 0.1)  # self and c are ignored
     assert c.eps == pytest.approx(0.1)
-    c_self = Coordinator("a", _law(k_sync_mps=0.25), 0.25, settings=CoordinationSettings(include_self=True))
+    c_self = Coordinator(
+        "a", _law(k_sync_mps=0.25), 0.25, settings=CoordinationSettings(include_self=True, progress="segment")
+    )
     c_self.update(0, 0.5, 0.0, [_ns("b", 0.4)], 0.1)  # the report's code: mean over all, self included
     assert c_self.eps == pytest.approx(0.05)
 
@@ -171,7 +183,7 @@ def _run_concentric(law: tuple[str, dict] | None, t_end_s: float = 60.0):
     lengths = [Path([Arc.from_endpoints((0.0, 0.0), (d, 0.0), -1)]).length_m for d in (20.0, 16.0)]
     ids = ["q1", "q2"]
     gamma = [0.0, 0.0]
-    coords = [Coordinator(v, _law(law[0], **law[1]), 0.5) for v in ids] if law else None
+    coords = [Coordinator(v, _law(law[0], **law[1]), 0.5, settings=SEG) for v in ids] if law else None
     dt = 0.1
     worst_speed = math.inf
     eps_log = []
@@ -216,12 +228,16 @@ def test_tanh_eps_scale_puts_per_segment_errors_in_the_knee():
 
 def test_law_registry_and_checks():
     """One gains dataclass per law, checked once when it is built; the shared settings apart."""
-    assert list(COORDINATION_LAWS) == ["none", "cole2018", "cole2018_modified", "tanh"]
+    assert list(COORDINATION_LAWS) == ["none", "cole2018", "cole2018_modified", "tanh", "pi_consensus"]
+    derived = {"pi_consensus": {"k_eps_mps": 0.1, "eps_scale_s": 5.0, "k_i": 1e-3}}
     for name, (gains_cls, law_cls) in COORDINATION_LAWS.items():
-        law = make_coordination_law(name)
+        law = make_coordination_law(name, derived.get(name))
         assert type(law) is law_cls and law.name == name and type(law.gains) is gains_cls
+    # pi_consensus gains left to the mission cannot fly before they are derived.
+    with pytest.raises(CoordinationError, match="needs k_eps_mps, eps_scale_s, k_i"):
+        make_coordination_law("pi_consensus")
     with pytest.raises(
-        CoordinationError, match="unknown; use one of none, cole2018, cole2018_modified, tanh"
+        CoordinationError, match="unknown; use one of none, cole2018, cole2018_modified, tanh, pi_consensus"
     ):
         make_coordination_law("asin")
     with pytest.raises(CoordinationError, match="k_d: not a gain of law 'cole2018'"):
@@ -240,11 +256,12 @@ def test_law_registry_and_checks():
         CoordinationSettings(whole_path="all")
     # Prediction: the law's default unless the settings say.
     assert CoordinationSettings().predicts(make_coordination_law("tanh"))
-    assert not CoordinationSettings().predicts(make_coordination_law("cole2018"))
+    assert not SEG.predicts(make_coordination_law("cole2018"))
+    assert CoordinationSettings().predicts(make_coordination_law("cole2018"))  # schedule progress: always
     assert CoordinationSettings(predict_neighbours=True).predicts(make_coordination_law("cole2018"))
 
 
 def test_no_coordination_leaves_eps_alone():
-    c = Coordinator("a", make_coordination_law("none"), 0.5)
+    c = Coordinator("a", make_coordination_law("none"), 0.5, settings=SEG)
     assert c.update(0, 0.9, 1.0, [_ns("b", 0.1)], 0.1) == 0.0
     assert c.eps == 0.0 and not c.active

@@ -84,8 +84,17 @@ def test_report_scenarios_carry_the_report_figures():
     assert [v.start.north_m for v in q4.vehicles] == [0.0, 2.0, 4.0, 6.0]
     demo = load_mission(MISSIONS / "asv2_quad2_lawnmower_modified.toml")
     orig = load_mission(MISSIONS / "asv2_quad2_lawnmower_original.toml")
-    assert demo.coordination.law == "cole2018_modified" and orig.coordination.law == "cole2018"
-    assert (demo.coordination.gains.k_d, demo.coordination.gains.k_i) == (5.0, 1.0)
+    fig33 = load_mission(MISSIONS / "asv2_quad2_lawnmower_modified_report.toml")
+    assert fig33.coordination.law == "cole2018_modified" and orig.coordination.law == "cole2018"
+    assert (fig33.coordination.gains.k_d, fig33.coordination.gains.k_i) == (5.0, 1.0)
+    # The report's scenarios run as the report ran them: per-segment gamma, no speed profile, its integral.
+    for m in (orig, fig33, two_asv, mixed, q4, lines, arcs):
+        assert m.coordination.settings.progress == "segment" and not m.coordination.settings.feed_forward
+    assert fig33.coordination.gains.integrator == "local"
+    # The demo flies the defaults: schedule progress, the speed profile, PI consensus with derived gains.
+    assert demo.coordination.law == "pi_consensus" and demo.coordination.settings.progress == "schedule"
+    assert demo.coordination.settings.feed_forward and not demo.coordination.gains.unresolved
+    assert [v.vehicle_class for v in fig33.vehicles] == [v.vehicle_class for v in demo.vehicles]
     assert [v.vehicle_class for v in demo.vehicles] == ["asv", "asv", "quad", "quad"]
     assert [v.start.north_m for v in demo.vehicles] == [0.0, 2.0, 4.0, 6.0]
     assert [v.instance for v in demo.vehicles] == [0, 1, 2, 3]
@@ -107,7 +116,7 @@ BASE = {
     "name": "t",
     "duration_s": 60.0,
     "home": {"lat_deg": 38.7, "lon_deg": -9.3},
-    "coordination": {"law": "cole2018", "k_sync_mps": 0.5},
+    "coordination": {"law": "cole2018", "k_sync_mps": 0.5, "progress": "segment"},
     "vehicles": [
         {
             "id": "asv1",

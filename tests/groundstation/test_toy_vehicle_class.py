@@ -15,7 +15,6 @@ import math
 import pytest
 
 from groundstation.angles import wrap_pi
-from groundstation.coordination import NeighbourState
 from groundstation.guidance import LosGains, LosGuidance
 from groundstation.mission import MissionError, parse_mission
 from groundstation.profiles import (
@@ -47,6 +46,7 @@ TOY = VehicleProfile(
     latches_yaw=False,
     speed_ramp_mps2=1.0,
     hull_half_sizes_m=(0.3, 0.15, 0.1),
+    speed_time_constant_s=SPEED_LAG_S,  # the toy's speed loop is a pure first-order lag
 )
 
 
@@ -59,18 +59,11 @@ def toy_class():
         unregister_profile(TOY.name)
 
 
-def _mission(law: str = "cole2018_modified") -> dict:
+def _mission(law: str = "pi_consensus") -> dict:
     """Two toys on concentric lanes: 10 m line, half circle (12 m and 8 m across), 10 m line back; the
-    coordination table is the demo mission's (the report's code: |eps| + k_s, mean over all)."""
-    coordination = {"law": "none"}
-    if law != "none":
-        coordination = {
-            "law": law,
-            "k_sync_mps": 1.0,
-            "k_s": 0.01,
-            "denominator": "eps",
-            "include_self": True,
-        }
+    coordination table is the demo mission's (the defaults: schedule progress, the speed profile, PI
+    consensus with gains derived from the mission)."""
+    coordination = {"law": law}
     return {
         "schema": 1,
         "name": "toy_pair",
@@ -137,6 +130,7 @@ def _fly(law: str, n_frames: int = 500):
             ),
             spec.nominal_speed_mps,
             altitude_m=spec.altitude_m,
+            **mission.agent_options(spec.id),
         )
         models[spec.id] = ToyModel(spec.start.north_m, spec.start.east_m, spec.start.yaw_rad)
     log = {vid: [] for vid in agents}
@@ -144,8 +138,8 @@ def _fly(law: str, n_frames: int = 500):
         t = k * DT_S
         states = []
         for vid, agent in agents.items():
-            track = agent.observe(models[vid].observation(t))
-            states.append(NeighbourState(vid, track.segment_index, track.gamma, agent.gamma_rate, t))
+            agent.observe(models[vid].observation(t))
+            states.append(agent.neighbour_state())
         for vid, agent in agents.items():
             cmd = agent.command(states, DT_S)
             log[vid].append((t, agent.track, cmd))
@@ -182,7 +176,7 @@ def test_unregistered_class_is_refused():
 
 def test_toy_follows_its_path_in_coordination(toy_class):
     """~37 s of path (370 frames) and the end hold after it, 500 frames in all."""
-    mission, agents, log = _fly("cole2018_modified")
+    mission, agents, log = _fly("pi_consensus")
     left_arc_at = {}
     for vid, rows in log.items():
         # Tolerance 0.1 m from 5 s on (the toys start at rest; ramp and lags settle in ~2 s). The LOS law
@@ -199,7 +193,8 @@ def test_toy_follows_its_path_in_coordination(toy_class):
         assert all(0.0 <= cmd.speed_ref_mps <= TOY.max_speed_mps for _t, _tr, cmd in rows)
         left_arc_at[vid] = next(t for t, tr, _cmd in rows if tr.segment_index == 2)
     # Coordination: toy1's arc is 6.3 m longer than toy2's, so uncoordinated toy2 leaves it ~6 s earlier;
-    # with eq. 75 both leave it within 0.5 s (the demo's bound, 5 guidance periods; measured 0.1 s).
+    # with the default coordination (the speed profile slows toy2 on the arc) both leave it within 0.5 s
+    # (the issue's spread target, 5 guidance periods).
     _, _, free_log = _fly("none")
     free_at = {vid: next(t for t, tr, _ in rows if tr.segment_index == 2) for vid, rows in free_log.items()}
     assert abs(free_at["toy1"] - free_at["toy2"]) > 4.0

@@ -7,7 +7,9 @@ correction added to the nominal speed (the report's section 6):
 - ``none``: no coordination;
 - ``cole2018``: the report's eq. 74;
 - ``cole2018_modified``: eq. 75, eq. 74 plus filtered derivative and clamped integral terms;
-- ``tanh``: the ISR MEDUSA stack's CPF law.
+- ``tanh``: the ISR MEDUSA stack's CPF law;
+- ``pi_consensus``: tanh plus a PI-consensus integral on the schedule (the default with schedule
+  progress; its gains are derived from the mission when left out).
 
 Adding a law: a module here with its gains dataclass (a :class:`LawGains` whose fields carry their
 :class:`~groundstation.coordination.settings.Rule`) and its class, and one entry below. The mission
@@ -19,13 +21,18 @@ from __future__ import annotations
 from dataclasses import fields
 from typing import Any, Protocol
 
-from groundstation.coordination.laws.base import LawGains
+from groundstation.coordination.laws.base import LawGains, Linearisation
 from groundstation.coordination.laws.cole2018 import Cole2018CoordGains, Cole2018Coordination, v_corr_cole2018
 from groundstation.coordination.laws.cole2018_modified import (
     Cole2018ModifiedCoordGains,
     Cole2018ModifiedCoordination,
 )
 from groundstation.coordination.laws.none import NoCoordination, NoneCoordGains
+from groundstation.coordination.laws.pi_consensus import (
+    PiConsensusCoordGains,
+    PiConsensusCoordination,
+    v_corr_pi_p,
+)
 from groundstation.coordination.laws.tanh import TanhCoordGains, TanhCoordination, v_corr_tanh
 from groundstation.coordination.settings import CoordinationError
 
@@ -37,12 +44,16 @@ __all__ = [
     "Cole2018ModifiedCoordination",
     "CoordinationLaw",
     "LawGains",
+    "Linearisation",
     "NoCoordination",
     "NoneCoordGains",
+    "PiConsensusCoordGains",
+    "PiConsensusCoordination",
     "TanhCoordGains",
     "TanhCoordination",
     "make_coordination_law",
     "v_corr_cole2018",
+    "v_corr_pi_p",
     "v_corr_tanh",
 ]
 
@@ -53,11 +64,15 @@ class CoordinationLaw(Protocol):
     name: str
     gains: Any
     listens: bool  # False: v_corr = 0 without looking at a neighbour (eps stays 0)
-    predicts_by_default: bool  # neighbour prediction when the settings leave it unset
+    predicts_by_default: bool  # neighbour prediction when the settings leave it unset (segment progress)
+    z: float  # the integrator state carried on the wire (PI consensus); 0 without one
 
-    def correction(self, eps: float, gamma: float, dt_s: float, lo_mps: float, hi_mps: float) -> float:
-        """v_corr [m/s] before the coordinator's clamp to [lo_mps, hi_mps], from eps and the vehicle's own
-        gamma (per segment or whole-path); the limits let an integrating law stop winding up."""
+    def correction(
+        self, eps: float, own: float, dt_s: float, lo_mps: float, hi_mps: float, z_mean: float = 0.0
+    ) -> float:
+        """v_corr [m/s] before the coordinator's clamp to [lo_mps, hi_mps], from eps, the vehicle's own
+        progress (gamma per segment or whole-path, or theta) and the mean of its neighbours' z; the
+        limits let an integrating law stop winding up."""
         ...
 
     def hold(self) -> None:
@@ -73,6 +88,7 @@ COORDINATION_LAWS: dict[str, tuple[type, type]] = {
     "cole2018": (Cole2018CoordGains, Cole2018Coordination),
     "cole2018_modified": (Cole2018ModifiedCoordGains, Cole2018ModifiedCoordination),
     "tanh": (TanhCoordGains, TanhCoordination),
+    "pi_consensus": (PiConsensusCoordGains, PiConsensusCoordination),
 }
 
 

@@ -10,13 +10,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from groundstation.coordination.laws.base import AT_MOST_NOMINAL, LawGains
+from groundstation.coordination.laws.base import AT_MOST_NOMINAL, LawGains, Linearisation
 from groundstation.coordination.settings import CoordinationError, Rule, option
 
 
 @dataclass(frozen=True)
 class Cole2018CoordGains(LawGains):
     SLOWDOWN_FIELD = "k_sync_mps"
+    MAIN_GAIN = "k_sync_mps"
 
     k_sync_mps: float = option(
         0.25,
@@ -33,6 +34,12 @@ class Cole2018CoordGains(LawGains):
         super().__post_init__()
         if self.k_s <= 0.0 and self.denominator == "eps":
             raise CoordinationError("coordination.k_s = 0 with denominator 'eps' divides 0 by 0; use k_s > 0")
+
+    def linearisation(self) -> Linearisation:
+        # d/d(eps) of k_sync asin(eps / (|.| + k_s)) 2/pi at eps = 0 (with 'gamma', the largest slope, at
+        # gamma = 0): k_sync 2/pi / k_s.
+        slope = self.k_sync_mps * 2.0 / math.pi / self.k_s if self.k_s > 0.0 else math.inf
+        return Linearisation(slope)
 
 
 def v_corr_cole2018(
@@ -52,13 +59,16 @@ class Cole2018Coordination:
     name = "cole2018"
     listens = True
     predicts_by_default = False
+    z = 0.0
 
     def __init__(self, gains: Cole2018CoordGains) -> None:
         self.gains = gains
 
-    def correction(self, eps: float, gamma: float, dt_s: float, lo_mps: float, hi_mps: float) -> float:
+    def correction(
+        self, eps: float, own: float, dt_s: float, lo_mps: float, hi_mps: float, z_mean: float = 0.0
+    ) -> float:
         g = self.gains
-        return v_corr_cole2018(eps, gamma, g.k_sync_mps, g.k_s, g.denominator)
+        return v_corr_cole2018(eps, own, g.k_sync_mps, g.k_s, g.denominator)
 
     def hold(self) -> None:
         pass
