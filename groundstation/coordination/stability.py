@@ -18,9 +18,10 @@ is accepted when every mode's gain margin is at least MIN_GAIN_MARGIN = 2 (the l
 its gain: model error in the lags, heterogeneity). Every law here is a sector nonlinearity whose
 slope is largest at 0 (tanh, asin with |eps| + k_s), so its describing function N(A) <= k_p: a limit
 cycle needs L(j w) = -1 / N(A) somewhere on the negative real axis beyond -1 / k_p, which a gain
-margin >= 1 rules out; with the P-only laws the circle criterion (Re L(j w) > -1 for the whole sector)
-holds below the bound too (see circle_margin). Derived gains (``pi_consensus``) sit at
-DEFAULT_GAIN_MARGIN = 4, a factor 2 inside the bound.
+margin >= 1 rules out; the Popov criterion for the whole sector [0, k_p] (see popov_margin) gives the
+same, absolute stability, with a margin -1 / GM >= -0.5 at every accepted gain (the circle criterion,
+Popov's q = 0, is too conservative with these lags: it fails at GM 2). The derived gains
+(``pi_consensus``) sit at a margin of at least DEFAULT_GAIN_MARGIN = 4.
 """
 
 from __future__ import annotations
@@ -142,13 +143,20 @@ def phase_margin_deg(lin: Linearisation, model: LoopModel) -> float:
     return worst
 
 
-def circle_margin(lin: Linearisation, model: LoopModel) -> float:
-    """min over w and modes of Re L(j w) of the proportional loop: > -1 is the circle criterion for a
-    sector [0, k_p] nonlinearity (no limit cycle, absolute stability of the P-only loop)."""
+def popov_margin(lin: Linearisation, model: LoopModel) -> float:
+    """The Popov criterion of the proportional loop for a sector [0, k_p] nonlinearity: the largest, over
+    Popov multipliers q >= 0, of the smallest Re((1 + j w q) L(j w)) over w and modes. Above -1, the
+    loop with any law of that sector (tanh, asin with |eps| + k_s) is absolutely stable: no limit cycle.
+    On these loops it is -1 / (the gain margin): every accepted gain (margin >= 2) gives -0.5 or more."""
     p_only = Linearisation(lin.k_p)
-    return min(
-        (float(np.min(loop_response(p_only, model, lam).real)) for lam in model.eigenvalues), default=0.0
-    )
+    worst = 0.0
+    for lam in model.eigenvalues:
+        resp = loop_response(p_only, model, lam)
+        best = -math.inf
+        for q in np.linspace(0.0, 50.0, 501):
+            best = max(best, float(np.min((resp * (1.0 + 1j * _W * q)).real)))
+        worst = min(worst, best)
+    return worst
 
 
 def check(law: str, gains: LawGains, model: LoopModel, where: str) -> float:

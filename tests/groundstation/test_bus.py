@@ -247,6 +247,40 @@ def test_garbage_on_the_state_key_is_counted_and_dropped() -> None:
         assert set(gs.neighbour_states(sim_time_s=0.0)) == {"v9"}
 
 
+def test_event_triggered_frames_complete_without_a_state_every_frame() -> None:
+    """With event-triggered sending a frame may carry no state; the frame marker (plumbing, outside the link
+    model) tells a lockstep receiver the frame is complete, and which state to wait for."""
+    sent_at = {0, 3, 7}
+    link = LinkModel(BernoulliLoss(0.5))
+    drops = {k for k in range(10) if NetModel(5, link).link("v2", "v1").lost(k)}
+    with _pair("t-frames", seed=5, link=link) as (a, b):
+        va, vb = a.agent("v1"), b.agent("v2")
+        assert a.wait_alive(["v2"], timeout_s=5.0)
+        last = None
+        seen = []
+        for k in range(10):
+            if k in sent_at:
+                vb.publish(_state("v2", k))
+                last = k
+            vb.publish_frame(k, last)
+            assert va.wait_for(["v2"], seq=k, timeout_s=5.0, frames=True)
+            got = va.neighbour_states(sim_time_s=0.1 * k).get("v2")
+            seen.append(got[0].seq if got else None)
+        # The newest state sent so far and not dropped is the one heard, every frame.
+        expected, heard = [], None
+        for k in range(10):
+            if k in sent_at and k not in drops:
+                heard = k
+            expected.append(heard)
+        assert seen == expected
+        # Markers are not coordination traffic: the link counted the three states only.
+        c = a.counters().links[("v2", "v1")]
+        assert c.sent == 3 and c.delivered == 3 - len(sent_at & drops)
+        # A receiver waiting for a frame whose marker has not come times out and names the sender.
+        assert not va.wait_for(["v2"], seq=10, timeout_s=0.2, frames=True)
+        assert va.missing(["v2"], seq=10, frames=True) == {"v2"}
+
+
 # -- across processes --------------------------------------------------------------------------------
 
 
