@@ -1,13 +1,18 @@
-"""Packet-loss study: the 2 ASV + 2 quad lawnmower against Bernoulli loss 0-50 % and Gilbert-Elliott
-bursts, for each coordination law. Writes docs/loss-study.md and docs/figures/loss-study.png.
+"""Packet-loss study on generated cooperative missions (tests/generators/missions.py): the same seeds at
+every loss level, Bernoulli 0-90 % and Gilbert-Elliott in 2 s bursts, periodic and event-triggered
+broadcasting; every run in lockstep through SITL processes, MAVLink and the Zenoh bus. Writes
+docs/loss-study.md and docs/figures/loss-study.png (`make results`).
 
-The grid is the sweep spec missions/sweeps/loss_study.toml, run with groundstation.outputs.sweep.
+Figures are the TRUE ones (groundstation.outputs.metrics): true progress spread after convergence, max
+|v_corr| after convergence in % of U_nominal, every segment completed, coordination traffic.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import statistics
+import time
 from pathlib import Path
 
 import matplotlib
@@ -15,111 +20,186 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from groundstation.outputs.sweep import load_spec, run_sweep  # noqa: E402
+from bench.generated_missions import SPREAD_TARGET_S, V_CORR_TARGET_PCT, describe_loss, verdict  # noqa: E402
+from groundstation.outputs.sweep import run_many  # noqa: E402
+from tests.generators.missions import generate  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-FINDINGS = """## What it shows
+SEEDS = (301, 302, 303)
+LOSSES = (
+    {"kind": "none"},
+    {"kind": "bernoulli", "p": 0.1},
+    {"kind": "bernoulli", "p": 0.3},
+    {"kind": "bernoulli", "p": 0.5},
+    {"kind": "bernoulli", "p": 0.7},
+    {"kind": "bernoulli", "p": 0.9},
+    {"kind": "gilbert_elliott", "mean_loss_rate": 0.1, "mean_burst_length": 20.0},
+    {"kind": "gilbert_elliott", "mean_loss_rate": 0.3, "mean_burst_length": 20.0},
+    {"kind": "gilbert_elliott", "mean_loss_rate": 0.5, "mean_burst_length": 20.0},
+)
+# Event-triggered broadcasting at these levels too (describe_loss labels).
+EVENT_AT = ("none", "B 0.50", "B 0.90", "GE 0.30/20")
+COLUMNS = (
+    "broadcast",
+    "loss",
+    "runs",
+    "all_segments",
+    "spread_worst_s",
+    "spread_median_s",
+    "v_corr_worst_pct",
+    "sent_per_vehicle_per_s",
+    "dropped_pct",
+)
 
-- With neighbour prediction (the shipped missions' setting), Bernoulli loss up to 50 % and
-  Gilbert-Elliott bursts (mean 10 states = 1 s) leave both of the report's laws where they are without
-  loss: at 10 Hz a vehicle still hears each neighbour every few periods and the prediction bridges
-  the gaps. Without prediction the same 30 % loss slows the whole fleet (docs/coordination.md).
-- eq. 75 (modified) keeps every arc completion within one guidance period (0.0 s) at every loss
-  level; eq. 74 (original) keeps 1.8-1.9 s, the report's "within 2 s".
-- tanh (ISR) with k_eps = 0.25 m/s and eps scaled by 0.01 (`tanh_eps_scale`: the ISR law expects a
-  gamma in path length, the report's is per segment) sits between the two: arc spread 0.8-0.9 s,
-  RMS eps 0.0011, at every loss level. Unscaled (tanh(eps)), the same law asked for ~1 mm/s per
-  0.5 % of a segment and the fleet drifted to a 51 s spread (docs/coordination.md).
-"""
+
+def _work(runs: Path) -> tuple[list[tuple], list[tuple[str, dict]]]:
+    work, labels = [], []
+    for loss in LOSSES:
+        for broadcast in ("periodic", "event"):
+            if broadcast == "event" and describe_loss(loss) not in EVENT_AT:
+                continue
+            for seed in SEEDS:
+                m = generate(seed, loss=loss)
+                m["coordination"]["broadcast"] = broadcast
+                m["name"] = (
+                    f"{m['name']}-{broadcast}-{describe_loss(loss).replace(' ', '').replace('/', '_')}"
+                )
+                work.append((m["name"], m, str(runs / m["name"]), False))
+                labels.append((broadcast, m))
+    return work, labels
 
 
-def _number(text: str):
-    try:
-        return float(text)
-    except ValueError:
-        return text
+def _rows(labels: list[tuple[str, dict]], summaries: list[dict]) -> list[dict]:
+    groups: dict[tuple[str, str], list[tuple[dict, dict]]] = {}
+    for (broadcast, m), s in zip(labels, summaries, strict=True):
+        groups.setdefault((broadcast, describe_loss(m["network"]["loss"])), []).append((m, s))
+    rows = []
+    for (broadcast, loss), runs in groups.items():
+        verdicts = [verdict(m, s) for m, s in runs]
+        spreads = [v["spread_max_s"] for v in verdicts if v["spread_max_s"] is not None]
+        links = [c for _m, s in runs for c in s["links"].values()]
+        sent = sum(c["sent"] for c in links)
+        rows.append(
+            {
+                "broadcast": broadcast,
+                "loss": loss,
+                "runs": len(runs),
+                "all_segments": sum(v["all_done"] for v in verdicts),
+                "spread_worst_s": max(spreads) if len(spreads) == len(runs) else float("nan"),
+                "spread_median_s": statistics.median(spreads) if spreads else float("nan"),
+                "v_corr_worst_pct": max((v["v_corr_pct"] or 0.0) for v in verdicts),
+                "sent_per_vehicle_per_s": statistics.mean(
+                    s["messages"]["sent_per_vehicle_per_s"] for _m, s in runs
+                ),
+                "dropped_pct": 100.0 * sum(c["dropped"] for c in links) / sent if sent else 0.0,
+            }
+        )
+    return rows
 
 
-def _short(label: str) -> str:
-    """'kind=bernoulli p=0.3' -> 'B 0.3'; 'kind=gilbert_elliott mean_loss_rate=0.3 mean_burst_length=10.0'
-    -> 'GE 0.3/10'."""
-    fields = dict(part.split("=", 1) for part in label.split())
-    kind = fields.get("kind", label)
-    if kind == "bernoulli":
-        return f"B {fields['p']}"
-    if kind == "gilbert_elliott":
-        return f"GE {fields['mean_loss_rate']}/{float(fields['mean_burst_length']):g}"
-    return kind
+def _figure(rows: list[dict], path: Path) -> None:
+    losses = [describe_loss(loss) for loss in LOSSES]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
+    for broadcast, marker in (("periodic", "o"), ("event", "s")):
+        sub = {r["loss"]: r for r in rows if r["broadcast"] == broadcast}
+        xs = [k for k, name in enumerate(losses) if name in sub]
+        names = [losses[k] for k in xs]
+        axes[0].plot(
+            xs, [sub[n]["spread_worst_s"] for n in names], marker=marker, label=f"{broadcast}, worst"
+        )
+        axes[0].plot(
+            xs,
+            [sub[n]["spread_median_s"] for n in names],
+            marker=marker,
+            linestyle=":",
+            label=f"{broadcast}, median",
+        )
+        axes[1].plot(
+            xs, [sub[n]["v_corr_worst_pct"] for n in names], marker=marker, label=f"{broadcast}, worst"
+        )
+    axes[0].axhline(SPREAD_TARGET_S["low"], color="grey", linewidth=0.8, linestyle="--")
+    axes[0].axhline(SPREAD_TARGET_S["high"], color="grey", linewidth=0.8, linestyle="-.")
+    axes[1].axhline(V_CORR_TARGET_PCT, color="grey", linewidth=0.8, linestyle="--")
+    for ax, title, unit in (
+        (axes[0], "true progress spread after convergence", "spread [s]"),
+        (axes[1], "max |v_corr| after convergence", "% of U_nominal"),
+    ):
+        ax.set_xticks(range(len(losses)))
+        ax.set_xticklabels(losses, fontsize=7)
+        ax.set_xlabel("loss (Bernoulli p; Gilbert-Elliott mean rate / mean burst in messages at 10 Hz)")
+        ax.set_title(title)
+        ax.set_ylabel(unit)
+        ax.set_ylim(bottom=0.0)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(
+        f"Generated cooperative missions (seeds {', '.join(map(str, SEEDS))}): coordination against loss"
+    )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "-" if v != v else f"{v:.3g}"
+    return str(v)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--spec", type=Path, default=REPO / "missions" / "sweeps" / "loss_study.toml")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, default=REPO / "runs" / "loss-study")
     ap.add_argument("--docs", type=Path, default=REPO / "docs")
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--from-csv", action="store_true", help="redraw from RUNS/results.csv without running")
     args = ap.parse_args(argv)
+    csv_path = args.runs / "results.csv"
+    wall = None
     if args.from_csv:
-        with open(args.runs / "results.csv") as f:
-            rows = [{k: _number(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        with open(csv_path) as f:
+            rows = [
+                {k: (float(v) if k.endswith(("_s", "_pct")) else v) for k, v in r.items()}
+                for r in csv.DictReader(f)
+            ]
     else:
-        rows = run_sweep(load_spec(args.spec), args.runs, args.jobs)
-
-    laws = sorted({r["coordination.law"] for r in rows})
-    losses = list(dict.fromkeys(r["network.loss"] for r in rows))
+        work, labels = _work(args.runs)
+        t0 = time.monotonic()
+        rows = _rows(labels, run_many(work, args.jobs))
+        wall = time.monotonic() - t0
+        args.runs.mkdir(parents=True, exist_ok=True)
+        with open(csv_path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
     figures = args.docs / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
-    for law in laws:
-        sub = [r for r in rows if r["coordination.law"] == law]
-        x = list(range(len(sub)))
-        axes[0].plot(x, [r["max_arc_spread_s"] for r in sub], marker="o", label=law)
-        axes[1].plot(x, [r["rms_eps"] for r in sub], marker="o", label=law)
-    for ax, title, unit in (
-        (axes[0], "max arc-completion spread", "spread [s] (symlog)"),
-        (axes[1], "RMS coordination error", "RMS eps [gamma units] (symlog)"),
-    ):
-        ax.set_xticks(range(len(losses)))
-        ax.set_xticklabels([_short(lbl) for lbl in losses], fontsize=7)
-        ax.set_xlabel("loss model (Bernoulli p; Gilbert-Elliott mean rate / mean burst length)")
-        ax.set_title(title)
-        ax.set_ylabel(unit)
-        # tanh sits two orders of magnitude above the report's laws: a linear axis hides them.
-        ax.set_yscale("symlog", linthresh=0.1 if ax is axes[0] else 1e-3)
-        ax.set_ylim(0.0, 3.0 * max(line.get_ydata().max() for line in ax.get_lines()))
-        ax.grid(True, alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, title="coordination law", loc="outside right center")
-    fig.suptitle("2 ASVs + 2 quadcopters lawnmower: coordination against packet loss")
     png = figures / "loss-study.png"
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
-
-    cols = [
-        "coordination.law",
-        "network.loss",
-        "min_completed_segments",
-        "max_arc_spread_s",
-        "rms_eps",
-        "max_abs_v_corr_mps",
-        "dropped_pct",
-    ]
+    _figure(rows, png)
+    doc = (args.docs / "loss-study.md").read_text() if (args.docs / "loss-study.md").exists() else ""
+    notes = doc.split("<!-- notes -->", 1)[1] if "<!-- notes -->" in doc else "\n"
     md = [
         "# Packet-loss study",
         "",
-        "The demo mission (2 ASVs + 2 quadcopters, report Fig. 31-34 set-up) in lockstep, the loss model "
-        "applied per directed link at the Zenoh bus (seeded). Regenerate with `make results`.",
+        f"Generated cooperative missions (tests/generators/missions.py, seeds {', '.join(map(str, SEEDS))}: "
+        "2-6 ASVs and quadcopters on concentric lanes, uncoordinated starts, their own delays, topologies, "
+        "currents and wind), the same seeds at every loss level, each run in lockstep through SITL "
+        "processes, MAVLink and the Zenoh bus with the default coordination (docs/coordination.md). The "
+        "loss model acts per directed link at the bus (seeded). Figures are true ones, measured from every "
+        "vehicle's own telemetry: the worst and median of the runs' true progress spread after "
+        "convergence, the worst max |v_corr| after convergence in % of U_nominal, how many runs completed "
+        "every segment, states sent per vehicle per second. Targets (issue 10): spread <= 0.5 s up to 50 % "
+        "Bernoulli and Gilbert-Elliott bursts, <= 1 s at 90 %; |v_corr| <= 5 %. Regenerate with "
+        "`make results` (bench/loss_study.py"
+        + (f"; {len(rows)} rows from {sum(r['runs'] for r in rows)} runs in {wall:.0f} s" if wall else "")
+        + ").",
         "",
         "![loss study](figures/loss-study.png)",
         "",
-        "| " + " | ".join(cols) + " |",
-        "|" + "---|" * len(cols),
+        "| " + " | ".join(COLUMNS) + " |",
+        "|" + "---|" * len(COLUMNS),
     ]
     for r in rows:
-        md.append(
-            "| " + " | ".join(f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |"
-        )
+        md.append("| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |")
+    md += ["", "<!-- notes -->" + notes.rstrip("\n")]
     (args.docs / "loss-study.md").write_text("\n".join(md) + "\n")
     print(f"wrote {args.docs / 'loss-study.md'} and {png}")
     return 0

@@ -1,8 +1,11 @@
 """Regenerate docs/results.md: the report's result tables beside ours, through the full stack.
 
 `make results` runs this (and the packet-loss study, bench/loss_study.py). Every scenario is a shipped
-mission file run in lockstep (SITL processes, MAVLink, Zenoh), in parallel worker processes; ASV
-scenarios are run with both ASV parameter sets, `medusa` (ISR) and `medusa-cole2018` (the report's code).
+mission file run in lockstep (SITL processes, MAVLink, Zenoh), in parallel worker processes. The
+single-vehicle ASV scenarios run with both ASV parameter sets, `medusa` (ISR) and `medusa-cole2018` (the
+report's code); each cooperative scenario runs twice: as the report ran it (the mission file: per-segment
+gamma, no speed profile) and with the ground station's defaults (its [coordination] table replaced by
+the defaults: schedule progress, the speed profile, PI consensus with derived gains).
 """
 
 from __future__ import annotations
@@ -80,11 +83,12 @@ COOPERATIVE = (
     ),
     Scenario(
         "asv2_quad2_modified",
-        "asv2_quad2_lawnmower_modified",
+        "asv2_quad2_lawnmower_modified_report",
         "2 ASVs + 2 quads, eq. 75 (Fig. 33/34)",
         "arcs completed within 0.05 s; max abs(v_corr) 0.025 m/s",
     ),
 )
+MODES = ("report", "defaults")
 
 
 def _load(name: str) -> dict:
@@ -104,8 +108,14 @@ def _with_asv_params(data: dict, params: str) -> dict:
     return data
 
 
-def _has_asv(data: dict) -> bool:
-    return any(_vehicle_params(v) in PARAM_SETS for v in data["vehicles"])
+def _with_defaults(data: dict) -> dict:
+    """The mission with the ground station's default coordination (the topology kept) and a duration that
+    covers its schedule (no vehicle above its nominal speed: the outer lanes no longer speed up on arcs)."""
+    data = copy.deepcopy(data)
+    data["coordination"] = {"law": "pi_consensus", "topology": data["coordination"].get("topology", "all")}
+    schedule_s = parse_mission(copy.deepcopy(data), source="reproduce").schedule.total_s
+    data["duration_s"] = max(data["duration_s"], math.ceil(1.05 * schedule_s + 30.0))
+    return data
 
 
 def _diameters(data: dict) -> dict[str, float]:
@@ -141,8 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     add(("quad_lawnmower", "quad"), _load("quad_lawnmower"))
     for sc in COOPERATIVE:
         data = _load(sc.mission)
-        for params in PARAM_SETS if _has_asv(data) else ("quad",):
-            add((sc.key, params), _with_asv_params(data, params) if params != "quad" else data)
+        add((sc.key, "report"), data)
+        add((sc.key, "defaults"), _with_defaults(data))
     t0 = time.monotonic()
     results = dict(zip(labels, run_many(work, args.jobs), strict=True))
     wall = time.monotonic() - t0
@@ -230,34 +240,41 @@ def main(argv: list[str] | None = None) -> int:
         "",
         "## Cooperative path following (Figs. 23-34)",
         "",
+        "Each scenario as the report ran it (`report`: the mission file, per-segment gamma, no speed "
+        "profile) and with the ground station's defaults (`defaults`: schedule progress, speed profile, PI "
+        "consensus). "
         "arc / line spread: time between the first and the last vehicle completing a segment (max over "
-        "segments); RMS eps: mean over vehicles of the RMS coordination error.",
+        "segments); true spread: the largest max - min of the vehicles' progress on the schedule after "
+        "convergence (docs/coordination.md), from every vehicle's own telemetry; v_corr: the largest after "
+        "convergence, in m/s and % of the nominal speed (the report's Fig. 34 quotes the whole run's).",
         "",
-        "| scenario | ASV set | segments done (min) | max arc spread [s] | max line spread [s] | RMS eps | "
-        "max abs(v_corr) [m/s] | report |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scenario | mode | segments done (min) | max arc spread [s] | max line spread [s] | true spread "
+        "after convergence [s] | max abs(v_corr) whole run [m/s] | max abs(v_corr) after convergence [m/s] "
+        "(% U) | report |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for sc in COOPERATIVE:
-        for label, s in results.items():
-            if label[0] != sc.key:
-                continue
+        for mode in MODES:
+            s = results[(sc.key, mode)]
             vs = s["vehicles"].values()
-            rms_eps = sum(m["rms_eps"] for m in vs) / len(vs)
+            truth = s["truth"]
+            pct = truth["max_abs_v_corr_after_convergence_pct"]
             lines.append(
-                f"| {sc.title} | {label[1] if label[1] != 'quad' else '-'} | "
-                f"{min(m['completed_segments'] for m in vs)} | {_f(s['max_arc_completion_spread_s'], 2)} | "
-                f"{_f(s['max_line_completion_spread_s'], 2)} | {_f(rms_eps)} | "
-                f"{_f(max(m['max_abs_v_corr_mps'] for m in vs))} | {sc.report} |"
+                f"| {sc.title} | {mode} | {min(m['completed_segments'] for m in vs)} | "
+                f"{_f(s['max_arc_completion_spread_s'], 2)} | {_f(s['max_line_completion_spread_s'], 2)} | "
+                f"{_f(truth['spread_after_convergence_max_s'], 2)} | "
+                f"{_f(max(m['max_abs_v_corr_mps'] or 0.0 for m in vs))} | "
+                f"{_f(truth['max_abs_v_corr_after_convergence_mps'])} ({_f(pct, 1)} %) | {sc.report} |"
             )
-    spread_mod = results[("asv2_quad2_modified", "medusa")]["max_arc_completion_spread_s"]
+    spread_mod = results[("asv2_quad2_modified", "report")]["max_arc_completion_spread_s"]
     if spread_mod > 0.05:
         differ.append(f"- Fig. 33, arc completion spread {spread_mod:.2f} s vs 0.05 s: {WHY['coop']}.")
     vmax = max(
-        m["max_abs_v_corr_mps"] for m in results[("asv2_quad2_modified", "medusa")]["vehicles"].values()
+        m["max_abs_v_corr_mps"] for m in results[("asv2_quad2_modified", "report")]["vehicles"].values()
     )
     if abs(vmax - 0.025) > 0.1 * 0.025:
         differ.append(f"- Fig. 34, max abs(v_corr) {vmax:.3f} m/s vs 0.025 m/s: {WHY['coop']}.")
-    spread_orig = results[("asv2_quad2_original", "medusa")]["max_arc_completion_spread_s"]
+    spread_orig = results[("asv2_quad2_original", "report")]["max_arc_completion_spread_s"]
     if spread_orig > 2.0:
         differ.append(f"- Fig. 31, arc completion spread {spread_orig:.2f} s vs within 2 s: {WHY['coop']}.")
     lines += ["", "## Where our numbers differ from the report's", ""] + (differ or ["- none beyond 10 %"])

@@ -68,6 +68,7 @@ class Truth(TypedDict):
     """The coordination's true figures (groundstation.outputs.metrics.coordination_truth)."""
 
     converged_threshold_s: float
+    converged_hold_s: float
     capture_threshold_m: float
     time_to_capture_s: float | None
     time_to_converge_s: float | None

@@ -9,9 +9,10 @@ its own telemetry (not from what the agents heard): the true spread is max - min
 vehicles, and a vehicle's true eps is its theta minus the mean of its N_i's true thetas now (as eq. 73,
 with ``include_self`` as the mission's). The summary's coordination figures come from these:
 
-- time to converge: the first frame, once every vehicle has captured its path (|e| <= CAPTURE_M
-  on a line or arc: coordination cannot hold while a vehicle is still turning onto its path), at which
-  the true spread is <= CONVERGED_S;
+- time to converge: once every vehicle has captured its path (|e| <= CAPTURE_M on a line or arc:
+  coordination cannot hold while a vehicle is still turning onto its path), the start of the first
+  stretch of CONVERGED_HOLD_S in which the true spread stays <= CONVERGED_S (settled, as a settling
+  time is: a spread passing through zero at speed during the catch-up is not convergence);
 - after convergence (from then until the last vehicle finishes): the true spread's max and RMS, and the
   largest |v_corr| of a vehicle following its path, also as % of that vehicle's nominal speed.
 """
@@ -24,6 +25,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 CONVERGED_S = 0.25  # true spread [s] that counts as converged (half the issue's 0.5 s target)
+CONVERGED_HOLD_S = 10.0  # ... for this long, in one stretch
 CAPTURE_M = 1.0  # |cross-track error| [m] below which a vehicle has captured its path
 
 
@@ -141,14 +143,26 @@ def coordination_truth(
     samples: Mapping[str, Sequence[Sample]],
     nominal_speeds_mps: Mapping[str, float],
     converged_s: float = CONVERGED_S,
+    hold_s: float = CONVERGED_HOLD_S,
 ) -> dict[str, Any]:
     """The summary's truth figures (module docstring); None for what there is nothing to measure."""
     t_capture = next((f.t_s for f in frames if f.captured), None)
     t_conv = None
     if t_capture is not None:
-        t_conv = next(
-            (f.t_s for f in frames if f.t_s >= t_capture and f.following and f.spread_s <= converged_s), None
-        )
+        start = None
+        for f in frames:
+            if f.t_s < t_capture:
+                continue
+            if not f.following or f.spread_s > converged_s:
+                start = None
+                if not f.following:
+                    break
+                continue
+            if start is None:
+                start = f.t_s
+            if f.t_s - start >= hold_s - 1e-9:
+                t_conv = start
+                break
     after = [f.spread_s for f in frames if t_conv is not None and f.t_s >= t_conv and f.following]
     v_max, v_pct, worst = None, None, None
     if t_conv is not None:
@@ -162,6 +176,7 @@ def coordination_truth(
                 v_max, v_pct, worst = m, pct, vid
     return {
         "converged_threshold_s": converged_s,
+        "converged_hold_s": hold_s,
         "capture_threshold_m": CAPTURE_M,
         "time_to_capture_s": t_capture,
         "time_to_converge_s": t_conv,

@@ -14,6 +14,9 @@ Entities (``<id>`` = vehicle id):
 - ``/metrics/cross_track_m/<id>``, ``/metrics/gamma/<id>``, ``/metrics/eps/<id>``,
   ``/metrics/v_corr_mps/<id>``, ``/metrics/speed_mps/<id>/ref`` and ``.../measured``,
   ``/metrics/altitude_m/<id>`` (flying classes only): Scalars at the full guidance rate;
+- coordination truth beside belief: ``/metrics/eps_s/<id>/belief`` (what the agent computed, in seconds
+  of schedule) and ``.../truth`` (against its neighbours' true progress now), and the fleet's true
+  progress spread ``/metrics/spread_true_s`` (groundstation.outputs.metrics);
 - ``/events``: TextLog.
 
 Everything temporal is on the ``sim_time`` duration timeline (seconds); the wall-clock ``log_time`` is off.
@@ -123,6 +126,8 @@ class _Buffer:
         "speed_ref",
         "speed",
         "altitude",
+        "eps_belief",
+        "eps_true",
         "pose_t",
         "pose_xyz",
         "pose_q",
@@ -138,6 +143,8 @@ class _Buffer:
         self.speed_ref: list[float] = []
         self.speed: list[float] = []
         self.altitude: list[float] = []
+        self.eps_belief: list[float] = []
+        self.eps_true: list[float] = []
         self.pose_t: list[float] = []
         self.pose_xyz: list[tuple[float, float, float]] = []
         self.pose_q: list[tuple[float, float, float, float]] = []
@@ -225,6 +232,8 @@ class RunRecorder:
         self._print = print_fn
         self._colours = vehicle_colours(list(self.vehicles))
         self._buffers = {vid: _Buffer() for vid in self.vehicles}
+        self._spread_t: list[float] = []  # the fleet's true spread, one value per frame
+        self._spread: list[float] = []
         self._pose_index: dict[str, int] = {}
         self._t0: dict[str, float] = {}
         self._last_xyz: dict[str, tuple[float, float, float]] = {}
@@ -234,6 +243,7 @@ class RunRecorder:
 
         # Worker side: samples already sent live but not yet to the file.
         self._file_batch = {vid: _Buffer() for vid in self.vehicles}
+        self._file_spread: tuple[list[float], list[float]] = ([], [])
 
         self.blueprint = self._blueprint()
         self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id)
@@ -341,6 +351,8 @@ class RunRecorder:
         series = [
             plot("Cross-track error [m]", "/metrics/cross_track_m"),
             plot("Coordination state gamma [-]", "/metrics/gamma"),
+            plot("Coordination error eps [s]: belief (light) vs truth", "/metrics/eps_s"),
+            plot("True progress spread [s]", "/metrics/spread_true_s"),
             plot("Correction speed v_corr [m/s]", "/metrics/v_corr_mps"),
             plot("Speed: reference vs measured [m/s]", "/metrics/speed_mps"),
         ]
@@ -437,6 +449,16 @@ class RunRecorder:
                     f"{prefix}/{vid}", rr.SeriesLines(colors=[rgb], names=[vid], widths=[1.5]), static=True
                 )
             rec.log(
+                f"metrics/eps_s/{vid}/belief",
+                rr.SeriesLines(colors=[light], names=[f"{vid} belief"], widths=[1.0]),
+                static=True,
+            )
+            rec.log(
+                f"metrics/eps_s/{vid}/truth",
+                rr.SeriesLines(colors=[rgb], names=[f"{vid} truth"], widths=[1.5]),
+                static=True,
+            )
+            rec.log(
                 f"metrics/speed_mps/{vid}/ref",
                 rr.SeriesLines(colors=[light], names=[f"{vid} ref"], widths=[1.0]),
                 static=True,
@@ -452,6 +474,17 @@ class RunRecorder:
                     rr.SeriesLines(colors=[rgb], names=[vid], widths=[1.5]),
                     static=True,
                 )
+
+        rec.log(
+            "metrics/spread_true_s",
+            rr.SeriesLines(colors=[(60, 60, 60)], names=["true spread"], widths=[1.5]),
+            static=True,
+        )
+
+    def log_frame(self, t_s: float, spread_true_s: float) -> None:
+        """The fleet's true progress spread in one frame (buffered with the samples)."""
+        self._spread_t.append(float(t_s))
+        self._spread.append(float(spread_true_s))
 
     def log_paths(self, paths: dict[str, list[tuple[float, float, float]]]) -> None:
         """Planned path polyline per vehicle, NED points ``(north_m, east_m, down_m)`` (static)."""
@@ -507,6 +540,9 @@ class RunRecorder:
             _float(row, "v_corr_mps", vehicle),
             _float(row, "speed_ref_mps", vehicle),
             _float(row, "speed_mps", vehicle),
+            # Truth and belief (rows written before issue 10 have neither: NaN, not an error).
+            _float(row, "eps_belief_s", vehicle) if "eps_belief_s" in row else math.nan,
+            _float(row, "eps_true_s", vehicle) if "eps_true_s" in row else math.nan,
         )
         # Pose decimation: keep the first sample in each 1/pose_rate_hz slot counted from the first sample.
         t0 = self._t0.get(vehicle, t)
@@ -529,6 +565,8 @@ class RunRecorder:
         buf.v_corr.append(values[3])
         buf.speed_ref.append(values[4])
         buf.speed.append(values[5])
+        buf.eps_belief.append(values[6])
+        buf.eps_true.append(values[7])
         buf.altitude.append(-down)
         if pose is not None:
             xyz, q = pose
@@ -558,23 +596,41 @@ class RunRecorder:
         batches = [(vid, buf) for vid, buf in self._buffers.items() if buf.t]
         for vid, _ in batches:
             self._buffers[vid] = _Buffer()
-        if batches or to_file:
-            self._submit(lambda: self._send_batches(batches, to_file))
+        spread = (self._spread_t, self._spread)
+        self._spread_t, self._spread = [], []
+        if batches or to_file or spread[0]:
+            self._submit(lambda: self._send_batches(batches, to_file, spread))
 
-    def _send_batches(self, batches: list[tuple[str, _Buffer]], to_file: bool) -> None:
-        if self.live is not None and batches:
-            self._send(self.live, batches)
+    def _send_batches(
+        self, batches: list[tuple[str, _Buffer]], to_file: bool, spread: tuple[list[float], list[float]]
+    ) -> None:
+        if self.live is not None and (batches or spread[0]):
+            self._send(self.live, batches, spread)
         for vid, b in batches:
             self._file_batch[vid].extend(b)
+        self._file_spread[0].extend(spread[0])
+        self._file_spread[1].extend(spread[1])
         if to_file:
             pending = [(vid, b) for vid, b in self._file_batch.items() if b.t]
             self._file_batch = {vid: _Buffer() for vid in self.vehicles}
-            self._send(self.rec, pending)
+            file_spread, self._file_spread = self._file_spread, ([], [])
+            self._send(self.rec, pending, file_spread)
 
-    def _send(self, rec: rr.RecordingStream, batches: list[tuple[str, _Buffer]]) -> None:
+    def _send(
+        self,
+        rec: rr.RecordingStream,
+        batches: list[tuple[str, _Buffer]],
+        spread: tuple[list[float], list[float]] = ([], []),
+    ) -> None:
         # Lists become arrays here, on the worker: send_columns converts ndarrays ~8x faster than lists.
         send = functools.partial(rec.send_columns, strict=True)  # errors raise, not warn
         f64 = np.float64
+        if spread[0]:
+            send(
+                "metrics/spread_true_s",
+                indexes=[rr.TimeColumn(TIMELINE, duration=_sim_time_ns(spread[0]))],
+                columns=rr.Scalars.columns(scalars=np.asarray(spread[1], dtype=f64)),
+            )
         for vid, b in batches:
             times = [rr.TimeColumn(TIMELINE, duration=_sim_time_ns(b.t))]
             for path, values in (
@@ -584,6 +640,8 @@ class RunRecorder:
                 (f"metrics/v_corr_mps/{vid}", b.v_corr),
                 (f"metrics/speed_mps/{vid}/ref", b.speed_ref),
                 (f"metrics/speed_mps/{vid}/measured", b.speed),
+                (f"metrics/eps_s/{vid}/belief", b.eps_belief),
+                (f"metrics/eps_s/{vid}/truth", b.eps_true),
             ):
                 send(path, indexes=times, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=f64)))
             if self._flying[vid]:

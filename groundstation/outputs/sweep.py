@@ -135,7 +135,11 @@ def row_from_summary(point: Mapping[str, Any], summary: Mapping[str, Any]) -> di
             "rms_eps": mean("rms_eps"),
             "rms_e_line_m": mean("rms_cross_track_line_m"),
             "rms_e_arc_m": mean("rms_cross_track_arc_m"),
-            "max_abs_v_corr_mps": max(m["max_abs_v_corr_mps"] for m in vehicles),
+            "max_abs_v_corr_mps": max((m["max_abs_v_corr_mps"] or 0.0) for m in vehicles),
+            # The true figures (groundstation.outputs.metrics): after convergence, from the telemetry.
+            "true_spread_after_convergence_s": summary["truth"]["spread_after_convergence_max_s"],
+            "max_abs_v_corr_after_convergence_pct": summary["truth"]["max_abs_v_corr_after_convergence_pct"],
+            "sent_per_s": summary["messages"]["sent_per_s"],
             "dropped_pct": 100.0 * dropped / sent if sent else 0.0,
             "lost": ",".join(summary["lost"]) or "-",
         }
@@ -223,6 +227,8 @@ def _progress(done: int, total: int, elapsed_s: float) -> None:
 
 
 def _fmt(value: Any) -> str:
+    if value is None:
+        return "-"
     if isinstance(value, float):
         return "nan" if not math.isfinite(value) else f"{value:.4g}"
     return str(value)

@@ -53,6 +53,8 @@ class ResultsWriter:
     def record_frame(self, t_s: float, spread_s: float, following: bool, captured: bool) -> None:
         """The fleet's truth in one frame (after every vehicle's :meth:`record`)."""
         self.frames.append(metrics.FrameTruth(t_s, spread_s, following, captured))
+        if self.recorder is not None:
+            self.recorder.log_frame(t_s, spread_s)
 
     def record(
         self,

@@ -267,12 +267,12 @@ class VehicleAgent:
                 end_e,
                 self.down_ref_m,
             )
+        course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
         speed_ref = min(max(u_ff + v_corr, 0.0), self.max_speed_mps)
         prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
         step = self._ramp_mps2 * dt_s  # symmetric: the reference never moves faster than this either way
         speed_ref = min(max(speed_ref, prev - step), prev + step)
         self._speed_cmd_mps = speed_ref
-        course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
         kin = VehicleKinematics(obs.north_m, obs.east_m, obs.yaw_rad, obs.speed_mps, course)
         out = self.guidance.update(track, kin, speed_ref, dt_s)
         heading = out.heading_ref_rad

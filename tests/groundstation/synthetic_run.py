@@ -82,6 +82,11 @@ def rows() -> list[dict[str, object]]:
                     "speed_ref_mps": speed_ref + (v_corr if vid == "asv1" else -v_corr),
                     "speed_mps": speed_ref * (1.0 - 0.3 * math.exp(-t / 5.0)),
                     "heading_ref_rad": heading,
+                    "theta_s": t + (0.1 if vid == "asv1" else -0.1) * math.cos(0.3 * t),
+                    "eps_belief_s": (0.22 if vid == "asv1" else -0.22) * math.cos(0.3 * t - 0.1),
+                    "eps_true_s": (0.2 if vid == "asv1" else -0.2) * math.cos(0.3 * t),
+                    "spread_true_s": 0.2 * abs(math.cos(0.3 * t)),
+                    "feed_forward_mps": speed_ref,
                 }
             )
     return out

@@ -52,6 +52,7 @@ def _record(run_dir: Path, out_dir: Path, **kwargs) -> RunRecorder:
     import json
 
     paths = json.loads((run_dir / "paths.json").read_text())
+    last_vehicle = list(synthetic_run.VEHICLES)[-1]
     with RunRecorder(out_dir, synthetic_run.MISSION, synthetic_run.VEHICLES, **kwargs) as rec:
         rec.log_paths(paths)
         k = 0
@@ -62,6 +63,8 @@ def _record(run_dir: Path, out_dir: Path, **kwargs) -> RunRecorder:
                 rec.log_event(float(e["t_s"]), e["vehicle"] or None, e["kind"], e["text"])
                 k += 1
             rec.log_sample(t, row["vehicle"], row)
+            if row["vehicle"] == last_vehicle:  # the fleet's truth, once per frame as the writer logs it
+                rec.log_frame(t, float(row["spread_true_s"]))
     return rec
 
 
@@ -114,11 +117,37 @@ def test_entity_paths_exist(recorded):
     for vid, vclass in synthetic_run.VEHICLES.items():
         for suffix in ("path", "pose", "pose/hull", "pose/heading", "pose/label", "trail"):
             assert f"/world/vehicles/{vid}/{suffix}" in chunks, suffix
-        for m in ("cross_track_m", "gamma", "eps", "v_corr_mps", "speed_mps/{}/ref", "speed_mps/{}/measured"):
+        for m in (
+            "cross_track_m",
+            "gamma",
+            "eps",
+            "v_corr_mps",
+            "speed_mps/{}/ref",
+            "speed_mps/{}/measured",
+            "eps_s/{}/belief",
+            "eps_s/{}/truth",
+        ):
             name = f"/metrics/{m.format(vid)}" if "{}" in m else f"/metrics/{m}/{vid}"
             assert name in chunks, name
         assert (f"/metrics/altitude_m/{vid}" in chunks) == (vclass == "quad")
     assert "/events" in chunks
+    assert "/metrics/spread_true_s" in chunks
+
+
+def test_truth_beside_belief_equals_csv(recorded):
+    """Issue 10: the coordination error the agent believed and the true one, side by side, and the fleet's
+    true spread, exactly the timeseries.csv numbers (float64 end to end)."""
+    run_dir, _, chunks, _ = recorded
+    rows = _csv_rows(run_dir)
+    for vid in synthetic_run.VEHICLES:
+        mine = [r for r in rows if r["vehicle"] == vid]
+        for entity, field in (("belief", "eps_belief_s"), ("truth", "eps_true_s")):
+            got = _temporal(chunks, f"/metrics/eps_s/{vid}/{entity}", "Scalars:scalars")
+            assert [v for _t, v in got] == [[float(r[field])] for r in mine]
+    spread = _temporal(chunks, "/metrics/spread_true_s", "Scalars:scalars")
+    first = [r for r in rows if r["vehicle"] == next(iter(synthetic_run.VEHICLES))]
+    assert len(spread) == len(first) == 600
+    assert [v for _t, v in spread] == [[float(r["spread_true_s"])] for r in first]
 
 
 def test_sim_time_spans_run_and_scalars_equal_csv(recorded):

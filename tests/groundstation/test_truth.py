@@ -10,6 +10,7 @@ import math
 import pytest
 
 from groundstation.outputs.metrics import (
+    CONVERGED_HOLD_S,
     CONVERGED_S,
     FrameTruth,
     Sample,
@@ -35,25 +36,32 @@ def _samples(vcorr):
     return [Sample(0.1 * k, 0, "line", 0.0, v, 0.0) for k, v in enumerate(vcorr)]
 
 
-def test_convergence_is_measured_once_the_paths_are_captured():
-    # Spread 2 s while a vehicle is still capturing its path (dips to 0.1 s there: not convergence), then
-    # 0.2 s after capture at t = 0.3 s, then up to 0.4 s, then everybody finished.
-    spreads = [2.0, 0.1, 1.5, 0.2, 0.4, 0.3, 0.0]
-    captured = [False, False, False, True, True, True, True]
-    following = [True] * 6 + [False]
+def test_convergence_is_settling_once_the_paths_are_captured():
+    # 0.1 s frames. The spread dips to 0.1 s while a vehicle is still capturing its path (frame 1: not
+    # convergence), is 0.2 s at capture (frame 3) but passes through on its way to 0.6 s (not settled),
+    # then stays <= 0.25 s for the hold (here 0.2 s) from frame 5: converged at 0.5 s. After that it
+    # counts whatever it does (up to 0.4 s) until everybody has finished (frame 10).
+    spreads = [2.0, 0.1, 1.5, 0.2, 0.6, 0.1, 0.2, 0.2, 0.3, 0.4, 0.0]
+    captured = [False, False, False] + [True] * 8
+    following = [True] * 10 + [False]
     frames = [
         FrameTruth(0.1 * k, s, f, c)
         for k, (s, f, c) in enumerate(zip(spreads, following, captured, strict=True))
     ]
-    t = coordination_truth(frames, {"a": _samples([0.3, 0.3, 0.3, 0.02, -0.01, 0.0, 0.0])}, {"a": 0.5})
-    assert t["converged_threshold_s"] == CONVERGED_S
-    assert t["time_to_capture_s"] == pytest.approx(0.3) and t["time_to_converge_s"] == pytest.approx(0.3)
+    v_corr = [0.3, 0.3, 0.3, 0.02, 0.2, 0.02, -0.01, 0.0, 0.01, 0.0, 0.0]
+    t = coordination_truth(frames, {"a": _samples(v_corr)}, {"a": 0.5}, hold_s=0.2)
+    assert t["converged_threshold_s"] == CONVERGED_S and t["converged_hold_s"] == 0.2
+    assert t["time_to_capture_s"] == pytest.approx(0.3) and t["time_to_converge_s"] == pytest.approx(0.5)
     assert t["spread_after_convergence_max_s"] == pytest.approx(0.4)
-    assert t["spread_after_convergence_rms_s"] == pytest.approx(math.sqrt((0.04 + 0.16 + 0.09) / 3))
+    assert t["spread_after_convergence_rms_s"] == pytest.approx(
+        math.sqrt((0.01 + 0.04 * 2 + 0.09 + 0.16) / 5)
+    )
     assert t["max_abs_v_corr_after_convergence_mps"] == pytest.approx(0.02)
     assert t["max_abs_v_corr_after_convergence_pct"] == pytest.approx(4.0)
-    never = coordination_truth([FrameTruth(0.0, 1.0, True, True)], {"a": _samples([0.1])}, {"a": 0.5})
+    # Never settled: nothing measured after (None, not 0: the run failed the target).
+    never = coordination_truth(frames[:5], {"a": _samples(v_corr[:5])}, {"a": 0.5}, hold_s=0.2)
     assert never["time_to_converge_s"] is None and never["spread_after_convergence_max_s"] is None
+    assert CONVERGED_HOLD_S == 10.0
 
 
 def test_completion_over_every_segment_names_who_did_not_finish():
