@@ -61,9 +61,9 @@ def _work(runs: Path) -> tuple[list[tuple], list[tuple[str, dict]]]:
             for seed in SEEDS:
                 m = generate(seed, loss=loss)
                 m["coordination"]["broadcast"] = broadcast
-                m["name"] = (
-                    f"{m['name']}-{broadcast}-{describe_loss(loss).replace(' ', '').replace('/', '_')}"
-                )
+                # A mission name is a Zenoh key chunk: letters, digits, "_" and "-" only.
+                level = "".join(c if c.isalnum() else "_" for c in describe_loss(loss))
+                m["name"] = f"{m['name']}-{broadcast}-{level}"
                 work.append((m["name"], m, str(runs / m["name"]), False))
                 labels.append((broadcast, m))
     return work, labels

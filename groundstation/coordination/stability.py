@@ -167,14 +167,25 @@ def check(law: str, gains: LawGains, model: LoopModel, where: str) -> float:
     if gm >= MIN_GAIN_MARGIN:
         return gm
     factor = gm / MIN_GAIN_MARGIN
-    names = [n for n in ("k_sync_mps", "k_eps_mps", "k_d", "k_i") if getattr(gains, n, None)]
     if law == "pi_consensus":
         fix = (
             f"raise eps_scale_s to >= {gains.eps_scale_s / factor:.3g} s and lower k_i to <= "
             f"{gains.k_i * factor:.3g}, or leave them out to have them derived"
         )
+    elif law == "tanh":
+        fix = (
+            f"lower k_eps_mps to <= {gains.k_eps_mps * factor:.3g} or raise tanh_eps_scale to >= "
+            f"{gains.tanh_eps_scale / factor:.3g}"
+        )
     else:
-        fix = "scale " + ", ".join(f"{n} to <= {getattr(gains, n) * factor:.3g}" for n in names)
+        # eq. 74's slope is k_sync 2/pi / k_s; eq. 75's K_D and K_I scale with it.
+        extra = [n for n in ("k_d", "k_i") if getattr(gains, n, 0.0)]
+        fix = (
+            f"lower k_sync_mps to <= {gains.k_sync_mps * factor:.3g} or raise k_s to >= "
+            f"{gains.k_s / factor:.3g}"
+        )
+        if extra:
+            fix += " and scale " + ", ".join(f"{n} to <= {getattr(gains, n) * factor:.3g}" for n in extra)
     raise CoordinationError(
         f"{where}: law {law!r} gives the coordination loop a gain margin of {gm:.2f}, below the stability "
         f"bound {MIN_GAIN_MARGIN:g} (docs/coordination.md: linear slope {lin.k_p:.3g} m/s per unit eps, "

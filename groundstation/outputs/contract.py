@@ -46,12 +46,14 @@ TIMESERIES_FIELDS: tuple[str, ...] = (
     "heading_ref_rad",
     # Coordination, truth beside belief (groundstation.outputs.metrics): the vehicle's progress on the
     # schedule from its own telemetry, the eps its agent believed (in seconds), the true eps against its
-    # neighbours' true progress now, the fleet's true spread, and the feed-forward speed.
+    # neighbours' true progress now, the fleet's true spread, the feed-forward speed, and the law's
+    # integrator state z (PI consensus; its common mode is harmless, docs/coordination.md).
     "theta_s",
     "eps_belief_s",
     "eps_true_s",
     "spread_true_s",
     "feed_forward_mps",
+    "integral_z_s2",
 )
 EVENTS_FIELDS: tuple[str, ...] = ("t_s", "vehicle", "kind", "text")
 

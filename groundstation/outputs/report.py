@@ -384,6 +384,26 @@ def write_report(run_dir: Path) -> list[Path]:
     fig.tight_layout()
     figures.append(("gamma.png", "Coordination state gamma and path segment vs time", fig))
 
+    if ts_ids:
+        # Issue 10: the coordination error each agent believed beside the true one, and the true spread.
+        fig, (ax_e, ax_sp) = plt.subplots(2, 1, figsize=(10, 6.5), dpi=110, sharex=True)
+        for vid in ts_ids:
+            s = series[vid]
+            t, belief, truth = _gapped(s["t_s"], s["eps_belief_s"], s["eps_true_s"])
+            ax_e.plot(t, belief, ":", color=colour[vid], lw=1.0, label=f"{vid} belief")
+            ax_e.plot(t, truth, "-", color=colour[vid], lw=width[vid], label=f"{vid} truth")
+        s0 = series[ts_ids[0]]
+        ax_sp.plot(*_gapped(s0["t_s"], s0["spread_true_s"]), color="0.2", lw=1.3)
+        ax_e.set_ylabel("eps [s]")
+        ax_e.set_title(f"{mission}: coordination error, belief (dotted) vs truth, and the true spread")
+        ax_sp.set_ylabel("true spread [s]")
+        ax_sp.set_xlabel("Time [s]")
+        for ax in (ax_e, ax_sp):
+            ax.grid(True, alpha=0.3)
+        _legend(ax_e)
+        fig.tight_layout()
+        figures.append(("coordination_truth.png", "Coordination error, belief vs truth; true spread", fig))
+
     time_plot(
         "v_corr.png",
         "Correction speed v_corr vs time",

@@ -108,6 +108,7 @@ class ResultsWriter:
             "eps_true_s": eps_true_s,
             "spread_true_s": spread_true_s,
             "feed_forward_mps": cmd.feed_forward_mps,
+            "integral_z_s2": agent.coordinator.law.z,
         }
         self.rows.append(row)
         if self.recorder is not None:

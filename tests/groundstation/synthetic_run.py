@@ -87,6 +87,7 @@ def rows() -> list[dict[str, object]]:
                     "eps_true_s": (0.2 if vid == "asv1" else -0.2) * math.cos(0.3 * t),
                     "spread_true_s": 0.2 * abs(math.cos(0.3 * t)),
                     "feed_forward_mps": speed_ref,
+                    "integral_z_s2": 0.0,
                 }
             )
     return out

@@ -17,6 +17,7 @@ FIGURES = (
     "trajectories_3d.png",
     "cross_track.png",
     "gamma.png",
+    "coordination_truth.png",
     "v_corr.png",
     "speed.png",
 )

@@ -128,7 +128,8 @@ def test_a_mission_above_the_bound_is_rejected_naming_the_bound_and_the_fix():
     text = str(info.value)
     assert text.startswith("m.toml: coordination: law 'tanh' gives the coordination loop a gain margin of")
     assert "below the stability bound 2" in text and "the largest safe gains are" in text
-    assert "scale k_eps_mps to <= " in text and "check_stability = false" in text
+    assert "lower k_eps_mps to <= " in text and "raise tanh_eps_scale to >= " in text
+    assert "check_stability = false" in text
     # Within the bound it loads, and the margin is kept on the mission.
     data["coordination"]["tanh_eps_scale"] = 3.0
     assert parse_mission(copy.deepcopy(data), source="m.toml").coordination.gain_margin >= MIN_GAIN_MARGIN

@@ -98,7 +98,7 @@ def test_results_files_written(demo_runs):
     text = (out / "summary.json").read_text()
     assert json.loads(text)["mission"] == "asv2_quad2_lawnmower_modified"
     assert "NaN" not in text and "Infinity" not in text  # strict JSON
-    assert "theta_s,eps_belief_s,eps_true_s,spread_true_s,feed_forward_mps" in header
+    assert "theta_s,eps_belief_s,eps_true_s,spread_true_s,feed_forward_mps,integral_z_s2" in header
     assert (out / "run.rrd").stat().st_size > 10_000
 
 
