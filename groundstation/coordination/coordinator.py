@@ -21,10 +21,11 @@ vehicles). N_i may change in time windows (``windows``: mission topology changes
 
 The speed reference is U_ref = u_ff + v_corr, u_ff the feed-forward speed (the speed profile, or the
 nominal speed with ``feed_forward = false``). With the speed profile the law's output is scaled by
-u_ff / U_nominal, so each vehicle's correction of its progress rate, hence the loop gain, is the same on
-every segment (with the profile off the ratio is 1: the report's form). No vehicle may reverse: the law's
-largest slowdown (k_sync, k_eps) must not exceed the nominal speed, and v_corr is clamped to
-[-u_ff, U_max - u_ff], so U_ref stays in [0, U_max] even with integral terms.
+u_ff / U_fleet (U_fleet: the fleet's smallest nominal speed), so every vehicle's correction of its
+progress rate, theta' = 1 + law / U_fleet, hence the loop gain, is the same on every segment and for
+every vehicle, whatever its own nominal speed (with the profile off the ratio is 1: the report's form).
+No vehicle may reverse: the law's largest slowdown (k_sync, k_eps) must not exceed the nominal speed,
+and v_corr is clamped to [-u_ff, U_max - u_ff], so U_ref stays in [0, U_max] even with integral terms.
 """
 
 from __future__ import annotations
@@ -111,6 +112,7 @@ class Coordinator:
         settings: CoordinationSettings | None = None,
         theta_max_s: float = math.inf,
         windows: Sequence[NeighbourWindow] = (),
+        reference_speed_mps: float | None = None,
     ) -> None:
         settings = CoordinationSettings() if settings is None else settings
         validate_no_reverse(law.gains, {vehicle_id: nominal_speed_mps})
@@ -125,6 +127,9 @@ class Coordinator:
         self.law = law
         self.settings = settings
         self.nominal_speed_mps = nominal_speed_mps
+        # U_ref of the speed-profile scaling: the fleet's (its smallest nominal speed, the mission's), so
+        # that theta' = 1 + law / U_ref for every vehicle alike; default this vehicle's own.
+        self.reference_speed_mps = nominal_speed_mps if reference_speed_mps is None else reference_speed_mps
         self.neighbours = None if neighbours is None else frozenset(neighbours)
         self.windows = tuple(windows)
         self.progress_tables = progress_tables
@@ -236,7 +241,7 @@ class Coordinator:
         self.active = True
         # With the speed profile the law's m/s are scaled by u_ff / U (same progress-rate gain everywhere).
         u_profile = u_ff if profile_speed_mps is None else profile_speed_mps
-        scale = u_profile / self.nominal_speed_mps if self._scaled else 1.0
+        scale = u_profile / self.reference_speed_mps if self._scaled else 1.0
         lo = -u_ff
         hi = self.nominal_speed_mps + self.max_speed_up_mps - u_ff
         if scale > 0.0:

@@ -43,8 +43,11 @@ DEFAULT_K_EPS_FRACTION = 0.5
 # Derived slope: an error of 0.5 s (the issue's spread target) asks for 5 % of the nominal speed, the
 # issue's bound on v_corr once converged; the stability bound caps it where delays are long.
 DEFAULT_SLOPE_PER_U = 0.1  # [1/s]: (m/s per s of eps) per m/s of U_min
-# Derived integral: its zero a decade below the proportional bandwidth, so it adds < 6 deg of lag there.
-INTEGRAL_DECADE = 10.0
+# Derived integral gain: none. Measured (docs/coordination.md): with the speed profile there is no steady
+# bias left for it (the inner loops integrate current and wind away, the feed-forward is exact), and on
+# slowly converging graphs (a line of six) it wound up during the catch-up and overshot by ~2 % of the
+# initial spread (0.43 s after a 24 s start, against 0.25 s without). A mission may still set k_i.
+DEFAULT_K_I = 0.0
 _W = np.logspace(-4, 3, 7000)  # rad/s
 
 
@@ -206,7 +209,7 @@ def resolve_gains(
     - the linear slope k_eps / eps_scale_s: DEFAULT_SLOPE_PER_U x U_min (an error of 0.5 s, the issue's
       spread target, asks for 5 % of the nominal speed), or less where the stability bound asks for it
       (gain margin DEFAULT_GAIN_MARGIN);
-    - k_i: the PI-consensus zero a decade below the proportional bandwidth of the fastest mode.
+    - k_i: DEFAULT_K_I (none; see there).
     """
     if not gains.unresolved:
         return gains
@@ -218,9 +221,7 @@ def resolve_gains(
         slope = DEFAULT_SLOPE_PER_U * u_min
         if model.eigenvalues:
             slope = min(slope, gain_margin(Linearisation(1.0), model) / DEFAULT_GAIN_MARGIN)
-    k_i = gains.k_i
-    if k_i is None:
-        k_i = slope * slope * model.progress_gain / INTEGRAL_DECADE
+    k_i = gains.k_i if gains.k_i is not None else DEFAULT_K_I
     if gains.eps_scale_s is None and model.eigenvalues:
         # The integral costs a little margin: scale both back to DEFAULT_GAIN_MARGIN if it went below.
         lin = Linearisation(slope, k_i=k_i, consensus_integral=True, integral_leak_s=gains.integral_leak_s)

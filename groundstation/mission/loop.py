@@ -27,14 +27,15 @@ def progress_gain(
     """How much progress rate one m/s of the law's output buys, the largest over vehicles and segments."""
     s = spec.settings
     worst = 0.0
+    u_fleet = min(v.nominal_speed_mps for v in vehicles)  # the speed profile's scaling (coordinator)
     for v in vehicles:
         table = schedule[v.id]
         path = paths[v.id]
         for k, seg in enumerate(path.segments):
             u_k = table.speeds_mps[k]
-            scale = u_k / v.nominal_speed_mps if s.feed_forward else 1.0
+            scale = u_k / u_fleet if s.feed_forward else 1.0
             if s.progress == "schedule":
-                # theta' = v / u_k with v = u_k + scale x law: scale / u_k (= 1 / U with the profile).
+                # theta' = v / u_k with v = u_k + scale x law: scale / u_k (= 1 / U_fleet with the profile).
                 gain = scale / u_k
             elif s.whole_path == "count":
                 gain = scale / (len(path) * seg.length_m)

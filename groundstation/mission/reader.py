@@ -1,5 +1,6 @@
 """Mission files (TOML) -> frozen dataclasses, validated with errors that name the field, the value and
-the fix. Every problem raises :class:`MissionError` (never a bare traceback from deep inside).
+the fix. Every problem raises :class:`MissionError` (never a bare traceback from deep inside). The
+``[coordination]`` and ``[network]`` tables are read in ``coordination_table`` and ``network_table``.
 
 The format is documented in ``docs/missions.md``; the shipped missions are in ``missions/``. What the
 reader allows is not listed here: the vehicle classes and their defaults come from
@@ -19,34 +20,24 @@ from pathlib import Path as FsPath
 from typing import Any
 
 from groundstation.coordination import (
-    COORDINATION_LAWS,
-    TOPOLOGIES,
-    CoordinationError,
-    CoordinationSettings,
     make_topology,
-    validate_no_reverse,
 )
-from groundstation.coordination.netmodel import parse_loss
-from groundstation.coordination.settings import Rule, rules
 from groundstation.guidance import GUIDANCE_LAWS, GuidanceError
+from groundstation.mission.coordination_table import read_coordination
 from groundstation.mission.loop import finish_coordination
+from groundstation.mission.network_table import read_network
 from groundstation.mission.path import Arc, Path, PathError
 from groundstation.mission.schema import (
     ArcSpec,
     ClockSpec,
-    CoordinationSpec,
     EnvironmentSpec,
     GuidanceSpec,
     Home,
     LineSpec,
-    LinkSpec,
     Mission,
     MissionError,
-    NetworkSpec,
-    OutageSpec,
     PathSpec,
     StartPose,
-    TopologyWindow,
     VehicleSpec,
     build_schedule,
     min_turn_diameters_m,
@@ -57,7 +48,6 @@ from groundstation.profiles import VEHICLE_CLASSES, vehicle_profile
 SCHEMA = 1
 CLOCK_MODES = ("realtime", "speedup", "lockstep")
 END_BEHAVIOURS = ("hold", "land")
-LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
 BUILDERS = ("lawnmower", "racetrack", "multi_lawnmower")
 _CONNECTION = re.compile(r"^(udp|udpin|udpout|tcp):([A-Za-z0-9][A-Za-z0-9.\-]*):(\d{1,5})$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
@@ -138,220 +128,6 @@ def _read_guidance(t: Table, vehicle_class: str) -> GuidanceSpec:
     except GuidanceError as exc:
         raise MissionError(f"{t.source}: {str(exc).replace(gains_cls.__name__, t.where)}") from None
     return GuidanceSpec(law, gains)
-
-
-def _read_rule(t: Table, name: str, rule: Rule) -> Any:
-    if rule.kind == "number":
-        return t.number(name, min_value=rule.min_value, above=rule.above, allow_inf=rule.allow_inf)
-    if rule.kind == "choice":
-        return t.string(name, choices=rule.choices)
-    return t.boolean(name)
-
-
-def _coordination_rules() -> list[tuple[str, Rule]]:
-    """Every key of a [coordination] table but law, topology and neighbours: each law's gains (in registry
-    order) and the shared settings, grouped numbers, choices, booleans (the order they are read in)."""
-    seen: dict[str, Rule] = {}
-    for cls in [gains_cls for gains_cls, _ in COORDINATION_LAWS.values()] + [CoordinationSettings]:
-        for f, rule in rules(cls):
-            seen.setdefault(f.name, rule)
-    return [
-        (name, rule)
-        for kind in ("number", "choice", "boolean")
-        for name, rule in seen.items()
-        if rule.kind == kind
-    ]
-
-
-def _read_neighbours(t: Table, topology: str, ids: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
-    neighbours: dict[str, tuple[str, ...]] = {}
-    nt = t.table("neighbours", required=topology == "explicit")
-    if nt is not None:
-        if topology != "explicit":
-            raise t.error(
-                "neighbours", f'only used with topology = "explicit" (topology is {topology!r}); remove it'
-            )
-        for vid, lst in nt.data.items():
-            nt.used.add(vid)
-            if not isinstance(lst, list) or not all(isinstance(x, str) for x in lst):
-                raise nt.error(
-                    vid, f'expected an array of vehicle ids, got {lst!r}; e.g. {vid} = ["{ids[0]}"]'
-                )
-            neighbours[vid] = tuple(lst)
-    return neighbours
-
-
-def _read_topology_changes(t: Table, ids: tuple[str, ...]) -> tuple[TopologyWindow, ...]:
-    windows = []
-    for wt in t.tables("topology_changes"):
-        start = wt.number("start_s", example="100.0", min_value=0.0)
-        end = wt.number("end_s", example="200.0", above=start, allow_inf=True)
-        topology = wt.string("topology", choices=TOPOLOGIES)
-        neighbours = _read_neighbours(wt, topology, ids)
-        wt.finish()
-        try:
-            make_topology(topology, ids, neighbours if topology == "explicit" else None)
-        except CoordinationError as exc:
-            raise MissionError(f"{t.source}: {wt.where}: {exc}") from None
-        for w in windows:
-            if start < w.end_s and w.start_s < end:
-                raise wt.error(
-                    "start_s",
-                    f"the window {start:g}-{end:g} s overlaps the one at {w.start_s:g}-{w.end_s:g} s; "
-                    "topology changes must not overlap",
-                )
-        windows.append(TopologyWindow(start, end, topology, types.MappingProxyType(neighbours)))
-    return tuple(windows)
-
-
-def _read_coordination(t: Table | None, ids: tuple[str, ...], nominal: dict[str, float]) -> CoordinationSpec:
-    if t is None:
-        return CoordinationSpec()
-    law = t.string("law", choices=tuple(COORDINATION_LAWS))
-    gains_cls = COORDINATION_LAWS[law][0]
-    # Every law's keys are read and checked whichever law is chosen (a sweep over laws keeps one table);
-    # the law takes its own.
-    values = {name: _read_rule(t, name, rule) for name, rule in _coordination_rules() if t.has(name)}
-    for f, rule in rules(gains_cls):
-        if rule.required and f.name not in values:
-            raise t.error(f.name, f"missing; add `{f.name} = {rule.required}`{rule.required_note}")
-    topology = t.string("topology", "all", choices=TOPOLOGIES)
-    neighbours = _read_neighbours(t, topology, ids)
-    windows = _read_topology_changes(t, ids)
-    t.finish()
-    try:
-        gains = gains_cls(**{f.name: values[f.name] for f in fields(gains_cls) if f.name in values})
-        shared = {f.name: values[f.name] for f, _ in rules(CoordinationSettings) if f.name in values}
-        settings = CoordinationSettings(
-            **shared, topology=topology, neighbours=types.MappingProxyType(neighbours)
-        )
-        make_topology(topology, ids, neighbours if topology == "explicit" else None)
-        validate_no_reverse(gains, nominal)
-    except CoordinationError as exc:
-        raise MissionError(f"{t.source}: {exc}") from None
-    if settings.progress == "schedule" and getattr(gains, "denominator", "eps") == "gamma":
-        raise t.error(
-            "denominator",
-            "'gamma' divides by the per-segment gamma (eq. 74), which schedule progress does not have; use "
-            'denominator = "eps" or progress = "segment"',
-        )
-    if settings.event_triggered and settings.progress != "schedule":
-        raise t.error(
-            "broadcast",
-            "'event' predicts theta on the schedule; it needs progress = \"schedule\" (or use broadcast = "
-            '"periodic")',
-        )
-    return CoordinationSpec(law, gains, settings, windows)
-
-
-def _read_loss(lt: Table | None, default: dict[str, Any]) -> dict[str, Any]:
-    loss = dict(default)
-    if lt is not None:
-        kind = lt.string("kind", choices=LOSS_MODELS)
-        loss = {"kind": kind}
-        if kind == "bernoulli":
-            loss = {"kind": kind, "p": lt.number("p", example="0.1", min_value=0.0, max_value=1.0)}
-        elif kind == "gilbert_elliott":
-            if lt.has("mean_loss_rate") or lt.has("mean_burst_length"):
-                loss["mean_loss_rate"] = lt.number(
-                    "mean_loss_rate", example="0.2", min_value=0.0, max_value=1.0
-                )
-                loss["mean_burst_length"] = lt.number("mean_burst_length", example="5.0", min_value=1.0)
-            else:
-                loss["p_good_to_bad"] = lt.number(
-                    "p_good_to_bad", example="0.05", min_value=0.0, max_value=1.0
-                )
-                loss["p_bad_to_good"] = lt.number("p_bad_to_good", example="0.5", above=0.0, max_value=1.0)
-                loss["loss_good"] = lt.number("loss_good", 0.0, min_value=0.0, max_value=1.0)
-                loss["loss_bad"] = lt.number("loss_bad", 1.0, min_value=0.0, max_value=1.0)
-        lt.finish()
-        try:
-            parse_loss(loss)
-        except ValueError as exc:
-            raise MissionError(f"{lt.source}: {lt.where}: {exc}") from None
-    return loss
-
-
-def _vehicle_id(t: Table, key: str, ids: tuple[str, ...], value: Any) -> str:
-    if not isinstance(value, str) or value not in ids:
-        raise t.error(key, f"{value!r} is not a vehicle id; known: {', '.join(ids)}")
-    return value
-
-
-def _read_links(t: Table, ids: tuple[str, ...], base: NetworkSpec) -> tuple[LinkSpec, ...]:
-    links: dict[tuple[str, str], LinkSpec] = {}
-    for lt in t.tables("links"):
-        sender = _vehicle_id(lt, "from", ids, lt.get("from", REQUIRED, f'"{ids[0]}"'))
-        receiver = _vehicle_id(lt, "to", ids, lt.get("to", REQUIRED, f'"{ids[-1]}"'))
-        if sender == receiver:
-            raise lt.error("to", f"{receiver!r} is the sender too; a link joins two vehicles")
-        both = lt.boolean("both_ways", False)
-        loss = _read_loss(lt.table("loss"), dict(base.loss))
-        delay = lt.number("delay_ms", base.delay_ms, min_value=0.0)
-        jitter = lt.number("jitter_ms", base.jitter_ms, min_value=0.0)
-        lt.finish()
-        for pair in [(sender, receiver)] + ([(receiver, sender)] if both else []):
-            if pair in links:
-                raise lt.error(
-                    "from", f"the link {pair[0]} -> {pair[1]} is already given; give each link once"
-                )
-            links[pair] = LinkSpec(pair[0], pair[1], types.MappingProxyType(loss), delay, jitter)
-    return tuple(links.values())
-
-
-def _read_outages(t: Table, ids: tuple[str, ...]) -> tuple[OutageSpec, ...]:
-    outages = []
-    for ot in t.tables("outages"):
-        start = ot.number("start_s", example="100.0", min_value=0.0)
-        end = ot.number("end_s", example="130.0", above=start, allow_inf=True)
-        both = ot.boolean("both_ways", True)
-        pairs: set[tuple[str, str]] = set()
-        raw_links = ot.get("links", [], '[["asv1", "quad1"]]')
-        if not isinstance(raw_links, list) or not all(isinstance(x, list) and len(x) == 2 for x in raw_links):
-            raise ot.error(
-                "links",
-                f"expected an array of [sender, receiver] pairs, got {raw_links!r}; "
-                'e.g. links = [["asv1", "quad1"]]',
-            )
-        for a, b in raw_links:
-            a, b = _vehicle_id(ot, "links", ids, a), _vehicle_id(ot, "links", ids, b)
-            pairs.add((a, b))
-            if both:
-                pairs.add((b, a))
-        raw_vehicles = ot.get("vehicles", [], '["quad1"]')
-        if not isinstance(raw_vehicles, list):
-            raise ot.error("vehicles", f"expected an array of vehicle ids, got {raw_vehicles!r}")
-        for v in raw_vehicles:
-            v = _vehicle_id(ot, "vehicles", ids, v)
-            pairs.update((v, w) for w in ids if w != v)
-            pairs.update((w, v) for w in ids if w != v)
-        ot.finish()
-        if not pairs:
-            raise ot.error("links", 'no link is cut; give links = [["a", "b"]] and/or vehicles = ["a"]')
-        outages.append(OutageSpec(start, end, frozenset(pairs)))
-    return tuple(outages)
-
-
-def _read_network(t: Table | None, ids: tuple[str, ...]) -> NetworkSpec:
-    if t is None:
-        return NetworkSpec()
-    loss = _read_loss(t.table("loss"), {"kind": "none"})
-    spec = NetworkSpec(
-        loss=types.MappingProxyType(loss),
-        delay_ms=t.number("delay_ms", 0.0, min_value=0.0),
-        jitter_ms=t.number("jitter_ms", 0.0, min_value=0.0),
-        seed=t.integer("seed", 0, min_value=0),
-    )
-    spec = NetworkSpec(
-        loss=spec.loss,
-        delay_ms=spec.delay_ms,
-        jitter_ms=spec.jitter_ms,
-        seed=spec.seed,
-        links=_read_links(t, ids, spec),
-        outages=_read_outages(t, ids),
-    )
-    t.finish()
-    return spec
 
 
 def _indefinite(noun: str) -> str:
@@ -583,7 +359,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                 guidance[cls] = _read_guidance(sub, cls)
         gt.finish()
 
-    coordination = _read_coordination(
+    coordination = read_coordination(
         top.table("coordination"), ids, {v.id: v.nominal_speed_mps for v in vehicles}
     )
     if coordination.settings.progress == "segment" and coordination.settings.whole_path == "count":
@@ -593,7 +369,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                 f'{source}: coordination.whole_path: "count" needs the same number of segments on every path '
                 f'(found {sorted(counts)}); use "length" or give every vehicle the same number of segments'
             )
-    network = _read_network(top.table("network"), ids)
+    network = read_network(top.table("network"), ids)
     top.finish()
     schedule = build_schedule(vehicles, paths)
     topologies = [

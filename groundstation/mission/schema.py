@@ -356,6 +356,7 @@ class Mission:
             settings=c.settings,
             theta_max_s=self.schedule.total_s,
             windows=windows,
+            reference_speed_mps=min(s.nominal_speed_mps for s in self.vehicles),
         )
 
     def progress_tables(self, by: str | None = None) -> dict[str, tuple[float, ...]]:

@@ -80,6 +80,7 @@ class Truth(TypedDict):
     max_abs_v_corr_after_convergence_mps: float | None
     max_abs_v_corr_after_convergence_pct: float | None  # of that vehicle's nominal speed
     max_abs_v_corr_after_convergence_vehicle: str | None
+    vehicles: list[str]  # the vehicles it covers: all, or in agent mode the process's own
 
 
 class Messages(TypedDict):

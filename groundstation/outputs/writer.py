@@ -165,6 +165,8 @@ class ResultsWriter:
             {v.id: v.samples for v in vehicles if v.lost_at_s is None},
             {v.id: v.spec.nominal_speed_mps for v in vehicles},
         )
+        # Over the vehicles this process flies (all of them, but in agent mode only its own).
+        truth["vehicles"] = sorted(v.id for v in vehicles)
         sent = sum(published.values())
         delivered = sum(c.delivered for c in link_counters.values())
         span = max(duration_s, 1e-9)

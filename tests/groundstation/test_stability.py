@@ -13,6 +13,7 @@ import pytest
 from groundstation.coordination.laws import Linearisation, PiConsensusCoordGains
 from groundstation.coordination.stability import (
     DEFAULT_GAIN_MARGIN,
+    DEFAULT_K_I,
     MIN_GAIN_MARGIN,
     LoopModel,
     gain_margin,
@@ -107,10 +108,13 @@ def test_derived_gains_sit_inside_the_bound():
     model = LoopModel(0.1, 0.2, 0.95, 0.6, 1.0 / 0.25, laplacian_eigenvalues([_ring(6)]))
     g = resolve_gains(PiConsensusCoordGains(), model, [0.25, 0.4])
     # k_eps half the smallest nominal speed; slope 0.1 U_min (a 0.5 s error asks for 5 % of U) unless the
-    # bound is nearer; the integral a decade below; a margin of at least DEFAULT_GAIN_MARGIN.
+    # bound is nearer; no integral (DEFAULT_K_I); a margin of at least DEFAULT_GAIN_MARGIN.
     assert g.k_eps_mps == pytest.approx(0.125)
-    assert g.k_eps_mps / g.eps_scale_s <= 0.1 * 0.25 + 1e-12
-    assert g.k_i > 0.0 and gain_margin(g.linearisation(), model) >= DEFAULT_GAIN_MARGIN - 1e-6
+    assert g.k_eps_mps / g.eps_scale_s == pytest.approx(0.1 * 0.25)
+    assert g.k_i == DEFAULT_K_I == 0.0 and gain_margin(g.linearisation(), model) >= DEFAULT_GAIN_MARGIN
+    # A mission's own integral counts in the margin: PI consensus with K_I at the slope's bandwidth / 10.
+    with_i = resolve_gains(PiConsensusCoordGains(k_i=0.1 * 0.025**2 * 4.0), model, [0.25, 0.4])
+    assert 0.0 < gain_margin(with_i.linearisation(), model) < gain_margin(g.linearisation(), model)
     # A mission's own value is kept.
     assert resolve_gains(PiConsensusCoordGains(eps_scale_s=9.0), model, [0.25]).eps_scale_s == 9.0
     # Long delays make the bound the limit: the margin is then exactly the default.

@@ -78,11 +78,8 @@ def _at_the_bound() -> dict:
         [mission.neighbours()],
     )
     g = mission.coordination.gains
-    lin = Linearisation(1.0, k_i=g.k_i / (g.k_eps_mps / g.eps_scale_s), consensus_integral=True)
-    slope = gain_margin(lin, model) / (MIN_GAIN_MARGIN * 1.025)
-    m["coordination"].update(
-        k_eps_mps=g.k_eps_mps, eps_scale_s=float(g.k_eps_mps / slope), k_i=float(slope * lin.k_i)
-    )
+    slope = gain_margin(Linearisation(1.0), model) / (MIN_GAIN_MARGIN * 1.025)
+    m["coordination"].update(k_eps_mps=g.k_eps_mps, eps_scale_s=float(g.k_eps_mps / slope))
     return m
 
 

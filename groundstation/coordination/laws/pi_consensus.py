@@ -11,8 +11,8 @@ the field trial's CPF script ran a leaky PI, literature.md §1.3).
 
 Gains a mission leaves out are derived from the mission (:mod:`groundstation.coordination.stability`):
 k_eps half the smallest nominal speed, eps_scale_s so that a 0.5 s error asks for 5 % of the nominal
-speed (or less, to stay a factor 2 inside the stability bound), K_I a decade below the proportional
-bandwidth.
+speed (or less, to stay a factor 2 inside the stability bound), K_I none (measured: no steady bias is
+left for it with the speed profile, and it overshoots on slowly converging graphs; a mission may set it).
 """
 
 from __future__ import annotations
