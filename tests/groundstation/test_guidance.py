@@ -155,3 +155,39 @@ def test_laws_by_name_and_bad_gains():
         make_guidance("ilos", {"k_p_e": 1.0})
     with pytest.raises(GuidanceError, match="expected a finite number"):
         make_guidance("cole2018", {"k_p_e": "5"})
+
+
+def test_eq63_divides_by_the_larger_of_the_reference_and_the_measured_speed():
+    """Issue 10: a reference that drops below the vehicle's actual speed must not raise eq. 63's gain
+    (psi_c = -K e / U): the law divides by max(U_ref, measured speed), so the commanded heading offset is
+    that of the speed the vehicle really has."""
+    g = make_guidance("cole2018", Cole2018Gains(k_p_e=0.5, k_i_e=0.0))
+    track = PathTracker(Path([Line((0.0, 0.0), (100.0, 0.0))])).update(10.0, 0.2)  # 0.2 m to starboard
+    fast = VehicleKinematics(10.0, 0.2, 0.0, 0.5)
+    chattered = g.update(track, fast, 0.05, DT_S).heading_ref_rad  # reference dragged down to 0.05 m/s
+    steady = g.update(track, fast, 0.5, DT_S).heading_ref_rad
+    assert chattered == pytest.approx(steady, abs=1e-12)
+    assert steady == pytest.approx(-math.asin(0.5 * 0.2 / 0.5))
+    # A vehicle really slowing down is divided by its reference (the larger): the gain is K_Pe there.
+    slow = VehicleKinematics(10.0, 0.2, 0.0, 0.02)
+    assert g.update(track, slow, 0.2, DT_S).heading_ref_rad == pytest.approx(-math.asin(0.5 * 0.2 / 0.2))
+
+
+def test_the_speed_reference_is_rate_limited_both_ways():
+    from groundstation.coordination import Coordinator, make_coordination_law
+    from groundstation.profiles import vehicle_profile
+    from groundstation.run.agent import Observation, VehicleAgent
+
+    profile = vehicle_profile("quad")  # 0.5 m/s^2 both ways
+    path = Path([Line((0.0, 0.0), (0.0, 100.0))])
+    law = make_coordination_law("none")
+    agent = VehicleAgent("q", profile, path, make_guidance("los", None), Coordinator("q", law, 1.0), 1.0)
+    refs = []
+    for k in range(40):
+        agent.observe(Observation(0.1 * k, 0.0, 1.0 + 0.1 * k, -10.0, 0.0, 1.0, 0.0))
+        if k == 20:
+            agent.nominal_speed_mps = 0.2  # a sudden drop of the reference, as a chattering v_corr makes
+        refs.append(agent.command([], 0.1).speed_ref_mps)
+    steps = [b - a for a, b in zip(refs, refs[1:], strict=False)]
+    assert max(abs(d) for d in steps) <= 0.5 * 0.1 + 1e-12  # never more than ramp x period
+    assert min(steps) == pytest.approx(-0.05) and refs[-1] == pytest.approx(0.2)
