@@ -39,9 +39,11 @@ WHY = {
     "feed-forward and a speed ramp; the report's gains saturate |psi_c| <= 1 at 2.5 cm and its "
     "figure includes the end-of-path position hold (docs/reference/report-code.md §7)",
     "fig18": "ours is lower: same retuned guidance; the report's 4.5 mm is read off Fig. 18",
-    "coop": "our cooperative missions run eq. 75 as the report's code did (|eps| + 0.01, average over all "
+    "coop": "the report's scenarios run eq. 74/75 as the report's code did (|eps| + 0.01, average over all "
     "vehicles, docs/coordination.md); the largest correction comes at the start, when all vehicles "
-    "have gamma near 0 and the quadcopters have just reached altitude",
+    "have gamma near 0 and the quadcopters have just reached altitude, and the outer lanes need "
+    "+-0.2 m/s on the arcs that only v_corr can give without a speed profile; the same fleet with the "
+    "defaults (the `defaults` rows) needs 0.002 m/s (0.8 % of U)",
 }
 PARAM_SETS = ("medusa", "medusa-cole2018")
 
