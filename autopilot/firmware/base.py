@@ -21,7 +21,9 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware.commands import ACCEPTED, COMMON, FAILED, UNSUPPORTED, CommandHandler
+from autopilot.firmware.missions import MissionSupport
 from autopilot.firmware.mode import Mode
+from autopilot.firmware.navigation import HomeAndGoto
 from autopilot.firmware.setpoints import (
     GLOBAL_ABSOLUTE_FRAMES,
     GLOBAL_RELATIVE_FRAMES,
@@ -97,7 +99,7 @@ def _common_specs() -> list[ParamSpec]:
     return specs
 
 
-class Firmware:
+class Firmware(HomeAndGoto):
     """What every vehicle class shares. A family sets the class attributes below, its parameters
     and its control laws; its modes do the rest."""
 
@@ -107,14 +109,21 @@ class Firmware:
     boot_mode: IntEnum  # the mode at power-on
     guided_mode: IntEnum  # the mode external control flies in (GUIDED)
     rtl_mode: IntEnum  # what MAV_CMD_NAV_RETURN_TO_LAUNCH switches to
+    auto_mode: IntEnum  # the mode that flies the stored mission (AUTO)
+    loiter_mode: IntEnum  # what MAV_CMD_NAV_LOITER_UNLIM switches to
     commands: Mapping[int, CommandHandler] = COMMON
     arm_text: str  # the STATUSTEXT on arming, as the ArduPilot vehicle says it
     disarm_text: str
     base_mode_flags = 0  # HEARTBEAT base_mode bits this vehicle always reports
     output_scaling: OutputScaling  # actuator commands -> SERVO_OUTPUT_RAW and VFR_HUD throttle
+    extra_capabilities = 0  # AUTOPILOT_VERSION capability bits of this family (SET_ATTITUDE_TARGET)
 
     def __init__(self, home: Home, extra_specs: list[ParamSpec]) -> None:
-        self.home = home
+        self.home = home  # the EKF origin: {G}'s origin, what LOCAL_POSITION_NED is relative to
+        # Home (HOME_POSITION, RTL, altitudes "relative to home"): the origin until DO_SET_HOME moves it,
+        # as ArduPilot keeps home apart from the EKF origin.
+        self.home_point = home
+        self.home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.params = ParameterTable(_common_specs() + extra_specs)
         self.armed = False
         self.modes: dict[int, Mode] = {number: cls(self, number) for number, cls in self.mode_classes.items()}
@@ -133,7 +142,17 @@ class Firmware:
         self.actuators: tuple[float, ...] = ()
         # What survives a restart (signing timestamp, missions, saved parameters): the SITL runner gives
         # the vehicle's state file; a firmware built alone keeps it in memory.
-        self.store = VehicleStore(None)
+        self._store = VehicleStore(None)
+        self.missions = MissionSupport(self, self._store)
+
+    @property
+    def store(self) -> VehicleStore:
+        return self._store
+
+    @store.setter
+    def store(self, store: VehicleStore) -> None:
+        self._store = store
+        self.missions.attach(store)  # the mission, fence and rally lists live in the state file
 
     # ---------------------------------------------------------------- messages
     def say(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO, *, key: str | None = None) -> None:
@@ -286,6 +305,10 @@ class Firmware:
 
     def _mode_changed(self) -> None:
         """What every mode change resets in this family, before the new mode's ``enter``."""
+
+    def auto_runner(self) -> Mode:
+        """The AUTO mode object: it runs the mission's commands (autopilot.mission.executor)."""
+        return self.modes[self.auto_mode]
 
     # ---------------------------------------------------------------- commands
     def command(self, cmd: int, p: tuple[float, ...], frame: int | None = None) -> int:

@@ -42,6 +42,7 @@ class Mode:
     has_manual_input = False  # a pilot's sticks act: HEARTBEAT's MANUAL_INPUT_ENABLED bit
     in_guided_mode = False  # takes guided setpoints (SET_POSITION_TARGET_*)
     disarms_when_landed = False  # armed on the ground in this mode, the firmware disarms (LAND, RTL)
+    runs_on_ground = False  # a copter armed on the ground still runs ``update`` (AUTO's takeoff)
 
     def __init__(self, fw: Firmware, number: IntEnum) -> None:
         self.fw = fw
@@ -71,6 +72,9 @@ class Mode:
 
     def on_arm(self) -> None:
         """The vehicle has just armed in this mode."""
+
+    def mission_changed(self) -> None:
+        """The stored mission was replaced or cleared (AUTO restarts its command)."""
 
     def position_target(self) -> GuidedTarget | None:
         """What POSITION_TARGET_LOCAL_NED reports in this mode (None = nothing commanded)."""

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware.base import Firmware
 from autopilot.firmware.setpoints import FORCE_SET, IGNORE_ALL
+from autopilot.mavlink import missions
 from autopilot.mavlink.links import Link, TcpLink, Tlog, UdpLink
 from autopilot.mavlink.messages import TelemetryMessages, param_name, param_value
 from autopilot.mavlink.streams import DATA_STREAM_GROUPS, MSG_NAMES, STREAM_GROUPS
@@ -143,6 +144,7 @@ class MavlinkEndpoint:
                 continue
             if not link.receive(lambda data, link=link: self._feed(link, data)):
                 self._drop(link)
+        missions.update(self)  # the mission protocol's resends and time-outs (wall clock)
         self._flush()
 
     def _accept(self) -> None:
@@ -391,6 +393,7 @@ class MavlinkEndpoint:
         "REQUEST_DATA_STREAM": _on_request_data_stream,
         "TIMESYNC": _on_timesync,
         "SETUP_SIGNING": _on_setup_signing,
+        **missions.MISSION_HANDLERS,  # MISSION_* and SET_ATTITUDE_TARGET: autopilot.mavlink.missions
     }
 
     # ------------------------------------------------------------------ send
@@ -414,7 +417,9 @@ class MavlinkEndpoint:
         if fw.events:
             events, fw.events = fw.events, []
             for event in events:
-                if event == "home":
+                if event == "mission_current":  # DO_SET_MISSION_CURRENT: report the new item at once
+                    self._broadcast_msg(lambda mav: missions.mission_current(mav, fw))
+                elif event == "home":
                     self._cache.clear()
                     msg = self._build("HOME_POSITION")
                     for link in self.links:
@@ -438,6 +443,7 @@ class MavlinkEndpoint:
         """Send every stream that has fallen due by sim time ``now_s`` on every link."""
         self.now_s = now_s
         self._cache.clear()
+        missions.update(self)  # MISSION_ITEM_REACHED of the commands completed in the last steps
         self._drain_firmware()
         for link in self.links:
             if not link.closed:

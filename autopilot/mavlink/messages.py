@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.firmware.base import Firmware
 from autopilot.firmware.setpoints import IGNORE_ALL
 from autopilot.geodetic import ned_to_geodetic
+from autopilot.mavlink.missions import mission_current
 from autopilot.mavlink.streams import MSG_IDS
 from autopilot.parameters import ParameterTable
 
@@ -26,6 +27,10 @@ CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    # The mission protocol in its INT form only, with fence and rally lists (autopilot.mission).
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
 
@@ -112,7 +117,7 @@ class TelemetryMessages:
             _deg7(lat),
             _deg7(lon),
             _i32(alt * 1000),
-            _i32(-n.down_m * 1000),
+            _i32((self.fw.home_ned[2] - n.down_m) * 1000),  # above home
             _i16(n.vn_mps * 100),
             _i16(n.ve_mps * 100),
             _i16(n.vd_mps * 100),
@@ -221,15 +226,19 @@ class TelemetryMessages:
         pwm = (pwm + [0] * 8)[:8]
         return mav.servo_output_raw_encode(int(now_s * 1e6) & 0xFFFFFFFF, 0, *pwm)
 
+    def _msg_mission_current(self, mav: Any, now_s: float) -> Any:
+        return mission_current(mav, self.fw)
+
     def _msg_home_position(self, mav: Any, now_s: float) -> Any:
-        h = self.fw.home
+        h = self.fw.home_point
+        x, y, z = self.fw.home_ned
         return mav.home_position_encode(
             _deg7(h.lat_deg),
             _deg7(h.lon_deg),
             _i32(h.alt_m * 1000),
-            0.0,
-            0.0,
-            0.0,
+            x,
+            y,
+            z,
             [1.0, 0.0, 0.0, 0.0],
             0.0,
             0.0,
@@ -239,7 +248,7 @@ class TelemetryMessages:
 
     def _msg_autopilot_version(self, mav: Any, now_s: float) -> Any:
         return mav.autopilot_version_encode(
-            CAPABILITIES,
+            CAPABILITIES | self.fw.extra_capabilities,
             FLIGHT_SW_VERSION,
             0,
             0,

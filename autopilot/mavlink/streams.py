@@ -19,6 +19,7 @@ STREAM_GROUPS: dict[str, tuple[str, ...]] = {
         "NAV_CONTROLLER_OUTPUT",
         "POSITION_TARGET_LOCAL_NED",
         "EXTENDED_SYS_STATE",
+        "MISSION_CURRENT",  # in ArduPilot's EXT_STAT group too (MSG_CURRENT_WAYPOINT)
     ),
     "POSITION": ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     "EXTRA1": ("ATTITUDE",),

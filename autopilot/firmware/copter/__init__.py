@@ -19,8 +19,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.control import RotorSpeedController
 from autopilot.control.quad import QuadController, SetpointCache, load_config
+from autopilot.firmware.auto import mission_param_specs
 from autopilot.firmware.base import Firmware, NavOutput
-from autopilot.firmware.commands import COMMON, CommandHandler
+from autopilot.firmware.commands import ACCEPTED, COMMON, FAILED, CommandHandler
+from autopilot.firmware.copter import attitude
 from autopilot.firmware.copter.commands import land, takeoff
 from autopilot.firmware.copter.mode_althold import ModeAltHold
 from autopilot.firmware.copter.mode_auto import ModeAuto
@@ -90,6 +92,8 @@ class CopterFirmware(Firmware):
     boot_mode = CopterMode.STABILIZE
     guided_mode = CopterMode.GUIDED
     rtl_mode = CopterMode.RTL
+    auto_mode = CopterMode.AUTO
+    loiter_mode = CopterMode.LOITER  # what MAV_CMD_NAV_LOITER_UNLIM switches to
     land_mode = CopterMode.LAND  # what MAV_CMD_NAV_LAND switches to
     commands: Mapping[int, CommandHandler] = {
         **COMMON,
@@ -100,6 +104,7 @@ class CopterFirmware(Firmware):
     disarm_text = "Disarming motors"
     # ArduCopter reports these in every mode: the attitude is always stabilised, sticks always act.
     base_mode_flags = mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    extra_capabilities = mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
 
     def __init__(
         self,
@@ -122,6 +127,10 @@ class CopterFirmware(Firmware):
             ParamSpec("DISARM_DELAY", 10, 0, 127, integer=True, description="auto-disarm when landed, s"),
             ParamSpec("MOT_SPIN_ARM", 0.1, 0.0, 0.3, description="armed idle rotor speed, fraction of max"),
             ParamSpec("ANGLE_MAX", 45.0, 10.0, 80.0, description="pre-arm leaning limit, deg"),
+            ParamSpec("WP_RADIUS", 2.0, 0.05, 10.0, description="AUTO waypoint radius (WPNAV_RADIUS), m"),
+            ParamSpec("CIRCLE_RADIUS", 10.0, 0.5, 1000.0, description="NAV_LOITER_TURNS radius if 0, m"),
+            ParamSpec("AUTO_OPTIONS", 0, 0, 3, integer=True, description="bit 0 arm in AUTO, 1 no throttle"),
+            *mission_param_specs(),
             *gains_param_specs("PSC", gains, _ALIASES),
         ]
         super().__init__(home, specs)
@@ -137,6 +146,12 @@ class CopterFirmware(Firmware):
         self.reference = MovingReference()
         self.landed_for_s = 0.0
         self._disarm_timer_s = 0.0
+        # ArduCopter's auto_armed: AUTO may lift off the ground (MISSION_START or a takeoff set it; there
+        # are no RC sticks here to raise the throttle). Cleared on disarming.
+        self.auto_armed = False
+        self.speed_up_override_mps: float | None = None  # DO_CHANGE_SPEED climb / descent speeds
+        self.speed_dn_override_mps: float | None = None
+        self.attitude_sp: attitude.AttitudeSetpoint | None = None  # SET_ATTITUDE_TARGET in GUIDED
 
     def _gains_changed(self, name: str, value: float) -> None:
         gains = gains_from_table(self.controller.gains, self._gains_names, self.params)
@@ -172,6 +187,7 @@ class CopterFirmware(Firmware):
     def _mode_changed(self) -> None:
         self.landing = False
         self.taking_off = False
+        self.attitude_sp = None
         self.reference.hold(self.nav)
 
     def _on_arm(self) -> None:
@@ -181,6 +197,7 @@ class CopterFirmware(Firmware):
 
     def _on_disarm(self) -> None:
         self.flying = self.taking_off = self.landing = False
+        self.auto_armed = False
         self.controller.reset()
 
     def idle_outputs(self) -> tuple[float, ...]:
@@ -192,6 +209,12 @@ class CopterFirmware(Firmware):
 
     def _control(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
         if not self.flying:
+            mode = self.flight_mode
+            if mode.runs_on_ground:
+                out = mode.update(nav, dt_s)  # AUTO may start its takeoff
+                if self.flying:
+                    self._disarm_timer_s = 0.0
+                    return out
             return self._on_ground(nav, dt_s)
         self._disarm_timer_s = 0.0
         return self.flight_mode.update(nav, dt_s)
@@ -218,6 +241,81 @@ class CopterFirmware(Firmware):
         ref = self.reference
         g = ref.goal
         return GuidedTarget(self.time_s, g[0], g[1], g[2], yaw_rad=ref.yaw_rad)
+
+    # ---------------------------------------------------------------- speeds, go-to, attitude
+    @property
+    def speed_up_mps(self) -> float:
+        o = self.speed_up_override_mps
+        return self.params.get("WP_SPEED_UP") if o is None else o
+
+    @property
+    def speed_dn_mps(self) -> float:
+        o = self.speed_dn_override_mps
+        return self.params.get("WP_SPEED_DN") if o is None else o
+
+    def change_vertical_speed(self, speed_type: int, speed_mps: float) -> int:
+        """DO_CHANGE_SPEED of the climb (type 2) or descent (3) speed."""
+        if speed_type == mavlink.SPEED_TYPE_CLIMB_SPEED:
+            self.speed_up_override_mps = speed_mps
+        else:
+            self.speed_dn_override_mps = speed_mps
+        return ACCEPTED
+
+    def mission_start(self) -> int:
+        """MISSION_START: AUTO, allowed to lift off (ArduCopter sets auto_armed), mission started."""
+        result = self.set_mode(self.auto_mode)
+        if result != ACCEPTED:
+            return FAILED
+        self.auto_armed = self.armed
+        auto = self.auto_runner()
+        if self.missions.executor.state.name != "RUNNING" and not auto.waiting_to_start:  # type: ignore[attr-defined]
+            auto.waiting_to_start = True  # type: ignore[attr-defined]
+        return ACCEPTED
+
+    def reposition(self, north_m: float, east_m: float, down_m: float | None, speed_mps: float | None) -> int:
+        """DO_REPOSITION (ArduCopter: the target is checked before the mode changes; param1 unused)."""
+        if not (self.armed and self.flying):
+            return FAILED
+        if not self.flight_mode.in_guided_mode and self.set_mode(self.guided_mode) != ACCEPTED:
+            return FAILED
+        return ACCEPTED if self.guided_goto(north_m, east_m, down_m) else FAILED
+
+    def guided_change_alt(self, down_m: float) -> None:
+        if self.flying:
+            g = self.reference.goal
+            self.reference.goal = (g[0], g[1], down_m)
+
+    def attitude_target(
+        self,
+        type_mask: int,
+        q: tuple[float, float, float, float],
+        rates: tuple[float, float, float],
+        thrust: float,
+    ) -> bool:
+        if not self.flight_mode.in_guided_mode:
+            self.say(
+                f"Setpoint ignored: not in GUIDED ({self.mode_name})",
+                mavlink.MAV_SEVERITY_WARNING,
+                key="mode",
+            )
+            return False
+        if not (self.armed and self.flying) or self.nav is None:
+            self.say("Setpoint ignored: take off first", mavlink.MAV_SEVERITY_WARNING, key="refused")
+            return False
+        sp = attitude.decode(self, type_mask, q, rates, thrust)
+        if sp is None:
+            # ArduCopter's mode_guided.init(): a malformed target stops the vehicle.
+            self.say(
+                "Setpoint ignored: bad attitude target, stopping", mavlink.MAV_SEVERITY_WARNING, key="att"
+            )
+            self.attitude_sp = None
+            self.target = None
+            self.reference.hold(self.nav)
+            self.brake_to_stop()
+            return False
+        self.target = None
+        self.attitude_sp = sp
+        return True
 
     # ---------------------------------------------------------------- what the modes share
     def brake_to_stop(self) -> None:
@@ -249,8 +347,8 @@ class CopterFirmware(Firmware):
             dt_s,
             self.params.get("WP_ACCEL"),
             speed_h,
-            self.params.get("WP_SPEED_UP"),
-            self.params.get("WP_SPEED_DN"),
+            self.speed_up_mps,
+            self.speed_dn_mps,
         )
         goal = ref.goal
         if self.taking_off and nav.altitude_m >= 0.95 * -goal[2]:

@@ -37,6 +37,7 @@ def takeoff(fw: CopterFirmware, p: tuple[float, ...], frame: int | None) -> int:
     ref.hold(fw.nav)
     ref.goal = (ref.point[0], ref.point[1], -alt)
     fw.flying = fw.taking_off = True
+    fw.auto_armed = True  # a commanded takeoff lets AUTO fly on from here
     fw.target = None
     fw.say(f"Takeoff to {alt:g} m")
     return ACCEPTED

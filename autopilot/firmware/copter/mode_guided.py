@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware.base import NavOutput
+from autopilot.firmware.copter import attitude
 from autopilot.firmware.mode import Mode
 from autopilot.firmware.setpoints import GuidedTarget
 from autopilot.nav import NavState
@@ -38,6 +39,7 @@ class ModeGuided(Mode):
     def set_target(self, target: GuidedTarget) -> None:
         fw = self.fw
         fw.taking_off = False
+        fw.attitude_sp = None  # a position or velocity target replaces an attitude target
         ref = fw.reference
         assert fw.nav is not None
         if target.has_position:
@@ -57,6 +59,8 @@ class ModeGuided(Mode):
         fw.brake_to_stop()
 
     def update(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
+        if self.fw.attitude_sp is not None:
+            return attitude.run(self.fw, self.fw.attitude_sp, nav, dt_s)
         t = self.fw.target
         if (
             t is not None

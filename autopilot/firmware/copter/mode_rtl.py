@@ -43,15 +43,16 @@ class ModeRTL(Mode):
         fw = self.fw
         ref = fw.reference
         if self.phase == "climb":
-            ref.goal = (ref.point[0], ref.point[1], min(-fw.params.get("RTL_ALT"), nav.down_m))
+            home_d = fw.home_ned[2]
+            ref.goal = (ref.point[0], ref.point[1], min(home_d - fw.params.get("RTL_ALT"), nav.down_m))
             self.phase = "climbing"
         elif self.phase == "climbing" and ref.reached():
-            ref.goal = (0.0, 0.0, ref.goal[2])
+            ref.goal = (fw.home_ned[0], fw.home_ned[1], ref.goal[2])  # home (DO_SET_HOME may move it)
             self.phase = "return"
         elif (
             self.phase == "return"
             and ref.reached()
-            and math.hypot(nav.north_m, nav.east_m) < HOME_REACHED_M
+            and math.hypot(nav.north_m - fw.home_ned[0], nav.east_m - fw.home_ned[1]) < HOME_REACHED_M
         ):
             self.phase = "land"
             fw.landing = True

@@ -43,12 +43,22 @@ class MovingReference:
         self.speed_h_mps = nav.ground_speed_mps
         self.speed_v_mps = 0.0
 
-    def move(self, dt_s: float, accel: float, speed_h: float, speed_up: float, speed_dn: float) -> None:
-        """Move the reference toward the goal: trapezoidal speed profile per axis group."""
+    def move(
+        self,
+        dt_s: float,
+        accel: float,
+        speed_h: float,
+        speed_up: float,
+        speed_dn: float,
+        end_speed: float = 0.0,
+    ) -> None:
+        """Move the reference toward the goal: trapezoidal speed profile per axis group. With
+        ``end_speed`` > 0 it arrives at that horizontal speed instead of at rest (a waypoint flown
+        through, as AC_WPNav's "fast waypoint")."""
         r, g = self.point, self.goal
         dn, de, dd = g[0] - r[0], g[1] - r[1], g[2] - r[2]
         dist_h = math.hypot(dn, de)
-        want = min(speed_h, math.sqrt(2.0 * accel * dist_h))
+        want = min(speed_h, math.sqrt(end_speed * end_speed + 2.0 * accel * dist_h))
         self.speed_h_mps = min(want, self.speed_h_mps + accel * dt_s)
         step = min(dist_h, self.speed_h_mps * dt_s)
         if dist_h > 1e-9:

@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot import PARAMS_DIR, paramfile
 from autopilot.control import HeadingSpeedController
 from autopilot.control.asv import AsvController, AsvGains
+from autopilot.firmware.auto import mission_param_specs
 from autopilot.firmware.base import Firmware, NavOutput
 from autopilot.firmware.mode import Mode
 from autopilot.firmware.profiles import FirmwareProfile, SignedPercentScaling, register
@@ -76,6 +77,8 @@ class RoverFirmware(Firmware):
     boot_mode = RoverMode.HOLD
     guided_mode = RoverMode.GUIDED
     rtl_mode = RoverMode.RTL
+    auto_mode = RoverMode.AUTO
+    manual_mode = RoverMode.MANUAL  # MIS_DONE_BEHAVE = 3
     loiter_mode = RoverMode.LOITER  # where a guided timeout falls back to
     arm_text = "Throttle armed"
     disarm_text = "Throttle disarmed"
@@ -90,6 +93,10 @@ class RoverFirmware(Firmware):
             ParamSpec("WP_RADIUS", 1.0, 0.1, 50.0, description="arrival radius, m"),
             ParamSpec("LOIT_RADIUS", 2.0, 0.2, 100.0, description="station-keeping radius, m"),
             ParamSpec("NAV_SPEED_K", 0.3, 0.01, 10.0, description="approach speed per metre to go, 1/s"),
+            ParamSpec("NAVL1_PERIOD", 20.0, 1.0, 60.0, description="AUTO track: L1 period, s"),
+            ParamSpec("NAVL1_DAMPING", 0.75, 0.6, 1.0, description="AUTO track: L1 damping"),
+            ParamSpec("MIS_DONE_BEHAVE", 0, 0, 3, integer=True, description="mission end: 0 stop, 1 loiter"),
+            *mission_param_specs(),
             *gains_param_specs("ATC", gains, _ALIASES),
         ]
         super().__init__(home, specs)

@@ -18,7 +18,7 @@ class ModeRTL(Mode):
     is_autopilot = True
 
     def enter(self) -> None:
-        self.fw.hold_point = (0.0, 0.0)  # home is the origin of {G}
+        self.fw.hold_point = self.fw.home_ned[:2]  # home (the origin of {G} unless DO_SET_HOME moved it)
 
     def update(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
         return self.fw.keep_station(nav, dt_s)
