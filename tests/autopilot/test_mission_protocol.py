@@ -303,8 +303,15 @@ def test_fence_polygons_must_be_whole_and_rally_points_relative():
     assert acks(upload(p, fence, FENCE)) == [C.MAV_MISSION_ACCEPTED] and store.count(FENCE) == 3
     assert acks(upload(p, fence[:2], FENCE)) == [C.MAV_MISSION_ERROR]  # a triangle with two corners
     assert store.count(FENCE) == 3
-    rally = MissionItem(0, C.MAV_FRAME_GLOBAL_RELATIVE_ALT, C.MAV_CMD_NAV_RALLY_POINT, x=LAT, y=LON, z=20.0,
-                        mission_type=RALLY)  # fmt: skip
+    rally = MissionItem(
+        0,
+        C.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        C.MAV_CMD_NAV_RALLY_POINT,
+        x=LAT,
+        y=LON,
+        z=20.0,
+        mission_type=RALLY,
+    )
     assert acks(upload(p, [rally], RALLY)) == [C.MAV_MISSION_ACCEPTED]
     p.on_count(LINK, GCS, 1, RALLY, 0.0)
     absolute = MissionItem(0, C.MAV_FRAME_GLOBAL, C.MAV_CMD_NAV_RALLY_POINT, x=LAT, y=LON, mission_type=RALLY)

@@ -204,8 +204,12 @@ def test_loiter_unlimited_as_a_command_is_loiter():
 def _quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
     cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy)  # fmt: skip
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
 def test_attitude_targets_are_flown_in_guided_refused_when_malformed_and_level_after_the_timeout():

@@ -187,11 +187,11 @@ def main(argv: list[str] | None = None) -> int:
 
 # ---------------------------------------------------------------- the tests (pytest process)
 def _run_client(processes, sitl, udp_port: int, scenario: str, wall_s: float,
-                results_path: Path) -> tuple[dict, list]:
-    """Run the client while our own pymavlink client watches the vehicle; returns the client's
-    results by step and every vehicle message seen."""
+                results_path: Path, module: str = "tests.integration.test_mavsdk") -> tuple[dict, list]:
+    """Run the client (``module`` run with ``python -m``) while our own pymavlink client watches the
+    vehicle; returns the client's results by step and every vehicle message seen."""
     watcher = h.connect(sitl.url, source_system=251)
-    client = processes.python("-m", "tests.integration.test_mavsdk", "--url", f"udpin://127.0.0.1:{udp_port}",
+    client = processes.python("-m", module, "--url", f"udpin://127.0.0.1:{udp_port}",
                               "--scenario", scenario, "--timeout-s", str(wall_s),
                               "--results", str(results_path))
     seen: list = []
