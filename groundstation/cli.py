@@ -1,4 +1,5 @@
-"""`groundstation` command line: run a mission, run one agent, render a report, sweep a grid."""
+"""`groundstation` command line: run a mission, run one agent, export the paths as vehicle missions,
+render a report, sweep a grid."""
 
 # The docstring is the parser's description (--help). Each command imports what it needs when it runs,
 # so a report does not load Zenoh or pymavlink.
@@ -57,6 +58,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.add_argument("--no-record", action="store_true", help="no Rerun recording (batch runs)")
+    run.add_argument(
+        "--onboard",
+        action="store_true",
+        help="upload each path as a mission and let the vehicles fly it in AUTO (no coordination)",
+    )
 
     agent = sub.add_parser("agent", help="run one vehicle's agent alone (as on a companion computer)")
     agent.add_argument("mission", type=Path)
@@ -83,6 +89,20 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         metavar="ENDPOINT",
         help="Zenoh endpoint of another agent or a router (repeatable)",
+    )
+
+    export = sub.add_parser(
+        "export", help="write each vehicle's path as a QGroundControl / ArduPilot mission"
+    )
+    export.add_argument("mission", type=Path)
+    export.add_argument("--format", choices=("plan", "waypoints", "both"), default="both")
+    export.add_argument("--out", type=Path, required=True, help="directory for the files")
+    export.add_argument(
+        "--chord-error",
+        type=float,
+        default=0.1,
+        metavar="M",
+        help="largest distance of a chord from its arc [m]",
     )
 
     report = sub.add_parser("report", help="write PNG figures and a markdown summary for a run directory")
@@ -201,7 +221,12 @@ def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
             opts.bus_listen = tuple(args.bus_listen or ())
             opts.bus_connect = tuple(args.bus_connect or ())
             opts.out_dir = args.out or Path("runs") / f"{mission.name}-{agent}"
-        run = MissionRun(mission, opts)
+        if getattr(args, "onboard", False):
+            from groundstation.run.onboard import OnboardRun
+
+            run = OnboardRun(mission, opts)
+        else:
+            run = MissionRun(mission, opts)
         summary = run.run()
     except (MissionError, RunError, LinkError, LaunchError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -226,6 +251,10 @@ def main(argv: list[str] | None = None) -> int:
             return run_from_args(args)
         if args.command == "agent":
             return agent_from_args(args)
+        if args.command == "export":
+            from groundstation.mission.export import export_from_args
+
+            return export_from_args(args)
         if args.command == "report":
             from groundstation.outputs.report import main as report_main
 
