@@ -121,6 +121,9 @@ def _f(x, digits: int = 4) -> str:
     return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{digits}f}"
 
 
+ONBOARD_BEGIN = "<!-- onboard-comparison: written by bench/onboard_compare.py -->"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "results.md")
@@ -262,7 +265,10 @@ def main(argv: list[str] | None = None) -> int:
         differ.append(f"- Fig. 31, arc completion spread {spread_orig:.2f} s vs within 2 s: {WHY['coop']}.")
     lines += ["", "## Where our numbers differ from the report's", ""] + (differ or ["- none beyond 10 %"])
     lines += ["", "Packet-loss study: docs/loss-study.md (bench/loss_study.py)."]
-    args.out.write_text("\n".join(lines) + "\n")
+    # The onboard comparison is bench/onboard_compare.py's: kept as it stands.
+    old = args.out.read_text() if args.out.exists() else ""
+    kept = old[old.index(ONBOARD_BEGIN) :] if ONBOARD_BEGIN in old else ""
+    args.out.write_text("\n".join(lines) + "\n" + ("\n" + kept if kept else ""))
     print(f"wrote {args.out} ({len(work)} runs, {wall:.0f} s)")
     return 0
 

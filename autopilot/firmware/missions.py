@@ -60,14 +60,17 @@ class MissionSupport:
 
     # ---------------------------------------------------------------- MissionHost
     def home_item(self) -> MissionItem:
+        """Home as item 0. ArduPilot sends it in MAV_FRAME_GLOBAL at its altitude above sea level; this
+        is the same point as 0 m above home in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, the only frame
+        MAVSDK's Mission plugin downloads (on ArduPilot its download fails: mavlink/MAVSDK#2735)."""
         h = self.fw.home_point
         return MissionItem(
             0,
-            mavlink.MAV_FRAME_GLOBAL,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
             mavlink.MAV_CMD_NAV_WAYPOINT,
             x=int(round(h.lat_deg * 1e7)),
             y=int(round(h.lon_deg * 1e7)),
-            z=h.alt_m,
+            z=0.0,
         )
 
     def current_nav_index(self) -> int:

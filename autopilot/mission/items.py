@@ -163,20 +163,19 @@ class MissionItem:
 
     # ---------------------------------------------------------------- storage (strict JSON)
     def to_dict(self) -> dict[str, Any]:
-        params = [None if math.isnan(p) else p for p in self.params]  # JSON has no NaN
         return {
             "frame": self.frame,
             "command": self.command,
             "autocontinue": self.autocontinue,
-            "params": params,
+            "params": [_json_float(p) for p in self.params],
             "x": self.x,
             "y": self.y,
-            "z": self.z,
+            "z": _json_float(self.z),
         }
 
     @classmethod
     def from_dict(cls, seq: int, data: dict[str, Any], mission_type: int) -> MissionItem:
-        p = [math.nan if v is None else float(v) for v in data["params"]]
+        p = [float(v) for v in data["params"]]
         return cls(
             seq,
             int(data["frame"]),
@@ -189,6 +188,12 @@ class MissionItem:
             float(data["z"]),
             mission_type,
         )
+
+
+def _json_float(v: float) -> float | str:
+    """Strict JSON has no NaN or infinity: those (an unset param4, a z that is no altitude) are kept
+    as the text float() reads back ("nan", "inf", "-inf")."""
+    return v if math.isfinite(v) else repr(v)
 
 
 def check_lat(x: int) -> bool:

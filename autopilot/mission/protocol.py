@@ -50,6 +50,7 @@ from autopilot.mission.items import (
     validate,
 )
 from autopilot.mission.store import MissionStore
+from autopilot.storage import StorageError
 
 UPLOAD_TIMEOUT_S = 8.0  # MissionItemProtocol.h: upload_timeout_ms
 RESEND_REQUEST_S = 1.0  # MissionItemProtocol::update: 1000 ms (+ the link's stream slowdown, 0 here)
@@ -295,7 +296,13 @@ class MissionProtocol:
         out: list[Out] = []
         if any(i is None for i in items) or (mtype == FENCE and not _fence_polygons_ok(items)):  # type: ignore[arg-type]
             return [self._ack(link, peer, mtype, mavlink.MAV_MISSION_ERROR)]
-        self.store.replace(mtype, items)  # type: ignore[arg-type]
+        try:
+            self.store.replace(mtype, items)  # type: ignore[arg-type]
+        except StorageError as exc:  # the state file cannot be written: the list is not kept
+            return [
+                Text(mavlink.MAV_SEVERITY_CRITICAL, str(exc)[:50]),
+                self._ack(link, peer, mtype, mavlink.MAV_MISSION_ERROR),
+            ]
         self.host.mission_changed(mtype)
         text = _RECEIVED_TEXT.get(mtype)
         if text:

@@ -56,9 +56,11 @@ class MissionStore:
     def replace(self, mtype: int, items: Sequence[MissionItem]) -> None:
         """The whole list becomes ``items`` (renumbered from 0) and is written to the state file."""
         new = tuple(item.renumbered(i) for i, item in enumerate(items))
+        self._store.put(
+            TYPE_NAMES[mtype], {"items": [item.to_dict() for item in new]}
+        )  # may raise: kept as was
         self._lists[mtype] = new
         self.changes[mtype] += 1
-        self._store.put(TYPE_NAMES[mtype], {"items": [item.to_dict() for item in new]})
 
     def clear(self, mtype: int) -> None:
         self.replace(mtype, ())

@@ -325,3 +325,27 @@ def test_the_lists_are_kept_in_the_state_file_and_read_back(tmp_path):
     items = again.items(MISSION)
     assert [i.x - LAT for i in items] == [0, 11, 22] and math.isnan(items[1].param4)
     assert items[2] == wp(2, 22)
+
+
+def test_a_z_that_is_no_altitude_may_be_nan_and_is_kept_in_strict_json(tmp_path):
+    # A DO command's z is not a location: MAVProxy and QGC send 0 or NaN there; the state file is
+    # strict JSON (no NaN), so the value must survive as something float() reads back.
+    p, _, _ = make(tmp_path)
+    speed = MissionItem(
+        1, C.MAV_FRAME_MISSION, C.MAV_CMD_DO_CHANGE_SPEED, param1=1.0, param2=2.0, param3=-1.0, z=math.nan
+    )
+    assert acks(upload(p, [wp(0), speed])) == [C.MAV_MISSION_ACCEPTED]
+    again = MissionStore(VehicleStore(tmp_path / "vehicle-1.json")).items(MISSION)
+    assert again[1].command == C.MAV_CMD_DO_CHANGE_SPEED and math.isnan(again[1].z)
+
+
+def test_a_state_file_that_cannot_be_written_is_an_error_and_the_list_stays_as_it_was(tmp_path):
+    p, host, store = make(tmp_path)
+    assert acks(upload(p, [wp(0), wp(1, 1)])) == [C.MAV_MISSION_ACCEPTED]
+    # A directory where the file is: the atomic replace fails for any user, root included.
+    (tmp_path / "vehicle-1.json").unlink()
+    (tmp_path / "vehicle-1.json").mkdir()
+    out = upload(p, [wp(0), wp(1, 5), wp(2, 6)])
+    assert acks(out) == [C.MAV_MISSION_ERROR]
+    assert any(isinstance(t, Text) and "cannot write" in t.text for t in out)
+    assert [i.x - LAT for i in store.items(MISSION)] == [0, 1] and host.changed == [MISSION]

@@ -2,9 +2,9 @@
 file (``wp load``, ``wp list``, ``mode AUTO`` to the end) on the boat and the quad, pymavlink uploads
 the QGroundControl .plan, and ``groundstation run --onboard`` flies the paths in AUTO.
 
-The missions are small ones written here (a lawnmower: a 6 m line, a half circle of 10 m (the ASV's
-smallest turn), a line; 0.5 m/s), so a flight takes about 60 s of sim time; the SITLs run at speed-up 10 (MAVProxy, pymavlink) or in
-lockstep (the onboard run). Budget: about 5 s wall per test.
+The missions are small ones written here (a lawnmower: a 6 m line, a half circle of 10 m, the ASV's
+smallest turn, and a line; 0.5 m/s), so a flight takes about 60 s of sim time; the SITLs run at
+speed-up 10 (MAVProxy, pymavlink) or in lockstep (the onboard run). Budget: about 10 s wall per test.
 """
 
 from __future__ import annotations
