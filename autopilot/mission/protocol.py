@@ -17,17 +17,19 @@ The behaviour is ArduPilot's (``libraries/GCS_MAVLink/MissionItemProtocol*.cpp``
   with its result (UNSUPPORTED, UNSUPPORTED_FRAME, INVALID_PARAMn, ERROR for a bad DO_JUMP); more items
   than fit: NO_SPACE with "Only N items are supported";
 - download: MISSION_COUNT, then each MISSION_REQUEST_INT (in any order) gets its MISSION_ITEM_INT;
-  item 0 of the mission is always home; a seq beyond the list gets MISSION_COUNT again and
-  INVALID_SEQUENCE; MISSION_REQUEST (not INT) is answered with MISSION_ITEM and, once, "got
-  MISSION_REQUEST; use MISSION_REQUEST_INT!"; MISSION_ITEM is taken as MISSION_ITEM_INT with, once,
-  "got MISSION_ITEM; GCS should send MISSION_ITEM_INT";
+  item 0 of the mission is always home; a seq beyond the mission gets MISSION_COUNT again and
+  ERROR (beyond the fence or rally list: INVALID_SEQUENCE); MISSION_REQUEST (not INT) is answered
+  with MISSION_ITEM and, once, "got MISSION_REQUEST; use MISSION_REQUEST_INT!"; MISSION_ITEM is taken
+  as MISSION_ITEM_INT with, once, "got MISSION_ITEM; GCS should send MISSION_ITEM_INT";
 - MISSION_ITEM_INT with current = 2 is a guided go-to and current = 3 an altitude change, answered
   with MISSION_ACK, never stored;
 - MISSION_CLEAR_ALL, MISSION_WRITE_PARTIAL_LIST, MISSION_SET_CURRENT (answered with MISSION_CURRENT);
   an unknown mission type gets MISSION_ACK UNSUPPORTED.
 
-Where we differ (docs/sitl.md, "Missions"): an upload is kept aside and replaces the stored list only
-when it completes (ArduPilot rewrites the mission item by item, so an abandoned upload leaves a mix);
+Where we differ (docs/sitl.md, "Missions"): items are requested with MISSION_REQUEST_INT (ArduPilot
+sends MISSION_REQUEST, answered with MISSION_ITEM_INT all the same); an upload is kept aside and
+replaces the stored list only when it completes (ArduPilot rewrites the mission item by item, so an
+abandoned upload leaves a mix);
 an unknown mission type in a MISSION_REQUEST(_INT) is answered with UNSUPPORTED (ArduPilot is silent);
 and the stored items are returned as uploaded (ArduPilot re-encodes them from its compact storage).
 """
@@ -344,9 +346,11 @@ class MissionProtocol:
         items = self.store.items(mtype)
         home_slot = mtype == MISSION and seq == 0  # home can always be read
         if not home_slot and not 0 <= seq < len(items):
-            return [
-                Reply(link, peer, "MISSION_COUNT", mtype, len(items)),  # tell the GCS the real size
-                self._ack(link, peer, mtype, mavlink.MAV_MISSION_INVALID_SEQUENCE),
+            if mtype != MISSION:  # MissionItemProtocol_Fence/_Rally::get_item
+                return [self._ack(link, peer, mtype, mavlink.MAV_MISSION_INVALID_SEQUENCE)]
+            return [  # MissionItemProtocol_Waypoints::get_item: the real size, then ERROR
+                Reply(link, peer, "MISSION_COUNT", mtype, len(items)),
+                self._ack(link, peer, mtype, mavlink.MAV_MISSION_ERROR),
             ]
         item = self.host.home_item() if home_slot else items[seq]
         current = 1 if mtype == MISSION and seq == self.host.current_nav_index() else 0

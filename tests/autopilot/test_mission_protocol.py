@@ -119,7 +119,23 @@ def test_download_gives_the_count_then_any_item_in_any_order_with_home_as_item_0
     assert (out1.item.x, out1.item.current, out1.item.autocontinue) == (LAT + 100, 0, 1)
     beyond = p.on_request_int(LINK, GCS, 3, MISSION)
     assert kinds(beyond) == ["MISSION_COUNT", "MISSION_ACK"] and beyond[0].value == 3
-    assert acks(beyond) == [C.MAV_MISSION_INVALID_SEQUENCE]
+    assert acks(beyond) == [C.MAV_MISSION_ERROR]  # MissionItemProtocol_Waypoints::get_item
+    upload(
+        p,
+        [
+            MissionItem(
+                0,
+                C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                C.MAV_CMD_NAV_RALLY_POINT,
+                x=LAT,
+                y=LON,
+                mission_type=RALLY,
+            )
+        ],
+        RALLY,
+    )
+    assert kinds(p.on_request_int(LINK, GCS, 1, RALLY)) == ["MISSION_ACK"]  # no count for fence, rally
+    assert acks(p.on_request_int(LINK, GCS, 1, RALLY)) == [C.MAV_MISSION_INVALID_SEQUENCE]
 
 
 def test_the_request_is_resent_after_a_second_and_the_upload_cancelled_after_eight():

@@ -36,9 +36,9 @@ def test_downloads_in_any_order_too_many_items_and_unknown_types_are_answered(pr
         conn.mav.mission_request_int_send(1, 1, seq, mc.MISSION)
         got = mc.wait(conn, "MISSION_ITEM_INT")
         assert got.seq == seq and (seq == 0 or got.x == mc.latlon_e7(10.0 * seq, 0.0)[0]), got
-    conn.mav.mission_request_int_send(1, 1, 9, mc.MISSION)  # beyond: the real count, then INVALID_SEQUENCE
+    conn.mav.mission_request_int_send(1, 1, 9, mc.MISSION)  # beyond: the real count, then ERROR
     assert mc.wait(conn, "MISSION_COUNT").count == 4
-    assert mc.wait(conn, "MISSION_ACK").type == mavlink.MAV_MISSION_INVALID_SEQUENCE
+    assert mc.wait(conn, "MISSION_ACK").type == mavlink.MAV_MISSION_ERROR
     # Too many items.
     conn.mav.mission_count_send(1, 1, 701, mc.MISSION)
     assert mc.wait(conn, "MISSION_ACK").type == mavlink.MAV_MISSION_NO_SPACE
