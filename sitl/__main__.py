@@ -2,20 +2,36 @@
 
 Example: ``python -m sitl --vehicle asv --speedup 10`` then ``mavproxy.py --master tcp:127.0.0.1:5760``.
 See docs/sitl.md and docs/lockstep.md.
+
+The launcher's contract: the first line on stdout is ``ready ... pid=<pid> ...`` once the vehicle
+serves; a SITL that cannot start prints exactly one line ``coopsim-sitl: error: <what, the value,
+the fix>`` on stderr and exits 2, never a traceback. It exits 0 after SIGTERM/SIGINT, the end of its
+``--lifeline-fd`` or ``--idle-exit-s`` of silence (printing ``stopping: <why>`` then ``stopped``),
+and 1 if something fails while it runs (one ``coopsim-sitl: error:`` line as well).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from autopilot.geodetic import DEFAULT_HOME, Home
+from autopilot.mavlink.endpoint import EndpointError
 from autopilot.mavlink.signing import signing_key_from_text
 from autopilot.storage import StorageError
 from sitl.vehicles import SIM_PROFILES
+
+if TYPE_CHECKING:
+    from sitl.runner import SitlRunner
+
+PROG = "coopsim-sitl"
+EXIT_STARTUP = 2  # could not start: one error line on stderr
+EXIT_RUNTIME = 1  # failed while running (after the ready line)
 
 SIGNING_ENV = "COOPSIM_SIGNING_KEY"
 # A directory: each SITL process profiles itself (cProfile) and writes <dir>/sitl-<sysid>-<pid>.prof
@@ -24,6 +40,58 @@ PROFILE_ENV = "COOPSIM_PROFILE"
 # A directory: each SITL process writes its --stats JSON to <dir>/stats-<sysid>-<pid>.json on exit,
 # for launchers (the ground station) that do not pass --stats themselves.
 STATS_ENV = "COOPSIM_STATS"
+
+
+class StartupError(Exception):
+    """A start-up problem; its text is the whole error line after ``coopsim-sitl: error:``."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad flag is one line (no usage block) so a launcher can show it as it is."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise StartupError(f"{message} (see {PROG} --help)")
+
+
+def _say(text: str, stream: object = None) -> None:
+    """Print a line; if whoever reads our output has gone (the launcher died), carry on silently."""
+    out = stream or sys.stdout
+    try:
+        print(text, file=out, flush=True)  # type: ignore[arg-type]
+    except (OSError, ValueError):
+        _silence(out)
+
+
+def _silence(stream: object) -> None:
+    # Point the dead stream at /dev/null so that the interpreter's flush at exit does not fail too.
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, stream.fileno())  # type: ignore[attr-defined]
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _error(text: str) -> None:
+    _say(f"{PROG}: error: {text}", sys.stderr)
+
+
+def _int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    return value
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
 
 
 def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
@@ -58,9 +126,7 @@ def _home(text: str) -> Home:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="coopsim-sitl", description="Run one simulated vehicle (MAVLink 2 SITL)."
-    )
+    p = _Parser(prog=PROG, description="Run one simulated vehicle (MAVLink 2 SITL).")
     p.add_argument("--vehicle", required=True, choices=tuple(SIM_PROFILES))
     p.add_argument(
         "--params",
@@ -84,14 +150,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="home (origin of the NED frame) in degrees, metres AMSL and heading degrees",
     )
     clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--speedup", type=float, default=1.0, metavar="K", help="sim time = K x wall time")
+    clock.add_argument("--speedup", type=_finite, default=1.0, metavar="K", help="sim time = K x wall time")
     clock.add_argument(
         "--lockstep",
         action="store_true",
         help="advance one frame per SET_POSITION_TARGET_* received (docs/lockstep.md)",
     )
-    p.add_argument("--frame-ms", type=float, default=100.0, help="lockstep frame length, ms (default 100)")
-    p.add_argument("--physics-ms", type=float, default=10.0, help="physics step, ms (default 10)")
+    p.add_argument("--frame-ms", type=_finite, default=100.0, help="lockstep frame length, ms (default 100)")
+    p.add_argument("--physics-ms", type=_finite, default=10.0, help="physics step, ms (default 10)")
     p.add_argument(
         "--out",
         action="append",
@@ -133,6 +199,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="ASV: ocean current, m/s north and east",
     )
     p.add_argument(
+        "--lifeline-fd",
+        type=_int,
+        metavar="N",
+        help="stop (exit 0) within a second once file descriptor N, the read end of a pipe only the "
+        "launcher writes to, reads end-of-file: the launcher has died, however it died",
+    )
+    p.add_argument(
+        "--idle-exit-s",
+        type=_finite,
+        default=0.0,
+        metavar="S",
+        help="stop (exit 0) after S wall seconds without a MAVLink message from any client "
+        "(default 0 = never; a launcher running lockstep passes e.g. 30)",
+    )
+    p.add_argument(
         "--wind",
         type=lambda t: _floats(t, 3, "--wind"),
         default=(0.0, 0.0, 0.0),
@@ -142,80 +223,124 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _signing_key(args: argparse.Namespace, parser: argparse.ArgumentParser) -> bytes | None:
+def _signing_key(args: argparse.Namespace) -> bytes | None:
     text = None
+    where = f"--signing-key-file {args.signing_key_file}"
     if args.signing_key_file:
         try:
             with open(args.signing_key_file, encoding="utf-8") as f:
                 text = f.read()
-        except OSError as exc:
-            parser.error(f"--signing-key-file: cannot read {args.signing_key_file}: {exc.strerror}")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = getattr(exc, "strerror", None) or "not text"
+            raise StartupError(f"{where}: cannot read it ({reason}); give a readable text file") from None
     elif os.environ.get(SIGNING_ENV):
         text = os.environ[SIGNING_ENV]
+        where = SIGNING_ENV
     if text is None:
         return None
     try:
         return signing_key_from_text(text)
     except ValueError as exc:
-        parser.error(f"signing key: {exc}")
-    return None
+        raise StartupError(f"{where}: {exc}") from None
+
+
+def _check_output(flag: str, path: str | None) -> None:
+    """A file the SITL writes when it stops must be writable now, not fail after the run."""
+    if not path:
+        return
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory) or not os.access(directory, os.W_OK | os.X_OK):
+        raise StartupError(f"{flag} {path}: directory {directory} does not exist or is not writable")
+    if os.path.isdir(path):
+        raise StartupError(f"{flag} {path}: is a directory; give a file name")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        runner, args = _start(argv)
+    except StartupError as exc:
+        _error(str(exc))
+        return EXIT_STARTUP
+    except (ValueError, OSError, StorageError, EndpointError) as exc:
+        _error(str(exc))
+        return EXIT_STARTUP
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # noqa: BLE001 - never a traceback: one line, and where to look
+        _error(f"cannot start: {exc!r} (an internal error; please report it with the command line)")
+        return EXIT_STARTUP
+    try:
+        return _serve(runner, args)
+    except Exception as exc:  # noqa: BLE001 - the vehicle has run: say what stopped it in one line
+        _error(f"stopped by an internal error at sim time {runner.sim_time_s:.2f} s: {exc!r}")
+        return EXIT_RUNTIME
+
+
+def _start(argv: Sequence[str] | None) -> tuple[SitlRunner, argparse.Namespace]:
+    """Parse, check and open everything; raises StartupError (or the checks' own errors)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     from sitl.runner import SitlConfig, SitlRunner
 
     udp_out = () if args.no_udp else (tuple(args.out) if args.out else None)
     tcp_port = -1 if args.no_tcp else args.tcp_port
-    if tcp_port is not None and tcp_port > 65535:
-        parser.error(f"--tcp-port {tcp_port}: must be in 0..65535")
-    try:
-        config = SitlConfig(
-            vehicle=args.vehicle,
-            params=args.params,
-            instance=args.instance,
-            home=args.home,
-            speedup=args.speedup,
-            lockstep=args.lockstep,
-            frame_s=args.frame_ms / 1000.0,
-            physics_dt_s=args.physics_ms / 1000.0,
-            tcp_host=args.tcp_host,
-            tcp_port=tcp_port,
-            sysid=args.sysid,
-            udp_out=udp_out,
-            tlog_path=args.tlog,
-            signing_key=_signing_key(args, parser),
-            current_ne_mps=args.current,
-            wind_ned_mps=args.wind,
-            state_dir=args.state_dir,
-            wipe=args.wipe,
-        )
-        runner = SitlRunner(config)
-        runner.open()
-    except (ValueError, OSError, StorageError) as exc:
-        print(f"coopsim-sitl: error: {exc}", file=sys.stderr)
-        return 2
+    if tcp_port is not None and not args.no_tcp and not 0 <= tcp_port <= 65535:
+        raise StartupError(f"--tcp-port {tcp_port}: must be in 0..65535 (0 = any free port)")
+    _check_output("--stats", args.stats)
+    config = SitlConfig(
+        vehicle=args.vehicle,
+        params=args.params,
+        instance=args.instance,
+        home=args.home,
+        speedup=args.speedup,
+        lockstep=args.lockstep,
+        frame_s=args.frame_ms / 1000.0,
+        physics_dt_s=args.physics_ms / 1000.0,
+        tcp_host=args.tcp_host,
+        tcp_port=tcp_port,
+        sysid=args.sysid,
+        udp_out=udp_out,
+        tlog_path=args.tlog,
+        signing_key=_signing_key(args),
+        current_ne_mps=args.current,
+        wind_ned_mps=args.wind,
+        state_dir=args.state_dir,
+        wipe=args.wipe,
+        lifeline_fd=args.lifeline_fd,
+        idle_exit_s=args.idle_exit_s,
+    )
+    runner = SitlRunner(config)
+    runner.open()
+    return runner, args
 
+
+def _serve(runner: SitlRunner, args: argparse.Namespace) -> int:
     def _stop(signum: int, frame: object) -> None:
-        runner.stop()
+        runner.stop(signal.Signals(signum).name)
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    print(runner.ready_line(), flush=True)
+    _say(runner.ready_line())
     profile_dir = os.environ.get(PROFILE_ENV)
     if profile_dir:
         _run_profiled(runner, profile_dir)
     else:
         runner.run()
-    if args.stats:
-        runner.write_stats(args.stats)
+    _say(f"stopping: {runner.stop_reason}")
+    status = 0
+    outputs = [args.stats] if args.stats else []
     stats_dir = os.environ.get(STATS_ENV)
     if stats_dir:
-        os.makedirs(stats_dir, exist_ok=True)
-        runner.write_stats(os.path.join(stats_dir, f"stats-{config.resolved_sysid}-{os.getpid()}.json"))
-    print("stopped", flush=True)
-    return 0
+        outputs.append(os.path.join(stats_dir, f"stats-{runner.config.resolved_sysid}-{os.getpid()}.json"))
+    for path in outputs:
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+            runner.write_stats(path)
+        except OSError as exc:
+            _error(f"cannot write the statistics to {path}: {exc.strerror or exc}")
+            status = EXIT_RUNTIME
+    _say("stopped")
+    return status
 
 
 def _run_profiled(runner: object, profile_dir: str) -> None:

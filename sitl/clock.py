@@ -12,13 +12,19 @@ import math
 import time
 from dataclasses import dataclass, field
 
+MAX_SPEEDUP = 1e6  # far beyond what a CPU reaches (it then runs flat out); keeps the arithmetic sane
+MAX_FRAME_STEPS = 1000  # a lockstep frame runs in one go: this keeps it well under a second of CPU
+LATE_PER_SIM_S_SPAN_S = 3600  # DeadlineStats keeps late steps per sim second for the first hour
+
 
 class PacedClock:
     """sim time = speedup x (wall time since start). speedup 1 = real time."""
 
     def __init__(self, speedup: float = 1.0, start_wall_s: float | None = None) -> None:
-        if not (math.isfinite(speedup) and speedup > 0.0):
-            raise ValueError(f"speed-up must be a finite number > 0, got {speedup!r}")
+        if not (math.isfinite(speedup) and 0.0 < speedup <= MAX_SPEEDUP):
+            raise ValueError(
+                f"--speedup {speedup:g}: must be a finite number in (0, {MAX_SPEEDUP:g}]; 1 is real time"
+            )
         self.speedup = float(speedup)
         self._wall0 = time.monotonic() if start_wall_s is None else start_wall_s
         self._sim0 = 0.0
@@ -48,14 +54,18 @@ class LockstepClock:
 
 
 def frame_steps(frame_s: float, physics_dt_s: float) -> int:
-    """Physics steps in a frame of ``frame_s``; the frame must be a whole number of steps."""
-    if not (math.isfinite(frame_s) and frame_s > 0.0):
-        raise ValueError(f"--frame-ms must be > 0, got {frame_s * 1000:g} ms")
+    """Physics steps in a frame of ``frame_s``: a whole number, 1..MAX_FRAME_STEPS."""
+    step_ms = physics_dt_s * 1000
+    if not (math.isfinite(frame_s) and 0.0 < frame_s <= MAX_FRAME_STEPS * physics_dt_s):
+        raise ValueError(
+            f"--frame-ms {frame_s * 1000:g}: must be a multiple of the physics step ({step_ms:g} ms) "
+            f"from {step_ms:g} to {MAX_FRAME_STEPS * step_ms:g} ms"
+        )
     n = round(frame_s / physics_dt_s)
     if n < 1 or abs(n * physics_dt_s - frame_s) > 1e-9:
         raise ValueError(
             f"--frame-ms {frame_s * 1000:g} is not a whole number of physics steps of "
-            f"{physics_dt_s * 1000:g} ms; use a multiple of {physics_dt_s * 1000:g}"
+            f"{step_ms:g} ms; use a multiple of {step_ms:g}"
         )
     return n
 
@@ -73,8 +83,9 @@ class DeadlineStats:
     rebases: int = 0  # times the clock gave up catching up (more than 0.25 s x speed-up behind)
     busy_s: float = 0.0  # wall time spent in physics + firmware + telemetry
     late_by_ms: dict[str, int] = field(default_factory=dict)  # histogram of late steps, "<=1", "<=10"...
-    # Late steps per whole second of sim time, and the sim times of rebases (the first 1000): a
-    # bench can judge a window (a flight) apart from the process's start-up.
+    # Late steps per whole second of sim time (the first LATE_PER_SIM_S_SPAN_S seconds, so a long run
+    # holds at most an hour of entries), and the sim times of rebases (the first 1000): a bench can
+    # judge a window (a flight) apart from the process's start-up.
     late_per_sim_s: dict[int, int] = field(default_factory=dict)
     rebase_at_sim_s: list[float] = field(default_factory=list)
 
@@ -86,7 +97,8 @@ class DeadlineStats:
             key = "<=1" if ms <= 1 else "<=10" if ms <= 10 else "<=100" if ms <= 100 else ">100"
             self.late_by_ms[key] = self.late_by_ms.get(key, 0) + 1
             second = int(sim_s)
-            self.late_per_sim_s[second] = self.late_per_sim_s.get(second, 0) + 1
+            if second < LATE_PER_SIM_S_SPAN_S:
+                self.late_per_sim_s[second] = self.late_per_sim_s.get(second, 0) + 1
         if lateness_s > self.worst_lateness_s:
             self.worst_lateness_s = lateness_s
             self.worst_at_sim_s = sim_s

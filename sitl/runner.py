@@ -9,19 +9,22 @@ from __future__ import annotations
 
 import json
 import math
-import sys
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 from autopilot.firmware import make_firmware
 from autopilot.firmware.base import Firmware
 from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink.endpoint import EndpointConfig, MavlinkEndpoint
+from autopilot.mavlink.guards import report
 from autopilot.nav import NavState
-from autopilot.storage import VehicleStore, default_state_dir, state_file
+from autopilot.storage import StorageError, VehicleStore, default_state_dir, state_file
 from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
 from sitl.environment import Current, Environment, Wind
+from sitl.lifeline import Lifeline
 from sitl.vehicles import SIM_PROFILES, SimVehicle, make_vehicle, sim_profile
 
 TCP_BASE_PORT = 5760
@@ -30,6 +33,12 @@ API_BASE_PORT = 14540
 PORTS_PER_INSTANCE = 10
 _KEEPALIVE_S = 1.0  # lockstep: a heartbeat this often (wall time) while no frame runs
 _BATCH_WALL_S = 0.02  # paced: poll the sockets at least this often (wall time)
+# Paced: at most this many steps between two polls, whatever the speed-up, so a CPU that cannot keep
+# the pace still hears its sockets and its lifeline every ~0.1 s (a step costs ~0.1 ms).
+_MAX_BATCH_STEPS = 1000
+_LIFELINE_CHECK_S = 0.25  # lockstep: a burst of setpoints checks the lifeline this often (wall)
+PHYSICS_MS_RANGE = (0.1, 100.0)
+MAX_ENV_SPEED_MPS = 100.0  # a current or wind beyond this is a typo, not a sea state
 
 
 @dataclass(frozen=True)
@@ -54,17 +63,44 @@ class SitlConfig:
     # survives the process), None = autopilot.storage.default_state_dir(); wipe = start afresh.
     state_dir: str | None = None
     wipe: bool = False
+    # The read end of a pipe only the launcher holds the write end of: EOF = the launcher has gone.
+    lifeline_fd: int | None = None
+    idle_exit_s: float = 0.0  # stop after this long (wall) without a MAVLink message; 0 = never
 
     def __post_init__(self) -> None:
+        """Every start-up check: a ValueError whose text names the flag, the value and the fix."""
         if self.vehicle not in SIM_PROFILES:
             names = " or ".join(repr(name) for name in SIM_PROFILES)
-            raise ValueError(f"vehicle {self.vehicle!r} unknown; use {names}")
+            raise ValueError(f"--vehicle {self.vehicle!r} unknown; use {names}")
         if not 0 <= self.instance <= 250:
-            raise ValueError(f"instance must be in 0..250, got {self.instance}")
+            raise ValueError(
+                f"--instance {self.instance}: must be in 0..250 (ports 5760+10i, 14550+10i, 14540+10i and "
+                "system id i+1 must stay valid)"
+            )
         if self.sysid is not None and not 1 <= self.sysid <= 255:
-            raise ValueError(f"sysid must be in 1..255, got {self.sysid}")
-        if not (math.isfinite(self.physics_dt_s) and 0.0 < self.physics_dt_s <= 0.1):
-            raise ValueError(f"physics step must be in (0, 100] ms, got {self.physics_dt_s * 1000:g} ms")
+            raise ValueError(f"--sysid {self.sysid}: must be in 1..255")
+        lo, hi = PHYSICS_MS_RANGE
+        if not (math.isfinite(self.physics_dt_s) and lo <= self.physics_dt_s * 1000 <= hi):
+            raise ValueError(f"--physics-ms {self.physics_dt_s * 1000:g}: must be in [{lo:g}, {hi:g}] ms")
+        if self.lockstep:
+            frame_steps(self.frame_s, self.physics_dt_s)
+        else:
+            PacedClock(self.speedup)  # raises on a speed-up that is not in (0, MAX_SPEEDUP]
+        if self.tcp_port is not None and not -1 <= self.tcp_port <= 65535:
+            raise ValueError(f"--tcp-port {self.tcp_port}: must be in 0..65535 (0 = any free port)")
+        for host, port in self.udp_out or ():
+            if not 1 <= port <= 65535:
+                raise ValueError(f"--out udp:{host}:{port}: the port must be in 1..65535")
+        for flag, values in (("--current", self.current_ne_mps), ("--wind", self.wind_ned_mps)):
+            if not all(math.isfinite(v) and abs(v) <= MAX_ENV_SPEED_MPS for v in values):
+                text = ",".join(f"{v:g}" for v in values)
+                raise ValueError(f"{flag} {text}: each component must be a finite speed within "
+                                 f"+-{MAX_ENV_SPEED_MPS:g} m/s")
+        if not (math.isfinite(self.idle_exit_s) and self.idle_exit_s >= 0.0):
+            raise ValueError(f"--idle-exit-s {self.idle_exit_s!r}: must be a finite number of seconds >= 0 "
+                             "(0 = never)")
+        if self.lifeline_fd is not None and self.lifeline_fd < 0:
+            raise ValueError(f"--lifeline-fd {self.lifeline_fd}: must be an open file descriptor (>= 0)")
 
     @property
     def resolved_sysid(self) -> int:
@@ -101,6 +137,8 @@ class SitlRunner:
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
         self.firmware: Firmware = make_firmware(c.vehicle, c.params, c.home)
         self.firmware.store = VehicleStore(self.state_path, wipe=c.wipe)
+        _check_writable(self.state_path)
+        self.lifeline = Lifeline(c.lifeline_fd) if c.lifeline_fd is not None else None
         self.dt_s = self.vehicle.physics_dt_s
         steps_per_frame = frame_steps(c.frame_s, self.dt_s)  # checked in every mode: a bad value is an error
         self.lockstep = LockstepClock(steps_per_frame) if c.lockstep else None
@@ -124,7 +162,9 @@ class SitlRunner:
         self._nav: NavState = self.vehicle.nav()
         self.firmware.observe(self._nav)
         self._stop = False
+        self.stop_reason: str | None = None  # why run() returned: a signal, the lifeline, idle
         self._last_frame_wall = time.monotonic()
+        self._lifeline_checked = self._last_frame_wall
         self._step_errors = 0
         # Paced: a step is late when it starts more than one physics step (wall) after it fell due.
         self.deadlines = DeadlineStats(self.dt_s / self.clock.speedup if self.clock else self.dt_s)
@@ -145,6 +185,8 @@ class SitlRunner:
 
     def open(self) -> None:
         self.endpoint.open()
+        if self.lifeline is not None:
+            self.endpoint.watch(self.lifeline.fileno(), self._check_lifeline)
 
     def ready_line(self) -> str:
         c = self.config
@@ -153,12 +195,23 @@ class SitlRunner:
         clock = f"lockstep:{c.frame_s * 1000:g}ms" if c.lockstep else f"speedup:{c.speedup:g}"
         return (
             f"ready vehicle={c.vehicle} params={c.params or 'default'} sysid={c.resolved_sysid} "
-            f"tcp={tcp} out={outs} clock={clock} signing={'on' if c.signing_key else 'off'} "
-            f"tlog={c.tlog_path or '-'}"
+            f"pid={os.getpid()} tcp={tcp} out={outs} clock={clock} "
+            f"signing={'on' if self.endpoint.signing.enabled else 'off'} tlog={c.tlog_path or '-'}"
         )
 
-    def stop(self) -> None:
+    def stop(self, reason: str = "stop requested") -> None:
+        if not self._stop:
+            self.stop_reason = reason
         self._stop = True
+
+    def _check_lifeline(self) -> None:
+        if self.lifeline is not None and self.lifeline.check():
+            self.stop("lifeline closed: the launcher has gone")
+
+    def _check_idle(self, now: float) -> None:
+        idle = self.config.idle_exit_s
+        if idle > 0 and now - self.endpoint.last_rx_wall_s >= idle:
+            self.stop(f"idle: no MAVLink message for {idle:g} s (--idle-exit-s {idle:g})")
 
     def step(self) -> None:
         """One physics step with the firmware in the loop."""
@@ -169,7 +222,7 @@ class SitlRunner:
         except Exception as exc:  # noqa: BLE001 - keep the vehicle alive; report the first few
             self._step_errors += 1
             if self._step_errors <= 5:
-                print(f"sitl: step failed at t={self.sim_time_s:.2f} s: {exc!r}", file=sys.stderr)
+                report(f"sitl: step failed at t={self.sim_time_s:.2f} s: {exc!r}")
             self.vehicle.step(self._idle_actuators)
         self.steps += 1
         self._nav = self.vehicle.nav()
@@ -178,17 +231,26 @@ class SitlRunner:
     def frame(self) -> None:
         """Lockstep: one frame of physics, then the frame's telemetry ending in LOCAL_POSITION_NED."""
         assert self.lockstep is not None
+        if self._stop:
+            return  # stopping: the rest of a burst of setpoints runs no physics
         start = time.monotonic()
         for _ in range(self.lockstep.steps_per_frame):
             self.step()
         self.frames += 1
         self.endpoint.end_frame(self.sim_time_s)
-        self._last_frame_wall = time.monotonic()
-        self.deadlines.busy_s += self._last_frame_wall - start
+        end = self._last_frame_wall = time.monotonic()
+        self.deadlines.busy_s += end - start
+        if self.lifeline is not None and end - self._lifeline_checked >= _LIFELINE_CHECK_S:
+            # A burst of setpoints in one socket read can run frames for longer than the lifeline's
+            # bound before poll() looks at the pipe again.
+            self._lifeline_checked = end
+            self._check_lifeline()
 
     def run(self) -> None:
-        """Serve until ``stop()`` (a signal handler calls it)."""
+        """Serve until ``stop()`` (a signal handler, the lifeline or the idle timer calls it)."""
         wall0 = time.monotonic()
+        self.endpoint.last_rx_wall_s = wall0  # idle counts from here, not from the process start
+        self._check_lifeline()  # the launcher may have gone while we started
         self.endpoint.tick(0.0)
         self.endpoint.poll(0.0)
         try:
@@ -215,18 +277,23 @@ class SitlRunner:
             "run_wall_s": self._run_wall_s,
             "cpu_s": time.process_time(),  # this process's user + system CPU so far
             "step_errors": self._step_errors,
+            "stop_reason": self.stop_reason,
             **asdict(self.deadlines),
             "late_fraction": self.deadlines.late_fraction,
+            **self.endpoint.stats(),
         }
 
     def write_stats(self, path: str) -> None:
+        """The statistics as strict JSON (no NaN/Infinity tokens: a non-finite number is null)."""
+        body = json.dumps(_strict(self.stats()), indent=1, allow_nan=False)
         with open(path, "w", encoding="utf-8") as f:
-            json.dump(self.stats(), f, indent=1)
+            f.write(body)
 
     def _run_lockstep(self) -> None:
         while not self._stop:
             self.endpoint.poll(0.1)
             now = time.monotonic()
+            self._check_idle(now)
             if now - self._last_frame_wall >= _KEEPALIVE_S:
                 # Sim time is paused: keep clients' link-alive timers happy (no sim-time content).
                 self.endpoint.send_heartbeat()
@@ -236,13 +303,14 @@ class SitlRunner:
         clock = self.clock
         assert clock is not None
         dt = self.dt_s
-        batch = max(1, int(_BATCH_WALL_S * clock.speedup / dt))
+        batch = max(1, min(_MAX_BATCH_STEPS, int(_BATCH_WALL_S * clock.speedup / dt)))
         deadlines = self.deadlines
         monotonic = time.monotonic
         # Sim time 0 falls due when the loop starts, not when the process started.
         clock.rebase(self.sim_time_s, monotonic())
         while not self._stop:
             now = monotonic()
+            self._check_idle(now)
             due = clock.sim_due_s(now)
             n = 0
             while (self.steps + 1) * dt <= due + 1e-12 and n < batch:
@@ -258,3 +326,35 @@ class SitlRunner:
                 deadlines.rebased(self.sim_time_s)
             wait = clock.wall_at((self.steps + 1) * dt) - time.monotonic()
             self.endpoint.poll(min(max(wait, 0.0), 0.05))
+
+
+def _strict(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None (JSON null)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict(v) for v in value]
+    return value
+
+
+def _check_writable(path: Path | None) -> None:
+    """The state file's directory must be one we can write, or the first save (seconds or hours
+    later) would fail; say so at start-up instead."""
+    if path is None:
+        return
+    directory = path.parent
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StorageError(
+            f"--state-dir {directory}: cannot create it ({exc.strerror}); give a writable directory, "
+            "or '' to keep the state in memory"
+        ) from None
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise StorageError(
+            f"--state-dir {directory}: not writable; give a writable directory, or '' to keep the state "
+            "in memory"
+        )
+

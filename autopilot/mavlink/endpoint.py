@@ -4,15 +4,14 @@ It owns the sockets (a TCP server and UDP "out" links, see ``links.py``), parses
 dispatches it to handlers by message type, sends the telemetry streams as they fall due on
 simulation time (``streams.py``), builds each message once per tick for all links
 (``messages.py``) and writes the tlog. Every handler is wrapped: a malformed or hostile packet is
-counted and dropped, never fatal.
+counted and dropped, never fatal (``handler_errors`` counts what a handler raised; the fuzz test
+holds it at zero). Signing is one state for the whole vehicle (``signing.py``).
 """
 
 from __future__ import annotations
 
-import math
 import selectors
 import socket
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -22,9 +21,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware.base import Firmware
 from autopilot.firmware.setpoints import FORCE_SET, IGNORE_ALL
+from autopilot.mavlink.guards import INT32_MAX, EndpointError, bind_failure, message_name, report
 from autopilot.mavlink.links import Link, TcpLink, Tlog, UdpLink
 from autopilot.mavlink.messages import TelemetryMessages, param_name, param_value
-from autopilot.mavlink.streams import DATA_STREAM_GROUPS, MSG_NAMES, STREAM_GROUPS
+from autopilot.mavlink.signing import VehicleSigning
+from autopilot.mavlink.streams import DATA_STREAM_GROUPS, STREAM_GROUPS
+from autopilot.storage import StorageError
 
 
 @dataclass(frozen=True)
@@ -62,7 +64,9 @@ class MavlinkEndpoint:
         self.selector = selectors.DefaultSelector()
         self.server: socket.socket | None = None
         self.tcp_port: int | None = None
-        self.signing_key = config.signing_key
+        # One key, timestamp and stream table for every link; raises StorageError on a bad section.
+        self.signing = VehicleSigning(config.signing_key, firmware.store)
+        self._watched: dict[int, Callable[[], None]] = {}
         self.now_s = 0.0
         self.start_unix_s = time.time()
         self._next_link_id = 0
@@ -73,6 +77,9 @@ class MavlinkEndpoint:
         self.rx_total = 0
         self.rx_dropped = 0
         self.handler_errors = 0
+        self.rx_by_id: dict[int, int] = {}  # messages parsed per id (at most the dialect's ~300 ids)
+        self.last_rx_wall_s = time.monotonic()  # when a MAVLink message last arrived (idle exit)
+        self._storage_reported = False
         self.fw.params.watch("SR", self._stream_param_changed)
 
     # ------------------------------------------------------------------ sockets
@@ -80,8 +87,13 @@ class MavlinkEndpoint:
         c = self.config
         if c.tcp_port is not None:
             srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            # Only lets us reuse a port in TIME_WAIT; another listener on it still fails the bind.
             srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            srv.bind((c.tcp_host, c.tcp_port))
+            try:
+                srv.bind((c.tcp_host, c.tcp_port))
+            except OSError as exc:
+                srv.close()
+                raise EndpointError(bind_failure(c.tcp_host, c.tcp_port, exc)) from None
             srv.listen(8)
             srv.setblocking(False)
             self.server = srv
@@ -95,12 +107,23 @@ class MavlinkEndpoint:
             link = UdpLink(sock, (host, port), min(i + 1, 3), self.sysid, self.compid)
             self._add_link(link)
         if c.tlog_path:
-            self.tlog.open(c.tlog_path, self.signing_key)
+            try:
+                self.tlog.open(c.tlog_path, self.signing.for_link(0xFF, False))
+            except OSError as exc:
+                raise EndpointError(
+                    f"--tlog {c.tlog_path}: cannot write it ({exc.strerror}); give a file in a writable "
+                    "directory"
+                ) from None
+
+    def watch(self, fd: int, callback: Callable[[], None]) -> None:
+        """Call ``callback`` from ``poll`` whenever ``fd`` is readable (the SITL's lifeline)."""
+        self._watched[fd] = callback
+        self.selector.register(fd, selectors.EVENT_READ, None)
 
     def _add_link(self, link: Link) -> None:
         self._apply_slot_rates(link)
         link.streams.reschedule(self.now_s)
-        link.setup_signing(self.signing_key, self._next_link_id)
+        link.use_signing(self.signing.for_link(self._next_link_id, link.secure))
         self._next_link_id += 1
         self.links.append(link)
         self.selector.register(link.fileno(), selectors.EVENT_READ, link)
@@ -127,6 +150,30 @@ class MavlinkEndpoint:
             self.server = None
         self.selector.close()
         self.tlog.close()
+        if self.signing.enabled:
+            self._save_signing()
+
+    def _save_signing(self) -> None:
+        try:
+            self.signing.save()
+        except StorageError as exc:
+            self._storage_failed(exc)
+
+    def _storage_failed(self, exc: StorageError) -> None:
+        # The vehicle flies on without saving, as an autopilot whose storage failed; say so once.
+        if not self._storage_reported:
+            self._storage_reported = True
+            report(f"sitl: cannot save the signing timestamp: {exc}")
+
+    def stats(self) -> dict[str, Any]:
+        """What the endpoint counted: messages in, dropped, handler errors, per id, signing."""
+        return {
+            "rx_messages": self.rx_total,
+            "rx_dropped": self.rx_dropped,
+            "rx_by_id": {str(k): v for k, v in sorted(self.rx_by_id.items())},
+            "handler_errors": self.handler_errors,
+            "signing": self.signing.stats(),
+        }
 
     def poll(self, timeout_s: float) -> None:
         """Wait up to ``timeout_s`` for packets and handle all that arrived."""
@@ -136,7 +183,11 @@ class MavlinkEndpoint:
             events = []
         for key, _ in events:
             if key.data is None:
-                self._accept()
+                watched = self._watched.get(key.fd)
+                if watched is not None:
+                    watched()
+                else:
+                    self._accept()
                 continue
             link: Link = key.data
             if link.closed:
@@ -144,6 +195,10 @@ class MavlinkEndpoint:
             if not link.receive(lambda data, link=link: self._feed(link, data)):
                 self._drop(link)
         self._flush()
+        try:
+            self.signing.track()
+        except StorageError as exc:
+            self._storage_failed(exc)
 
     def _accept(self) -> None:
         assert self.server is not None
@@ -190,6 +245,7 @@ class MavlinkEndpoint:
             link.mav.buf = bytearray()
             link.mav.buf_index = 0
             return
+        by_id = self.rx_by_id
         for msg in msgs:
             self.rx_total += 1
             if msg.get_type() == "BAD_DATA":
@@ -197,6 +253,9 @@ class MavlinkEndpoint:
                 self.rx_dropped += 1
                 continue
             link.rx_packets += 1
+            self.last_rx_wall_s = time.monotonic()
+            msg_id = msg.get_msgId()
+            by_id[msg_id] = by_id.get(msg_id, 0) + 1
             self.tlog.packet(bytes(msg.get_msgbuf()))
             try:
                 self._dispatch(link, msg)
@@ -204,7 +263,7 @@ class MavlinkEndpoint:
                 self.handler_errors += 1
                 if self._errors_reported < 20:
                     self._errors_reported += 1
-                    print(f"sitl: error handling {msg.get_type()} from {link.name}: {exc!r}", file=sys.stderr)
+                    report(f"sitl: error handling {msg.get_type()} from {link.name}: {exc!r}")
             self._drain_firmware()
 
     def _for_us(self, msg: Any) -> bool:
@@ -250,27 +309,27 @@ class MavlinkEndpoint:
             after()
 
     def _set_message_interval(self, link: Link, msg_id: float, interval_us: float) -> int:
-        if not (math.isfinite(msg_id) and math.isfinite(interval_us)):
-            return mavlink.MAV_RESULT_DENIED
-        name = MSG_NAMES.get(int(msg_id))
+        name = message_name(msg_id)
         if name is None or name == "AUTOPILOT_VERSION":
             return mavlink.MAV_RESULT_DENIED
-        link.streams.set_interval(name, interval_us, self.now_s)
+        # An interval GET_MESSAGE_INTERVAL could not report, or a rate above 1 kHz: DENIED (streams.py).
+        if not link.streams.set_interval(name, interval_us, self.now_s):
+            return mavlink.MAV_RESULT_DENIED
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _get_message_interval(self, link: Link, msg_id: float) -> tuple[int, Callable[[], None] | None]:
-        name = MSG_NAMES.get(int(msg_id)) if math.isfinite(msg_id) else None
+        name = message_name(msg_id)
         if name is None:
             return mavlink.MAV_RESULT_DENIED, None
         interval = link.streams.interval_s(name)
-        us = int(interval * 1e6) if interval > 0 else -1
+        us = min(int(round(interval * 1e6)), INT32_MAX) if interval > 0 else -1
         mid = int(msg_id)
         return mavlink.MAV_RESULT_ACCEPTED, lambda: self._reply(
             link, link.mav.message_interval_encode(mid, us)
         )
 
     def _request_message(self, link: Link, msg_id: float) -> tuple[int, Callable[[], None] | None]:
-        name = MSG_NAMES.get(int(msg_id)) if math.isfinite(msg_id) else None
+        name = message_name(msg_id)
         if name is None:
             return mavlink.MAV_RESULT_DENIED, None
         return mavlink.MAV_RESULT_ACCEPTED, lambda: self._send_fresh(link, name)
@@ -375,9 +434,10 @@ class MavlinkEndpoint:
         if not link.secure or not self._for_us(msg):
             return
         key = bytes(msg.secret_key)
-        self.signing_key = None if not any(key) else key
-        for i, other in enumerate(self.links):
-            other.setup_signing(self.signing_key, i)
+        try:
+            self.signing.install(key if any(key) else None, int(msg.initial_timestamp))
+        except StorageError as exc:
+            self._storage_failed(exc)
 
     _handlers: dict[str, Callable[[MavlinkEndpoint, Link, Any], None]] = {
         "COMMAND_LONG": _on_command_long,
@@ -479,7 +539,7 @@ class MavlinkEndpoint:
             self.handler_errors += 1
             if self._errors_reported < 20:
                 self._errors_reported += 1
-                print(f"sitl: cannot build {name}: {exc!r}", file=sys.stderr)
+                report(f"sitl: cannot build {name}: {exc!r}")
             return self.tlog.mav.heartbeat_encode(
                 self.fw.mav_type,
                 mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -488,3 +548,4 @@ class MavlinkEndpoint:
                 mavlink.MAV_STATE_CRITICAL,
                 3,
             )
+

@@ -1,5 +1,5 @@
-"""One MAVLink channel per client: its parser and encoder (own sequence numbers and signing
-state), its stream schedule and its transport.
+"""One MAVLink channel per client: its parser and encoder (own sequence numbers and link id; the
+vehicle's one signing state, signing.py), its stream schedule and its transport.
 
 A TCP server gives every accepted client its own link (like one ArduPilot serial port per
 client, slot 0, secure: it may install a signing key); UDP "out" links send to a fixed address
@@ -17,10 +17,21 @@ from typing import Any, BinaryIO
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mavlink.signing import accept_all, accept_radio, signing_timestamp_now
+from autopilot.mavlink.signing import LinkSigning
 from autopilot.mavlink.streams import LinkStreams
 
 TCP_OUT_LIMIT_B = 4 << 20  # a TCP client that stops reading is dropped past this backlog
+
+
+class VehicleMAVLink(mavlink.MAVLink):
+    """pymavlink's parser and encoder, with the signature check of the vehicle's shared signing
+    state (``LinkSigning.vehicle``, autopilot/mavlink/signing.py) in place of pymavlink's own."""
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
+        signing = self.signing
+        if isinstance(signing, LinkSigning):
+            return signing.vehicle.check(msgbuf, srcSystem, srcComponent)
+        return False  # no vehicle signing state installed: nothing signed is trusted
 
 
 class _Writer:
@@ -40,7 +51,7 @@ class Link:
         self.name = name
         self.slot = slot
         self.secure = secure  # accepts unsigned packets under signing (the TCP port)
-        self.mav: Any = mavlink.MAVLink(_Writer(self), srcSystem=sysid, srcComponent=compid)
+        self.mav: Any = VehicleMAVLink(_Writer(self), srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.streams = LinkStreams()
         self.closed = False
@@ -60,16 +71,9 @@ class Link:
     def close(self) -> None:
         self.closed = True
 
-    def setup_signing(self, key: bytes | None, link_id: int) -> None:
-        s = self.mav.signing
-        if key is None:
-            s.secret_key, s.sign_outgoing, s.allow_unsigned_callback = None, False, None
-            return
-        s.secret_key = key
-        s.sign_outgoing = True
-        s.link_id = link_id & 0xFF
-        s.timestamp = max(s.timestamp, signing_timestamp_now())
-        s.allow_unsigned_callback = accept_all if self.secure else accept_radio
+    def use_signing(self, signing: LinkSigning) -> None:
+        """Sign and check with the vehicle's signing state (one for all links)."""
+        self.mav.signing = signing
 
 
 class UdpLink(Link):
@@ -163,12 +167,10 @@ class Tlog:
         self._file: BinaryIO | None = None
         self._flushed = time.monotonic()
 
-    def open(self, path: str, signing_key: bytes | None) -> None:
+    def open(self, path: str, signing: LinkSigning) -> None:
+        """Log to ``path``; what the vehicle sends is logged signed when signing is on."""
         self._file = open(path, "wb")  # noqa: SIM115 - closed in close()
-        if signing_key is not None:
-            self.mav.signing.secret_key = signing_key
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.timestamp = signing_timestamp_now()
+        self.mav.signing = signing
 
     def packet(self, buf: bytes) -> None:
         if self._file is not None:

@@ -7,6 +7,8 @@ next time comes; falling behind (a long frame) resumes the rate without a burst.
 
 from __future__ import annotations
 
+import math
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 # Stream groups as ArduPilot's SRn_ parameters (docs/reference/ardupilot.md §1.3), plus
@@ -45,6 +47,8 @@ ON_REQUEST = ("HOME_POSITION", "AUTOPILOT_VERSION", "HEARTBEAT")
 MSG_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in (*GROUP_OF, *ON_REQUEST)}
 MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
 MAX_STREAM_HZ = 50.0  # REQUEST_DATA_STREAM rates are capped here
+MIN_INTERVAL_US = 1000  # SET_MESSAGE_INTERVAL: at most 1 kHz (ArduPilot's floor, 1 ms)
+MAX_INTERVAL_US = 2**31 - 1  # what MESSAGE_INTERVAL.interval_us (int32) can report, about 35.8 min
 
 
 class LinkStreams:
@@ -84,15 +88,24 @@ class LinkStreams:
                 new[name] = [interval, now_s]
         self.schedule = new
 
-    def set_interval(self, name: str, interval_us: float, now_s: float) -> None:
-        """SET_MESSAGE_INTERVAL: 0 = back to the default rate, < 0 = stop, else every interval_us."""
-        if interval_us == 0:
+    def set_interval(self, name: str, interval_us: float, now_s: float) -> bool:
+        """SET_MESSAGE_INTERVAL: 0 = back to the default rate, -1 = stop, else every interval_us
+        (to the nearest microsecond). False, and nothing changed, for what has no meaning or could
+        not be reported back: non-finite, below -1, faster than MIN_INTERVAL_US, or beyond
+        GET_MESSAGE_INTERVAL's int32 (ArduPilot clamps the last two to 1 ms and 60 s instead)."""
+        if not math.isfinite(interval_us):
+            return False
+        us = round(interval_us)
+        if us == 0:
             self.overrides.pop(name, None)
-        elif interval_us < 0:
+        elif us == -1:
             self.overrides[name] = -1.0
+        elif MIN_INTERVAL_US <= us <= MAX_INTERVAL_US:
+            self.overrides[name] = interval_us * 1e-6  # as given: a ground station's rates stay exact
         else:
-            self.overrides[name] = max(interval_us * 1e-6, 0.001)
+            return False
         self.reschedule(now_s)
+        return True
 
     def set_group_rates(self, groups: tuple[str, ...], hz: float, now_s: float) -> None:
         """REQUEST_DATA_STREAM: these groups at ``hz`` (0 = stop)."""

@@ -127,3 +127,26 @@ def test_parameters_take_effect(processes):
     for _ in range(15):  # 1.5 s: the 1 s timeout has fired
         texts += [m.text for m in h.frame_messages(conn) if m.get_type() == "STATUSTEXT"]
     assert any("last 1 secs, loitering" in t for t in texts), texts
+
+
+def test_message_intervals_a_get_could_not_report_are_denied(processes):
+    """SET_MESSAGE_INTERVAL outside what MESSAGE_INTERVAL.interval_us (int32) holds, or faster than
+    1 kHz, is DENIED and changes nothing; GET_MESSAGE_INTERVAL always answers in range."""
+    sitl = h.start_sitl(processes, "asv", "--lockstep")
+    conn = h.connect(sitl.url)
+    att = mavlink.MAVLINK_MSG_ID_ATTITUDE
+
+    def reported() -> int:
+        assert h.command(conn, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, att) == mavlink.MAV_RESULT_ACCEPTED
+        return h.wait_msg(conn, "MESSAGE_INTERVAL", lambda m: m.message_id == att).interval_us
+
+    for bad in (math.nan, math.inf, -math.inf, 1e30, 2.0**31, -2.0, 500.0):
+        assert _interval(conn, att, bad) == mavlink.MAV_RESULT_DENIED, bad
+        assert reported() == 100_000, bad  # the default 10 Hz, untouched
+    assert _interval(conn, att + 0.5, 100_000) == mavlink.MAV_RESULT_DENIED  # ids are whole numbers
+    longest = 2**31 - 128  # the largest float32 (COMMAND_LONG's params) not above int32's maximum
+    assert _interval(conn, att, longest) == mavlink.MAV_RESULT_ACCEPTED
+    assert reported() == longest
+    assert _interval(conn, att, 1000) == mavlink.MAV_RESULT_ACCEPTED
+    assert reported() == 1000
+    assert sitl.proc.poll() is None
