@@ -28,6 +28,8 @@ from autopilot.mavlink.signing import VehicleSigning
 from autopilot.mavlink.streams import DATA_STREAM_GROUPS, STREAM_GROUPS
 from autopilot.storage import StorageError
 
+_DIALECT = mavlink.mavlink_map
+
 
 @dataclass(frozen=True)
 class EndpointConfig:
@@ -77,7 +79,8 @@ class MavlinkEndpoint:
         self.rx_total = 0
         self.rx_dropped = 0
         self.handler_errors = 0
-        self.rx_by_id: dict[int, int] = {}  # messages parsed per id (at most the dialect's ~300 ids)
+        self.rx_by_id: dict[int, int] = {}  # messages parsed per dialect id (at most ~300 keys)
+        self.rx_unknown = 0  # frames of ids outside the dialect (pymavlink's UNKNOWN_<id>)
         self.last_rx_wall_s = time.monotonic()  # when a MAVLink message last arrived (idle exit)
         self._storage_reported = False
         self.fw.params.watch("SR", self._stream_param_changed)
@@ -171,6 +174,7 @@ class MavlinkEndpoint:
             "rx_messages": self.rx_total,
             "rx_dropped": self.rx_dropped,
             "rx_by_id": {str(k): v for k, v in sorted(self.rx_by_id.items())},
+            "rx_unknown_ids": self.rx_unknown,
             "handler_errors": self.handler_errors,
             "signing": self.signing.stats(),
         }
@@ -255,7 +259,10 @@ class MavlinkEndpoint:
             link.rx_packets += 1
             self.last_rx_wall_s = time.monotonic()
             msg_id = msg.get_msgId()
-            by_id[msg_id] = by_id.get(msg_id, 0) + 1
+            if msg_id in _DIALECT:
+                by_id[msg_id] = by_id.get(msg_id, 0) + 1
+            else:
+                self.rx_unknown += 1  # any of 2^24 ids: a count, never a key
             self.tlog.packet(bytes(msg.get_msgbuf()))
             try:
                 self._dispatch(link, msg)
