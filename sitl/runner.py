@@ -357,4 +357,3 @@ def _check_writable(path: Path | None) -> None:
             f"--state-dir {directory}: not writable; give a writable directory, or '' to keep the state "
             "in memory"
         )
-

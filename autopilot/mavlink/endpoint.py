@@ -401,7 +401,7 @@ class MavlinkEndpoint:
             return
         params = self.fw.params
         index = msg.param_index
-        if index < 0:
+        if index == -1:  # by name; any other index by number, as ArduPilot (other negatives: silence)
             name = param_name(msg.param_id)
             if name not in params:
                 return  # ArduPilot stays silent on unknown names
@@ -555,4 +555,3 @@ class MavlinkEndpoint:
                 mavlink.MAV_STATE_CRITICAL,
                 3,
             )
-

@@ -114,15 +114,16 @@ def test_sigkill_of_the_launcher_stops_the_sitl_within_a_second(processes, mode)
                     assert h.tick(conn).time_boot_ms == 100 * k  # frames run: a client is driving it
             os.kill(launcher.pid, signal.SIGKILL)
             launcher.wait(timeout=10)
-            deadline = time.monotonic() + LIFELINE_BOUND_S
+            killed = time.monotonic()
             gone, status = _exited(pid)
-            while not gone and time.monotonic() < deadline:
+            while not gone and time.monotonic() < killed + LIFELINE_BOUND_S:
                 time.sleep(0.01)
                 gone, status = _exited(pid)
-            assert gone, f"SITL {pid} ({mode}) still running {LIFELINE_BOUND_S} s after its launcher died"
-            if reaping:
-                assert status == 0, f"SITL exited with {status}"
+            took = time.monotonic() - killed
+            assert gone, f"SITL {pid} ({mode}) still running {took:.2f} s after its launcher died"
             tail = launcher.stdout.read().decode("utf-8", "replace")  # the SITL shared its stdout
+            if reaping:
+                assert status == 0, f"SITL exited with {status} after {took:.2f} s: {tail}"
             assert "stopping: lifeline closed" in tail and "Traceback" not in tail, tail
             if conn is not None:
                 conn.close()
@@ -131,7 +132,7 @@ def test_sigkill_of_the_launcher_stops_the_sitl_within_a_second(processes, mode)
 
 
 def test_idle_lockstep_vehicle_exits_after_the_silence_it_was_given(processes):
-    idle_s = 1.0
+    idle_s = 2.0  # long enough that a busy machine never leaves 2 s between two of our ticks
     sitl = h.start_sitl(processes, "asv", "--lockstep", "--idle-exit-s", f"{idle_s:g}")
     conn = h.connect(sitl.url)
     # Traffic keeps it alive: frames for more than twice the idle time (wall), ticking all along.
