@@ -7,7 +7,11 @@ render a report, sweep a grid."""
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
+import tempfile
+import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -17,9 +21,100 @@ if TYPE_CHECKING:
     from groundstation.run.options import RunOptions
 
 
+# Bounds of the command line's numbers: beyond them a value is a typo, never a study.
+MAX_DURATION_S = 7 * 24 * 3600.0  # a week of sim time
+MAX_SPEEDUP = 1e6  # the SITL's own bound (a CPU runs flat out long before)
+MAX_JOBS = 256
+MAX_SEED = 2**63 - 1
+
+
+def _number(
+    text: str, *, what: str, above: float | None = None, min_value: float | None = None, max_value: float
+) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; {what}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite; {what}")
+    if above is not None and value <= above:
+        raise argparse.ArgumentTypeError(f"{value:g} must be > {above:g}; {what}")
+    if min_value is not None and value < min_value:
+        raise argparse.ArgumentTypeError(f"{value:g} is below {min_value:g}; {what}")
+    if value > max_value:
+        raise argparse.ArgumentTypeError(f"{value:g} is above {max_value:g}; {what}")
+    return value
+
+
+def duration_arg(text: str) -> float:
+    return _number(
+        text,
+        what=f"give seconds of sim time in (0, {MAX_DURATION_S:g}], e.g. 60",
+        above=0.0,
+        max_value=MAX_DURATION_S,
+    )
+
+
+def speedup_arg(text: str) -> float:
+    return _number(
+        text,
+        what=f"give a factor in (0, {MAX_SPEEDUP:g}], e.g. 10 (1 is real time)",
+        above=0.0,
+        max_value=MAX_SPEEDUP,
+    )
+
+
+def chord_error_arg(text: str) -> float:
+    return _number(text, what="give metres > 0, e.g. 0.1", above=0.0, max_value=1000.0)
+
+
+def _integer(text: str, *, what: str, lo: int, hi: int) -> int:
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; {what}") from None
+    if not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"{value} is outside {lo}..{hi}; {what}")
+    return value
+
+
+def seed_arg(text: str) -> int:
+    return _integer(text, what="give an integer seed >= 0, e.g. 1", lo=0, hi=MAX_SEED)
+
+
+def jobs_arg(text: str) -> int:
+    return _integer(text, what=f"give a number of parallel runs in 1..{MAX_JOBS}, e.g. 2", lo=1, hi=MAX_JOBS)
+
+
+def port_base_arg(text: str) -> int | None:
+    """'auto' (None: free ports) or the TCP port of instance 0."""
+    if text == "auto":
+        return None
+    return _integer(
+        text, what="give a TCP port in 1..65535 (instance i uses base + 10 i), or 'auto'", lo=1, hi=65535
+    )
+
+
+def viewer_arg(text: str) -> str:
+    if text in ("spawn", "web") or text.startswith(("rerun+http://", "rerun+https://")):
+        return text
+    raise argparse.ArgumentTypeError(
+        f"{text!r}: use 'spawn' (native viewer), 'web' (serve on 127.0.0.1) or a "
+        "rerun+http://HOST:PORT/proxy URL"
+    )
+
+
+def kill_arg(text: str) -> tuple[str, float]:
+    vid, sep, at = text.partition("@")
+    fix = "use ID@SECONDS, e.g. --kill quad2@120"
+    if not sep or not vid:
+        raise argparse.ArgumentTypeError(f"{text!r}: {fix}")
+    return vid, _number(at, what=fix, min_value=0.0, max_value=MAX_DURATION_S)
+
+
 def _clock_args(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--speedup", type=float, metavar="K", help="run at K x real time")
+    g.add_argument("--speedup", type=speedup_arg, metavar="K", help="run at K x real time")
     g.add_argument("--lockstep", action="store_true", help="deterministic, as fast as the CPU allows")
     g.add_argument("--realtime", action="store_true", help="run at real time")
 
@@ -36,21 +131,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="connect to running vehicles (the mission's connection strings) instead of launching SITLs",
     )
     _clock_args(run)
-    run.add_argument("--seed", type=int, help="network model seed (overrides the mission's)")
+    run.add_argument("--seed", type=seed_arg, help="network model seed (overrides the mission's)")
     run.add_argument("--out", type=Path, default=None, help="results directory (default runs/<mission>)")
-    run.add_argument("--duration", type=float, metavar="S", help="override the mission duration [s]")
+    run.add_argument("--duration", type=duration_arg, metavar="S", help="override the mission duration [s]")
     run.add_argument(
         "--viewer",
+        type=viewer_arg,
         default=None,
         help="'spawn' (native viewer), 'web' (serve on 127.0.0.1) or a rerun+http:// URL",
     )
     run.add_argument(
         "--port-base",
-        default="5760",
+        type=port_base_arg,
+        default=5760,
         help="TCP port of instance 0 (instance i uses base+10i), or 'auto' for free ports",
     )
     run.add_argument(
         "--kill",
+        type=kill_arg,
         action="append",
         default=[],
         metavar="ID@T",
@@ -69,13 +167,14 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--vehicle", required=True, help="vehicle id from the mission file")
     agent.add_argument("--connect", help="MAVLink connection string (default: the mission's)")
     _clock_args(agent)
-    agent.add_argument("--seed", type=int)
+    agent.add_argument("--seed", type=seed_arg)
     agent.add_argument("--out", type=Path, default=None)
-    agent.add_argument("--duration", type=float, metavar="S")
+    agent.add_argument("--duration", type=duration_arg, metavar="S")
     agent.add_argument("--quiet", action="store_true")
     agent.add_argument(
         "--port-base",
-        default="auto",
+        type=port_base_arg,
+        default=None,
         help="TCP port of instance 0 for a launched SITL (base+10i), or 'auto' (default)",
     )
     agent.add_argument(
@@ -99,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", type=Path, required=True, help="directory for the files")
     export.add_argument(
         "--chord-error",
-        type=float,
+        type=chord_error_arg,
         default=0.1,
         metavar="M",
         help="largest distance of a chord from its arc [m]",
@@ -111,11 +210,11 @@ def build_parser() -> argparse.ArgumentParser:
     sweep = sub.add_parser("sweep", help="run a grid of missions and tabulate the results")
     sweep.add_argument("spec", type=Path)
     sweep.add_argument("--out", type=Path, default=None)
-    sweep.add_argument("--jobs", type=int, default=None)
+    sweep.add_argument("--jobs", type=jobs_arg, default=None)
     return parser
 
 
-def print_summary(summary: Summary, out_dir: Path) -> None:
+def print_summary(summary: Summary, out_dir: Path, *, recorded: bool = True) -> None:
     cols = [
         ("vehicle", "{}"),
         ("class", "{}"),
@@ -188,8 +287,13 @@ def print_summary(summary: Summary, out_dir: Path) -> None:
     if summary["lost"]:
         for vid, t in summary["lost"].items():
             print(f"  LOST: {vid} at t = {t:.1f} s")
-    print(f"\nResults in {out_dir}/ (summary.json, timeseries.csv, events.csv, run.rrd)")
-    print(f"Open the recording with:  rerun {out_dir}/run.rrd")
+    if recorded:
+        print(f"\nResults in {out_dir}/ (summary.json, timeseries.csv, events.csv, run.rrd)")
+        print(f"Open the recording with:  rerun {out_dir}/run.rrd")
+    else:
+        print(
+            f"\nResults in {out_dir}/ (summary.json, timeseries.csv, events.csv; no recording: --no-record)"
+        )
 
 
 def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions:
@@ -203,14 +307,20 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
         clock, speedup = "speedup", args.speedup
     elif getattr(args, "realtime", False):
         clock, speedup = "realtime", 1.0
-    kills = {}
-    for item in getattr(args, "kill", []) or []:
-        vid, _, at = item.partition("@")
-        try:
-            kills[vid] = float(at)
-        except ValueError:
-            raise RunError(f"--kill {item!r}: use ID@SECONDS, e.g. --kill quad2@120") from None
-    port_base = getattr(args, "port_base", "5760")
+    kills = dict(getattr(args, "kill", []) or [])
+    port_base = getattr(args, "port_base", None)
+    out_dir = args.out
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        raise RunError(f"--out {out_dir}: is a file, not a directory; give a directory for the results")
+    if port_base is not None and not getattr(args, "attach", False):
+        for k, v in enumerate(mission.vehicles):
+            port = port_base + 10 * v.instance
+            if v.connection == "launch" and port > 65535:
+                raise RunError(
+                    f"{mission.source}: vehicles[{k}] ({v.id}).instance {v.instance}: with --port-base "
+                    f"{port_base} its TCP port would be {port} > 65535; use a lower --port-base (at most "
+                    f"{65535 - 10 * v.instance}) or --port-base auto"
+                )
     return RunOptions(
         clock=clock,
         speedup=speedup,
@@ -218,7 +328,7 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
         out_dir=args.out,
         attach=getattr(args, "attach", False),
         viewer=getattr(args, "viewer", None),
-        port_base=None if port_base == "auto" else int(port_base),
+        port_base=port_base,
         kills=kills,
         quiet=args.quiet,
         duration_s=args.duration,
@@ -257,7 +367,19 @@ def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
     except (MissionError, RunError, LinkError, LaunchError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print_summary(summary, run.out_dir)
+    print_summary(summary, run.out_dir, recorded=opts.record)
+    if summary["interrupted"]:
+        import signal
+
+        from groundstation.run.interrupts import exit_status
+
+        name = summary["interrupted_by"] or "SIGINT"
+        print(
+            f"interrupted by {name} at t = {summary['sim_time_reached_s']:.1f} s: the results above are "
+            "for the part that ran",
+            file=sys.stderr,
+        )
+        return exit_status(signal.Signals[name])
     return 0
 
 
@@ -270,29 +392,60 @@ def agent_from_args(args: argparse.Namespace) -> int:
     return _run_and_report(args, agent=args.vehicle)
 
 
+def _command(args: argparse.Namespace) -> int:
+    if args.command == "run":
+        return run_from_args(args)
+    if args.command == "agent":
+        return agent_from_args(args)
+    if args.command == "export":
+        from groundstation.mission.export import export_from_args
+
+        return export_from_args(args)
+    if args.command == "report":
+        from groundstation.outputs.report import main as report_main
+
+        return report_main([str(args.run_dir)])
+    if args.command == "sweep":
+        from groundstation.outputs.sweep import sweep_from_args
+
+        return sweep_from_args(args)
+    return 2
+
+
+def _crash_report(exc: BaseException) -> Path | None:
+    """The traceback of an unexpected error, kept in a file for the bug report (never on the terminal)."""
+    try:
+        fd, name = tempfile.mkstemp(prefix="groundstation-error-", suffix=".txt")
+        with os.fdopen(fd, "w") as f:
+            f.write(" ".join(sys.argv) + "\n\n")
+            traceback.print_exception(exc, file=f)
+        return Path(name)
+    except OSError:
+        return None
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit status: 0 done, 1 an unexpected internal error, 2 a problem with the input or the vehicles
+    (one line saying which and what to do), 128 + N stopped by signal N (130 SIGINT, 143 SIGTERM)."""
     args = build_parser().parse_args(argv)
     try:
-        if args.command == "run":
-            return run_from_args(args)
-        if args.command == "agent":
-            return agent_from_args(args)
-        if args.command == "export":
-            from groundstation.mission.export import export_from_args
-
-            return export_from_args(args)
-        if args.command == "report":
-            from groundstation.outputs.report import main as report_main
-
-            return report_main([str(args.run_dir)])
-        if args.command == "sweep":
-            from groundstation.outputs.sweep import sweep_from_args
-
-            return sweep_from_args(args)
+        return _command(args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    return 2
+    except OSError as exc:  # a file or directory the user named: unreadable, unwritable, disk full
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: no traceback reaches a user
+        report = _crash_report(exc)
+        kept = f"; the details are in {report}" if report else ""
+        print(
+            f"groundstation: internal error: {type(exc).__name__}: {exc}{kept}. This is a bug: please report "
+            "it with that file",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -68,6 +68,10 @@ class VehicleProfile:
     speed_dead_time_s: float = 0.0
     # The SITL environment options the class feels: "current" (--current N,E) and/or "wind" (--wind N,E,D).
     environment: tuple[str, ...] = ()
+    # The flight mode an interrupted run (SIGINT/SIGTERM) leaves the vehicle in: it must hold the vehicle
+    # where it is with nobody sending setpoints (ArduPilot's LOITER does on Rover and Copter; a boat in
+    # HOLD would drift with the current).
+    safe_mode: str = "LOITER"
 
     def __post_init__(self) -> None:
         if self.guidance_law not in GUIDANCE_LAWS:
@@ -101,6 +105,10 @@ class VehicleProfile:
     def flies(self) -> bool:
         return self.flight is not None
 
+
+# The physics step the launcher asks every SITL for (--physics-ms): a guidance period is a whole number
+# of them, so that a lockstep frame advances whole steps.
+SITL_PHYSICS_STEP_MS = 10
 
 _PROFILES: dict[str, VehicleProfile] = {}
 # The registered class names, in registration order (a live view: a class registered later is in it).

@@ -114,6 +114,9 @@ class BusConfig:
     lease_ms: int = 2000
     gossip: bool = False
     events_kept: int = 1000
+    # The mission's vehicle ids: states, frame markers and liveliness tokens of any other id are
+    # rejected (and counted per sender) instead of believed. Empty: every id is accepted.
+    vehicles: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         check_key_chunk("BusConfig.mission", self.mission)
@@ -125,6 +128,7 @@ class BusConfig:
                     f"got {value!r}"
                 )
             object.__setattr__(self, name, tuple(value))
+        object.__setattr__(self, "vehicles", tuple(self.vehicles))
         if self.mode not in _MODES:
             raise BusError(f"BusConfig.mode must be one of {_MODES}, got {self.mode!r}")
         if isinstance(self.lease_ms, bool) or not isinstance(self.lease_ms, int) or self.lease_ms < 100:
@@ -161,6 +165,8 @@ class BusCounters:
     events_rejected: int
     recent_rejects: tuple[str, ...]  # reasons of the last rejected payloads (states and events), oldest first
     links: dict[tuple[str, str], LinkCounters]
+    rejected_by: dict[tuple[str, str], int] = field(default_factory=dict)  # (sender, reason) -> count
+    unknown_vehicles: tuple[str, ...] = ()  # liveliness tokens of ids not in the mission
 
 
 class _Pending:
@@ -387,6 +393,10 @@ class CoordinationBus:
         self._events_received = 0
         self._events_rejected = 0
         self._rejects: deque[str] = deque(maxlen=16)
+        # (sender, reason) -> count; bounded: a flood of distinct forged ids lands in one "(other)" row.
+        self._rejected_by: dict[tuple[str, str], int] = {}
+        self._unknown_alive: set[str] = set()
+        self._known = frozenset(config.vehicles)
         self._closed = False
         try:
             self._session = zenoh.open(config.zenoh_config())
@@ -459,10 +469,19 @@ class CoordinationBus:
 
     # -- receive side (drain threads) ---------------------------------------------------------------
 
-    def _reject_state(self, reason: str) -> None:
+    _REJECT_ROWS = 64
+
+    def _reject_state(self, reason: str, sender: str = "?") -> None:
         with self._cond:
             self._states_rejected += 1
-            self._rejects.append(reason)
+            self._rejects.append(f"{sender}: {reason}")
+            key = (sender, reason)
+            if key not in self._rejected_by and len(self._rejected_by) >= self._REJECT_ROWS:
+                key = ("(other)", "more senders or reasons than the table keeps")
+            self._rejected_by[key] = self._rejected_by.get(key, 0) + 1
+
+    def _stranger(self, vehicle_id: str) -> bool:
+        return bool(self._known) and vehicle_id not in self._known
 
     def _drain_data(self, handler: zenoh.Handler) -> None:
         prefix = f"coopsim/{self.config.mission}/"
@@ -484,13 +503,16 @@ class CoordinationBus:
                 self._reject_state(f"{type(exc).__name__}: {exc}")
 
     def _on_state(self, key_vehicle: str, payload: bytes) -> None:
+        if self._stranger(key_vehicle):
+            self._reject_state(f"not a vehicle of mission {self.config.mission!r}", key_vehicle)
+            return
         try:
             state = decode(payload)
         except CoordStateError as exc:
-            self._reject_state(f"{key_vehicle}: {exc}")
+            self._reject_state(str(exc), key_vehicle)
             return
         if state.vehicle_id != key_vehicle:
-            self._reject_state(f"state of {state.vehicle_id!r} published on the key of {key_vehicle!r}")
+            self._reject_state(f"a state of {state.vehicle_id!r} on this vehicle's key", key_vehicle)
             return
         sender = state.vehicle_id
         with self._cond:
@@ -506,12 +528,15 @@ class CoordinationBus:
             self._cond.notify_all()
 
     def _on_frame(self, sender: str, payload: bytes) -> None:
+        if self._stranger(sender):
+            self._reject_state(f"frame marker: not a vehicle of mission {self.config.mission!r}", sender)
+            return
         if len(payload) != _FRAME.size:
-            self._reject_state(f"{sender}: frame marker of {len(payload)} bytes, expected {_FRAME.size}")
+            self._reject_state(f"frame marker of {len(payload)} bytes, expected {_FRAME.size}", sender)
             return
         magic, schema, seq, last = _FRAME.unpack(payload)
         if magic != _FRAME_MAGIC or schema != 1:
-            self._reject_state(f"{sender}: not a schema-1 frame marker")
+            self._reject_state("not a schema-1 frame marker", sender)
             return
         with self._cond:
             prev = self._last_frame.get(sender)
@@ -543,6 +568,11 @@ class CoordinationBus:
             key = str(sample.key_expr)
             vehicle_id = key[len(prefix) : -len("/alive")]
             with self._cond:
+                if self._stranger(vehicle_id):
+                    # A token for an id the mission does not have: never a neighbour to wait for.
+                    if sample.kind == zenoh.SampleKind.PUT and len(self._unknown_alive) < self._REJECT_ROWS:
+                        self._unknown_alive.add(vehicle_id)
+                    continue
                 if sample.kind == zenoh.SampleKind.PUT:
                     self._alive.add(vehicle_id)
                 else:
@@ -603,7 +633,15 @@ class CoordinationBus:
                 events_rejected=self._events_rejected,
                 recent_rejects=tuple(self._rejects),
                 links=self._net.counters(),
+                rejected_by=dict(self._rejected_by),
+                unknown_vehicles=tuple(sorted(self._unknown_alive)),
             )
+
+    def rejections(self) -> tuple[dict[tuple[str, str], int], tuple[str, ...]]:
+        """Rejected states per (sender, reason) and unknown liveliness tokens so far (cheap: no link
+        counters)."""
+        with self._cond:
+            return dict(self._rejected_by), tuple(sorted(self._unknown_alive))
 
     # -- lifetime -----------------------------------------------------------------------------------
 

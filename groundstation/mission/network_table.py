@@ -12,6 +12,9 @@ from groundstation.mission.table import REQUIRED, Table
 
 LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
 
+# A coordination state older than a minute is no state: the bus would hold every one in flight.
+MAX_DELAY_MS = 60_000.0
+
 
 def _read_loss(lt: Table | None, default: dict[str, Any]) -> dict[str, Any]:
     loss = dict(default)
@@ -56,8 +59,8 @@ def _read_links(t: Table, ids: tuple[str, ...], base: NetworkSpec) -> tuple[Link
             raise lt.error("to", f"{receiver!r} is the sender too; a link joins two vehicles")
         both = lt.boolean("both_ways", False)
         loss = _read_loss(lt.table("loss"), dict(base.loss))
-        delay = lt.number("delay_ms", base.delay_ms, min_value=0.0)
-        jitter = lt.number("jitter_ms", base.jitter_ms, min_value=0.0)
+        delay = lt.number("delay_ms", base.delay_ms, min_value=0.0, max_value=MAX_DELAY_MS)
+        jitter = lt.number("jitter_ms", base.jitter_ms, min_value=0.0, max_value=MAX_DELAY_MS)
         lt.finish()
         for pair in [(sender, receiver)] + ([(receiver, sender)] if both else []):
             if pair in links:
@@ -107,8 +110,8 @@ def read_network(t: Table | None, ids: tuple[str, ...]) -> NetworkSpec:
     loss = _read_loss(t.table("loss"), {"kind": "none"})
     spec = NetworkSpec(
         loss=types.MappingProxyType(loss),
-        delay_ms=t.number("delay_ms", 0.0, min_value=0.0),
-        jitter_ms=t.number("jitter_ms", 0.0, min_value=0.0),
+        delay_ms=t.number("delay_ms", 0.0, min_value=0.0, max_value=MAX_DELAY_MS),
+        jitter_ms=t.number("jitter_ms", 0.0, min_value=0.0, max_value=MAX_DELAY_MS),
         seed=t.integer("seed", 0, min_value=0),
     )
     spec = NetworkSpec(

@@ -42,8 +42,8 @@ from groundstation.mission.schema import (
     build_schedule,
     min_turn_diameters_m,
 )
-from groundstation.mission.table import REQUIRED, Table, toml_type
-from groundstation.profiles import VEHICLE_CLASSES, vehicle_profile
+from groundstation.mission.table import MAX_EXTENT_M, REQUIRED, Table, toml_type
+from groundstation.profiles import SITL_PHYSICS_STEP_MS, VEHICLE_CLASSES, vehicle_profile
 
 SCHEMA = 1
 CLOCK_MODES = ("realtime", "speedup", "lockstep")
@@ -51,6 +51,14 @@ END_BEHAVIOURS = ("hold", "land")
 BUILDERS = ("lawnmower", "racetrack", "multi_lawnmower")
 _CONNECTION = re.compile(r"^(udp|udpin|udpout|tcp):([A-Za-z0-9][A-Za-z0-9.\-]*):(\d{1,5})$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
+# Bounds beyond which a value is a typo, never a study (docs/missions.md, "What is checked").
+MAX_DURATION_S = 7 * 24 * 3600.0  # a week of sim time
+MAX_SEGMENTS = 1000  # per builder path
+MAX_VEHICLES = 254  # MAVLink system ids 1..255, SYSID = instance + 1
+MAX_ALTITUDE_M = 1000.0  # the report flies 10 m; ArduPilot's FENCE_ALT_MAX defaults to 100 m
+# ArduCopter drops a GUIDED velocity setpoint after 3 s without a new one: slower guidance is no
+# guidance at all.
+MIN_GUIDANCE_RATE_HZ = 1.0
 
 
 def _read_segment(t: Table) -> LineSpec | ArcSpec:
@@ -80,24 +88,30 @@ def _read_path(t: Table, shared: bool) -> PathSpec:
         return PathSpec("segments", segments=segs)
     builder = t.string("builder", choices=BUILDERS)
     common: dict[str, Any] = {
-        "swath_m": t.number("swath_m", example="20.0", above=0.0),
-        "n_segments": t.integer("segments", example="5", min_value=1),
-        "start_north_m": t.number("start_north_m", 0.0),
-        "start_east_m": t.number("start_east_m", 0.0),
+        "swath_m": t.number("swath_m", example="20.0", above=0.0, max_value=MAX_EXTENT_M),
+        "n_segments": t.integer("segments", example="5", min_value=1, max_value=MAX_SEGMENTS),
+        "start_north_m": t.number("start_north_m", 0.0, min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
+        "start_east_m": t.number("start_east_m", 0.0, min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
         "heading_deg": t.number("heading_deg", 90.0),
         "first_turn": t.string("first_turn", "ccw", choices=("ccw", "cw")),
     }
     if builder in ("lawnmower", "racetrack"):
         spec = PathSpec(
-            builder, arc_diameter_m=t.number("arc_diameter_m", example="20.0", above=0.0), **common
+            builder,
+            arc_diameter_m=t.number("arc_diameter_m", example="20.0", above=0.0, max_value=MAX_EXTENT_M),
+            **common,
         )
     else:
         spec = PathSpec(
             builder,
-            min_arc_diameter_m=t.number("min_arc_diameter_m", example="25.0", above=0.0),
-            lateral_offset_m=t.number("lateral_offset_m", example="5.0", min_value=0.0),
+            min_arc_diameter_m=t.number(
+                "min_arc_diameter_m", example="25.0", above=0.0, max_value=MAX_EXTENT_M
+            ),
+            lateral_offset_m=t.number(
+                "lateral_offset_m", example="5.0", min_value=0.0, max_value=MAX_EXTENT_M
+            ),
             # In the shared [path] table n and index come from the vehicle list.
-            n=1 if shared else t.integer("n", example="2", min_value=1),
+            n=1 if shared else t.integer("n", example="2", min_value=1, max_value=MAX_VEHICLES),
             index=1 if shared else t.integer("index", example="1", min_value=1),
             **common,
         )
@@ -156,8 +170,19 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     if not _NAME.match(name):
         raise top.error("name", f"{name!r}: use letters, digits, '_' and '-' only (it is part of Zenoh keys)")
     description = top.string("description", "")
-    duration_s = top.number("duration_s", example="600.0", above=0.0)
-    guidance_rate_hz = top.number("guidance_rate_hz", 10.0, above=0.0)
+    duration_s = top.number("duration_s", example="600.0", above=0.0, max_value=MAX_DURATION_S)
+    guidance_rate_hz = top.number(
+        "guidance_rate_hz", 10.0, min_value=MIN_GUIDANCE_RATE_HZ, max_value=1000.0 / SITL_PHYSICS_STEP_MS
+    )
+    period_steps = 1000.0 / guidance_rate_hz / SITL_PHYSICS_STEP_MS
+    if abs(period_steps - round(period_steps)) > 1e-9:
+        good = ", ".join(f"{1000.0 / (SITL_PHYSICS_STEP_MS * n):g}" for n in (1, 2, 4, 5, 10, 20, 50, 100))
+        raise top.error(
+            "guidance_rate_hz",
+            f"{guidance_rate_hz:g}: the guidance period must be a whole number of the SITL's "
+            f"{SITL_PHYSICS_STEP_MS} ms physics steps (lockstep advances whole steps per frame); "
+            f"use one of {good}",
+        )
     end_behaviour = top.string("end_behaviour", "hold", choices=END_BEHAVIOURS)
     allow_small_arcs = top.boolean("allow_small_arcs", False)
 
@@ -166,7 +191,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     home = Home(
         ht.number("lat_deg", example="38.7", min_value=-90.0, max_value=90.0),
         ht.number("lon_deg", example="-9.3", min_value=-180.0, max_value=180.0),
-        ht.number("alt_m", 0.0),
+        ht.number("alt_m", 0.0, min_value=-500.0, max_value=9000.0),
         ht.number("heading_deg", 0.0),
     )
     ht.finish()
@@ -218,7 +243,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             raise vt.error(
                 "params", f"{params!r} is not a parameter set name; use letters, digits, '_' and '-'"
             )
-        speed = vt.number("nominal_speed_mps", example="0.5", above=0.0)
+        speed = vt.number("nominal_speed_mps", example="0.5", above=0.0, max_value=profile.max_speed_mps)
         connection = vt.string("connection", "launch", example='"launch"')
         if connection != "launch":
             m = _CONNECTION.match(connection)
@@ -229,7 +254,8 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                     "string udp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT "
                     '(e.g. "tcp:127.0.0.1:5760"), port 1-65535',
                 )
-        instance = vt.integer("instance", k, min_value=0)
+        # SYSID_THISMAV = instance + 1, and MAVLink system ids stop at 255.
+        instance = vt.integer("instance", k, min_value=0, max_value=254)
         if instance in seen_instances:
             raise vt.error(
                 "instance",
@@ -237,7 +263,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             )
         seen_instances[instance] = vid
         if profile.flies:
-            altitude = vt.number("altitude_m", example="10.0", above=0.0)
+            altitude = vt.number("altitude_m", example="10.0", above=0.0, max_value=MAX_ALTITUDE_M)
         else:
             if vt.has("altitude_m"):
                 raise vt.error(
@@ -316,8 +342,8 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             start = StartPose(path.start[0], path.start[1], math.degrees(path.start_heading_rad))
         else:
             start = StartPose(
-                st.number("north_m", path.start[0]),
-                st.number("east_m", path.start[1]),
+                st.number("north_m", path.start[0], min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
+                st.number("east_m", path.start[1], min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
                 st.number("yaw_deg", math.degrees(path.start_heading_rad)),
             )
             st.finish()

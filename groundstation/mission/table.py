@@ -10,6 +10,12 @@ from groundstation.mission.schema import MissionError
 
 # The default of a key that must be given.
 REQUIRED: Any = object()
+# No number in a mission is meaningful beyond this (a typo like 1e308 would overflow the arithmetic
+# downstream); fields with a physical range check a tighter one.
+NUMBER_LIMIT = 1e9
+INTEGER_LIMIT = 2**63 - 1
+# Distances in the mission plane: the local tangent plane about [home] is good to a few cm over 100 km.
+MAX_EXTENT_M = 1e5
 
 
 def toml_type(value: Any) -> str:
@@ -78,6 +84,12 @@ class Table:
         value = float(value)
         if not math.isfinite(value) and not (allow_inf and value == math.inf):
             raise self.error(key, f"{value!r} is not finite; give a finite number such as {example}")
+        if math.isfinite(value) and abs(value) > NUMBER_LIMIT and max_value is None:
+            raise self.error(
+                key,
+                f"{value:g} is beyond +-{NUMBER_LIMIT:g}, outside any mission; give a value such as "
+                f"{example}",
+            )
         if min_value is not None and value < min_value:
             raise self.error(key, f"{value:g} is below {min_value:g}; use a value >= {min_value:g}")
         if above is not None and value <= above:
@@ -87,7 +99,13 @@ class Table:
         return value
 
     def integer(
-        self, key: str, default: Any = REQUIRED, *, example: str = "1", min_value: int | None = None
+        self,
+        key: str,
+        default: Any = REQUIRED,
+        *,
+        example: str = "1",
+        min_value: int | None = None,
+        max_value: int = INTEGER_LIMIT,
     ) -> int:
         value = self.get(key, default, example)
         if self._absent(key, default):
@@ -98,6 +116,8 @@ class Table:
             )
         if min_value is not None and value < min_value:
             raise self.error(key, f"{value} is below {min_value}; use an integer >= {min_value}")
+        if value > max_value:
+            raise self.error(key, f"{value} is above {max_value}; use an integer <= {max_value}")
         return value
 
     def string(
@@ -141,6 +161,12 @@ class Table:
             or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
         ):
             raise self.error(key, f"expected [north_m, east_m], two numbers, got {value!r}")
+        if not all(math.isfinite(v) and abs(v) <= MAX_EXTENT_M for v in value):
+            raise self.error(
+                key,
+                f"{value!r}: each coordinate must be finite and within +-{MAX_EXTENT_M:g} m of home "
+                "(the local tangent plane); move [home] nearer the path",
+            )
         return (float(value[0]), float(value[1]))
 
     def numbers(

@@ -103,6 +103,9 @@ class Summary(TypedDict):
     seed: int
     clock: str  # "lockstep" | "speedup" | "realtime"
     duration_s: float
+    interrupted: bool  # stopped early by SIGINT/SIGTERM: the files hold the part that ran
+    interrupted_by: str | None  # "SIGINT" | "SIGTERM" | None
+    sim_time_reached_s: float  # duration_s unless interrupted
     coordination_law: str
     loss: dict[str, Any]  # the mission's [network.loss] table
     vehicles: dict[str, dict[str, Any]]
@@ -116,4 +119,6 @@ class Summary(TypedDict):
     truth: Truth
     messages: Messages
     lost: dict[str, float]  # vehicle id -> sim time it was lost at
+    rejected_states: list[dict[str, Any]]  # per sender and reason: sender, reason, count (the bus refused)
+    unknown_vehicles: list[str]  # liveliness tokens on the mission's keys of ids the mission does not have
     links: dict[str, LinkSummary]

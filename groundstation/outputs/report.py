@@ -484,8 +484,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(list(argv) if argv is not None else None)
     try:
         written = write_report(args.run_dir)
+    except UnicodeDecodeError:
+        print(
+            f"groundstation report: error: {args.run_dir}: a results file is not text (timeseries.csv, "
+            "events.csv or summary.json); run the mission again to rewrite them",
+            file=sys.stderr,
+        )
+        return 2
     except (FileNotFoundError, ValueError) as exc:
-        print(f"groundstation report: {exc}", file=sys.stderr)
+        print(f"groundstation report: error: {exc}", file=sys.stderr)
         return 2
     for path in written:
         print(path)

@@ -48,11 +48,23 @@ class SweepSpec:
     record: bool = False
 
 
-def load_spec(path: Path) -> SweepSpec:
+def _read_toml(path: Path, what: str) -> dict[str, Any]:
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SweepError(f"{path}: no such {what} file; check the path") from None
+    except IsADirectoryError:
+        raise SweepError(f"{path}: is a directory; give the {what} file (TOML)") from None
+    except UnicodeDecodeError:
+        raise SweepError(f"{path}: is not a text file; a {what} is TOML text") from None
     except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise SweepError(f"{path}: cannot read the sweep spec ({exc})") from exc
+        raise SweepError(f"{path}: cannot read the {what} ({exc})") from None
+
+
+def load_spec(path: Path) -> SweepSpec:
+    """Read and check a spec: every dotted key must address the base mission (checked here, before any
+    run starts), every field its type."""
+    data = _read_toml(path, "sweep spec")
     allowed = {"name", "base", "grid", "set", "jobs", "record"}
     unknown = sorted(set(data) - allowed)
     if unknown:
@@ -62,6 +74,10 @@ def load_spec(path: Path) -> SweepSpec:
     base = (path.parent / data["base"]).resolve()
     if not base.is_file():
         raise SweepError(f"{path}: base mission {base} does not exist")
+    base_data = _read_toml(base, "base mission")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+        raise SweepError(f"{path}: name = {name!r}: use letters, digits, '_' and '-' (it names the runs)")
     grid = data.get("grid", {})
     if not isinstance(grid, dict) or not grid:
         raise SweepError(
@@ -70,21 +86,65 @@ def load_spec(path: Path) -> SweepSpec:
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
             raise SweepError(f"{path}: grid.{key} must be a non-empty list of values, got {values!r}")
+        check_dotted(base_data, key, f"{path}: grid.{key}")
+    fixed = data.get("set", {})
+    if not isinstance(fixed, dict):
+        raise SweepError(f"{path}: set must be a table of dotted keys ([set]), got {fixed!r}")
+    for key in fixed:
+        check_dotted(base_data, key, f"{path}: set.{key}")
     jobs = data.get("jobs")
-    if jobs is not None and (not isinstance(jobs, int) or jobs < 1):
-        raise SweepError(f"{path}: jobs must be a whole number >= 1, got {jobs!r}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256):
+        raise SweepError(f"{path}: jobs must be a whole number in 1..256, got {jobs!r}")
+    record = data.get("record", False)
+    if not isinstance(record, bool):
+        raise SweepError(f"{path}: record must be true or false, got {record!r}")
     return SweepSpec(
-        name=str(data.get("name", path.stem)),
+        name=name,
         base=base,
         grid=tuple((k, tuple(v)) for k, v in grid.items()),
-        fixed=dict(data.get("set", {})),
+        fixed=dict(fixed),
         jobs=jobs,
-        record=bool(data.get("record", False)),
+        record=record,
     )
 
 
+def check_dotted(data: Any, key: str, where: str) -> None:
+    """``key`` can be set in ``data`` (the base mission): every part before the last addresses an
+    existing table, or an index within an existing array; the message names the part that does not."""
+    node = data
+    parts = key.split(".")
+    if not all(parts):
+        raise SweepError(
+            f'{where}: {key!r} has an empty part; write keys like "vehicles.0.nominal_speed_mps"'
+        )
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        here = ".".join(parts[: depth + 1])
+        if isinstance(node, list):
+            if not part.isdigit():
+                raise SweepError(
+                    f"{where}: {'.'.join(parts[:depth]) or '(top)'} is an array; index it with a number "
+                    f"(e.g. {'.'.join([*parts[:depth], '0', *parts[depth + 1 :]])}), not {part!r}"
+                )
+            if int(part) >= len(node):
+                raise SweepError(
+                    f"{where}: {here}: index {part} is beyond the {len(node)} entries of "
+                    f"{'.'.join(parts[:depth])}; use 0..{len(node) - 1}"
+                )
+            node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                return
+            node = node.get(part, {})
+        else:
+            raise SweepError(
+                f"{where}: {'.'.join(parts[:depth])} is a {type(node).__name__} value in the base mission, "
+                f"not a table; {key!r} cannot address a key inside it"
+            )
+
+
 def set_dotted(data: dict, key: str, value: Any) -> None:
-    """Set ``a.b.0.c`` in nested tables/lists, creating tables on the way."""
+    """Set ``a.b.0.c`` in nested tables/lists, creating tables on the way (``check_dotted`` first)."""
     parts = key.split(".")
     node: Any = data
     for part in parts[:-1]:
@@ -113,7 +173,13 @@ def _label(value: Any) -> str:
 
 
 def row_from_summary(point: Mapping[str, Any], summary: Mapping[str, Any]) -> dict[str, Any]:
-    """One results row: the grid values and the run's headline figures."""
+    """One results row: the grid values and the run's headline figures (None and the reason for a run
+    that failed)."""
+    if "error" in summary:
+        row = {k: _label(v) for k, v in point.items()}
+        row.update(dict.fromkeys(ROW_FIGURES))
+        row["error"] = summary["error"]
+        return row
     vehicles = summary["vehicles"].values()
 
     def mean(key: str) -> float:
@@ -147,15 +213,39 @@ def row_from_summary(point: Mapping[str, Any], summary: Mapping[str, Any]) -> di
     return row
 
 
+ROW_FIGURES = (
+    "all_segments_done",
+    "min_completed_segments",
+    "max_arc_spread_s",
+    "max_line_spread_s",
+    "rms_eps",
+    "rms_e_line_m",
+    "rms_e_arc_m",
+    "max_abs_v_corr_mps",
+    "true_spread_after_convergence_s",
+    "max_abs_v_corr_after_convergence_pct",
+    "sent_per_s",
+    "dropped_pct",
+    "lost",
+)
+
+
 def _run_point(args: tuple[str, dict, str, bool]) -> dict:
     """Worker: one mission run (in a spawned process)."""
     base_text, data, out_dir, record = args
-    from groundstation.mission import parse_mission
+    from groundstation.mission import MissionError, parse_mission
     from groundstation.run.mission_run import MissionRun, RunOptions
+    from groundstation.run.options import RunError
+    from groundstation.vehicles.fleet import LaunchError
+    from groundstation.vehicles.link import LinkError
 
-    mission = parse_mission(data, source=base_text)
-    opts = RunOptions(clock="lockstep", port_base=None, out_dir=Path(out_dir), quiet=True, record=record)
-    return MissionRun(mission, opts).run()
+    try:
+        mission = parse_mission(data, source=base_text)
+        opts = RunOptions(clock="lockstep", port_base=None, out_dir=Path(out_dir), quiet=True, record=record)
+        return MissionRun(mission, opts).run()
+    except (MissionError, RunError, LaunchError, LinkError) as exc:
+        # One failed run is a row saying why; the rest of the grid goes on.
+        return {"error": str(exc)}
 
 
 def run_sweep(
@@ -180,6 +270,9 @@ def run_sweep(
     out_dir.mkdir(parents=True, exist_ok=True)
     summaries = run_many(work, jobs or spec.jobs, progress=progress)
     rows = [row_from_summary(p, s) for p, s in zip(grid_points, summaries, strict=True)]
+    if any("error" in r for r in rows):
+        for r in rows:
+            r.setdefault("error", "-")
     write_tables(rows, out_dir, spec.name)
     return rows
 

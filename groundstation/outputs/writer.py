@@ -29,6 +29,7 @@ from groundstation.outputs.contract import (
 )
 
 if TYPE_CHECKING:
+    from groundstation.coordination.bus import BusCounters
     from groundstation.coordination.netmodel import LinkCounters
     from groundstation.outputs.recorder import RunRecorder
     from groundstation.run.agent import Command, Observation
@@ -125,7 +126,12 @@ class ResultsWriter:
         vehicles: Iterable[RunVehicle],
         link_counters: Mapping[tuple[str, str], LinkCounters],
         published: Mapping[str, int] | None = None,
+        interrupted_by: str | None = None,
+        sim_time_reached_s: float | None = None,
+        bus_counters: BusCounters | None = None,
     ) -> Summary:
+        """``interrupted_by``: the signal that stopped the run early (then ``sim_time_reached_s`` is how
+        far it got, and the rates are per second of that)."""
         vehicles = list(vehicles)
         per_vehicle = {}
         completions: dict[str, list[float]] = {}
@@ -169,7 +175,8 @@ class ResultsWriter:
         truth["vehicles"] = sorted(v.id for v in vehicles)
         sent = sum(published.values())
         delivered = sum(c.delivered for c in link_counters.values())
-        span = max(duration_s, 1e-9)
+        reached_s = duration_s if sim_time_reached_s is None else sim_time_reached_s
+        span = max(reached_s, 1e-9)
         settings = mission.coordination.settings
         return metrics.strict_json(
             {
@@ -178,6 +185,9 @@ class ResultsWriter:
                 "seed": seed,
                 "clock": clock,
                 "duration_s": duration_s,
+                "interrupted": interrupted_by is not None,
+                "interrupted_by": interrupted_by,
+                "sim_time_reached_s": reached_s,
                 "coordination_law": mission.coordination.law,
                 "progress": settings.progress,
                 "feed_forward": settings.feed_forward,
@@ -197,6 +207,13 @@ class ResultsWriter:
                     "broadcast": settings.broadcast,
                 },
                 "lost": {v.id: v.lost_at_s for v in vehicles if v.lost_at_s is not None},
+                "rejected_states": [
+                    {"sender": sender, "reason": reason, "count": count}
+                    for (sender, reason), count in sorted(
+                        (bus_counters.rejected_by if bus_counters else {}).items()
+                    )
+                ],
+                "unknown_vehicles": list(bus_counters.unknown_vehicles if bus_counters else ()),
                 "links": {
                     f"{s}->{r}": {"sent": c.sent, "delivered": c.delivered, "dropped": c.dropped}
                     for (s, r), c in sorted(link_counters.items())
@@ -220,11 +237,15 @@ class ResultsWriter:
                 w.writerow((f"{t:.3f}", vid, kind, text))
         text = json.dumps(metrics.strict_json(summary), indent=2, sort_keys=True, allow_nan=False)
         (out / SUMMARY_JSON).write_text(text)
-        (out / PATHS_JSON).write_text(json.dumps(polylines, indent=1))
+        (out / PATHS_JSON).write_text(json.dumps(metrics.strict_json(polylines), indent=1, allow_nan=False))
 
     def write_runinfo(self, wall_time_s: float, sim_time_s: float) -> None:
         (self.out_dir / RUNINFO_JSON).write_text(
-            json.dumps({"wall_time_s": wall_time_s, "sim_time_s": sim_time_s}, indent=1)
+            json.dumps(
+                metrics.strict_json({"wall_time_s": wall_time_s, "sim_time_s": sim_time_s}),
+                indent=1,
+                allow_nan=False,
+            )
         )
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from groundstation.mission import VehicleSpec
 from groundstation.outputs import metrics
 from groundstation.run.agent import VehicleAgent
+from groundstation.run.interrupts import Interrupts
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, VehicleLink
 
@@ -69,6 +70,7 @@ class FrameClock:
         fleet: Fleet,
         attach: bool,
         lose: Callable[[RunVehicle, str], None],
+        interrupts: Interrupts | None = None,
     ) -> None:
         self.vehicles = vehicles
         self.dt_s = dt_s
@@ -78,6 +80,7 @@ class FrameClock:
         self.fleet = fleet
         self.attach = attach
         self.lose = lose
+        self.interrupts = interrupts
         self.wall0_s = time.monotonic()
         self.frames = 0
 
@@ -87,7 +90,12 @@ class FrameClock:
         self.frames = 0
 
     def frame(self, senders: dict[str, Callable[[], None]]) -> None:
-        """Send each vehicle its setpoint for this frame, then wait for (lockstep) or pace to the next."""
+        """Send each vehicle its setpoint for this frame, then wait for (lockstep) or pace to the next.
+
+        A signal that came since the last frame raises RunInterrupted here, before anything is sent:
+        frames are never cut half-way (groundstation.run.interrupts)."""
+        if self.interrupts is not None:
+            self.interrupts.check()
         for vid, send in senders.items():
             v = self.vehicles[vid]
             if not v.live:

@@ -42,6 +42,7 @@ from groundstation.outputs.writer import ResultsWriter, path_polylines
 from groundstation.run.agent import Command, HoldCommand, Observation, VehicleAgent
 from groundstation.run.bringup import BringUp
 from groundstation.run.frames import FrameClock, RunVehicle
+from groundstation.run.interrupts import Interrupts, RunInterrupted
 from groundstation.run.options import RunError, RunOptions
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, mavlink
@@ -102,6 +103,8 @@ class MissionRun:
             self.last_sent[vid] = None
         self.polylines = path_polylines(self.vehicles.values())  # for the recording and paths.json
         self.writer = ResultsWriter(self.out_dir)
+        self.interrupts = Interrupts()
+        self.interrupted_by: str | None = None  # the signal's name once one has stopped the run
         self.clock = FrameClock(
             self.vehicles,
             dt_s=self.dt_s,
@@ -111,6 +114,7 @@ class MissionRun:
             fleet=self.fleet,
             attach=options.attach,
             lose=self._lose,
+            interrupts=self.interrupts,
         )
         self.bring_up = BringUp(mission, options, self.vehicles, self.fleet, self.clock, self.event)
         # Set when run() opens them.
@@ -118,6 +122,8 @@ class MissionRun:
         self.bus: CoordinationBus | None = None
         self.bus_agents: dict[str, Agent] = {}
         self._remote_lost: set[str] = set()  # vehicles of other processes that stopped publishing
+        self._rejections_seen: set[tuple[str, str]] = set()
+        self._unknown_seen: set[str] = set()
 
     # ----------------------------------------------------------------- events
     def event(self, vehicle: str | None, kind: str, text: str) -> None:
@@ -203,6 +209,30 @@ class MissionRun:
         if self.event_triggered:
             self.bus_agents[v.id].publish_frame(k, self.last_sent[v.id])
 
+    def _report_rejections(self) -> None:
+        """What the bus refused since the last look, once per sender and reason, as events: a forged or
+        stray publisher is seen, never believed."""
+        assert self.bus is not None
+        rejected, unknown = self.bus.rejections()
+        for (sender, reason), count in sorted(rejected.items()):
+            if (sender, reason) not in self._rejections_seen:
+                self._rejections_seen.add((sender, reason))
+                who = sender if sender in self.vehicles else None
+                self.event(
+                    who,
+                    "rejected",
+                    f"coordination state from {sender!r} rejected ({count}x so far): {reason}",
+                )
+        for vid in unknown:
+            if vid not in self._unknown_seen:
+                self._unknown_seen.add(vid)
+                self.event(
+                    None,
+                    "unknown",
+                    f"a liveliness token for {vid!r}, which is not a vehicle of mission "
+                    f"{self.mission.name!r}: ignored (another mission or a stray process on the same bus?)",
+                )
+
     def _neighbours_now(self) -> dict[str, tuple[str, ...]]:
         for start, end, table in self.windows:
             if start <= self.t_s < end:
@@ -230,6 +260,7 @@ class MissionRun:
         last_progress = -1.0
         bus_agents = self.bus_agents
         frames = self.event_triggered
+        self.event(None, "start", "path following")
         for k in range(n_frames + 1):
             self.t_s = k * self.dt_s
             self._kill_due()
@@ -268,6 +299,8 @@ class MissionRun:
                 senders[v.id] = self._command_sender(v, cmd)
             if k == n_frames:
                 break
+            if k % 10 == 0:
+                self._report_rejections()
             self.clock.frame(senders)
             every = 5.0 if sys.stdout.isatty() else 60.0
             if self.t_s - last_progress >= every:
@@ -325,6 +358,7 @@ class MissionRun:
             outages={pair: tuple(r) for pair, r in outages.items()},
             listen=self.opt.bus_listen,
             connect=self.opt.bus_connect,
+            vehicles=tuple(self.mission.ids),
         )
 
     def run(self) -> Summary:
@@ -343,23 +377,29 @@ class MissionRun:
             self.writer.recorder = self.recorder
         wall0 = time.monotonic()
         try:
-            with CoordinationBus(config, agents=()) as bus:
+            with self.interrupts, CoordinationBus(config, agents=()) as bus:
                 self.bus = bus
                 self.bus_agents = {vid: bus.agent(vid, self.neighbours[vid]) for vid in self.vehicles}
-                if self.opt.only is not None:
-                    others = [vid for vid in self.mission.ids if vid not in self.vehicles]
-                    if not bus.wait_alive(others, timeout_s=AGENTS_APPEAR_S):
-                        raise RunError(
-                            f"agents for {others} did not appear on the bus within {AGENTS_APPEAR_S:.0f} s"
-                        )
                 try:
+                    if self.opt.only is not None:
+                        others = [vid for vid in self.mission.ids if vid not in self.vehicles]
+                        if not bus.wait_alive(others, timeout_s=AGENTS_APPEAR_S):
+                            raise RunError(
+                                f"agents for {others} did not appear on the bus within "
+                                f"{AGENTS_APPEAR_S:.0f} s"
+                            )
+                        self.interrupts.check()
                     self.bring_up.run()
                     self.fly()
                     self.finish()
-                except KeyboardInterrupt:
-                    self.event(None, "interrupt", "Ctrl-C: holding vehicles and stopping")
+                except (RunInterrupted, KeyboardInterrupt) as exc:
+                    # KeyboardInterrupt: a second signal, or a run outside the main thread.
+                    name = exc.args[0] if isinstance(exc, RunInterrupted) else "SIGINT"
+                    self.interrupted_by = name
+                    self.event(
+                        None, "interrupt", f"{name} at t = {self.t_s:.1f} s: vehicles to their safe mode"
+                    )
                     self._safe_hold()
-                    raise
                 summary = self.writer.summary(
                     self.mission,
                     seed=self.seed,
@@ -368,6 +408,9 @@ class MissionRun:
                     vehicles=self.vehicles.values(),
                     link_counters=bus.counters().links,
                     published={vid: a.published for vid, a in self.bus_agents.items()},
+                    interrupted_by=self.interrupted_by,
+                    bus_counters=bus.counters(),
+                    sim_time_reached_s=self.t_s if self.interrupted_by else None,
                 )
                 self.writer.write(summary, self.polylines)
         finally:
@@ -377,13 +420,21 @@ class MissionRun:
             self.fleet.stop()
             if self.recorder is not None:
                 self.recorder.close()
-        self.writer.write_runinfo(time.monotonic() - wall0, self.duration_s)
+        reached_s = self.t_s if self.interrupted_by else self.duration_s
+        self.writer.write_runinfo(time.monotonic() - wall0, reached_s)
         return summary
 
     def _safe_hold(self) -> None:
+        """Every live vehicle to its class's safe mode (groundstation.profiles), or LAND for a flying one
+        when the mission ends by landing."""
         for v in self.vehicles.values():
-            if v.live:
-                try:
-                    v.mav.set_mode("LOITER")
-                except LinkError:
-                    pass
+            if not v.live:
+                continue
+            mode = v.spec.profile.safe_mode
+            if v.spec.profile.flies and self.mission.end_behaviour == "land":
+                mode = "LAND"
+            try:
+                v.mav.set_mode(mode)
+                self.event(v.id, "mode", f"{mode} (interrupted)")
+            except LinkError as exc:
+                self.event(v.id, "error", f"could not switch to {mode}: {exc}")

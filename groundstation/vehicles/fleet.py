@@ -2,20 +2,38 @@
 
 The SITL is started as a separate program (``python -m sitl``), exactly as a user would start
 ArduPilot SITL, so the ground station never imports it and a real vehicle can stand in its place.
+
+The launcher's side of the SITL's contract (docs/sitl.md, "Launching"):
+
+- **Lifeline.** One pipe per fleet: every SITL gets its read end as ``--lifeline-fd``; only this
+  process holds the write end (``os.pipe`` descriptors are not inheritable, and only the read end is
+  passed). However the ground station dies, SIGKILL included, the kernel closes the write end and every
+  SITL sees end-of-file and stops within a second. Why a pipe and not ``PR_SET_PDEATHSIG``: sitl/lifeline.py.
+- **Readiness** is the child's own ready line (``ready ... pid=<its pid> ...``, its first line on
+  stdout), never "the port accepts a connection": a port that accepts may belong to some other process.
+- **Ports.** Before a launch the TCP port is checked free (a bind on 127.0.0.1); a port already held is
+  an error naming the port and, where the OS tells (Linux /proc), the holder's PID and command.
+- **Start-up failures** report the child's own ``coopsim-sitl: error: ...`` line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from pymavlink import mavextra
+
+from groundstation.profiles import SITL_PHYSICS_STEP_MS
+
+SITL_ERROR_PREFIX = "coopsim-sitl: error: "
 
 
 class LaunchError(RuntimeError):
@@ -28,6 +46,60 @@ def free_port(kind: int = socket.SOCK_STREAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def tcp_port_free(port: int, host: str = "127.0.0.1") -> bool:
+    """True if a listening socket could be bound to ``host:port`` now (as the SITL will bind it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        # As the SITL's own listener: a port in TIME_WAIT from an earlier run is free to reuse.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+        return True
+
+
+def _listening_inodes(port: int) -> set[str]:
+    """Socket inodes listening on TCP ``port`` (any address), from /proc/net/tcp{,6}."""
+    inodes: set[str] = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            cols = line.split()
+            if len(cols) < 10:
+                continue
+            local, state, inode = cols[1], cols[3], cols[9]
+            if state == "0A" and int(local.rsplit(":", 1)[1], 16) == port:  # 0A: TCP_LISTEN
+                inodes.add(inode)
+    return inodes
+
+
+def port_holder(port: int) -> str | None:
+    """ "PID n (command)" of the process listening on TCP ``port``, or None where the OS does not tell
+    (not Linux, or the holder belongs to another user)."""
+    inodes = _listening_inodes(port)
+    if not inodes:
+        return None
+    targets = {f"socket:[{i}]" for i in inodes}
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            fds = list((proc / "fd").iterdir())
+        except OSError:
+            continue
+        for fd in fds:
+            try:
+                if os.readlink(fd) in targets:
+                    cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+                    return f"PID {proc.name} ({cmd.strip()[:120]})"
+            except OSError:
+                continue
+    return None
 
 
 def home_of(lat_deg: float, lon_deg: float, north_m: float, east_m: float) -> tuple[float, float]:
@@ -48,7 +120,7 @@ class SitlSpec:
     tlog: Path | None = None
     extra_args: list[str] = field(default_factory=list)
 
-    def argv(self) -> list[str]:
+    def argv(self, lifeline_fd: int | None = None) -> list[str]:
         lat, lon, alt, hdg = self.home
         args = [
             sys.executable,
@@ -65,12 +137,16 @@ class SitlSpec:
             "--sysid",
             str(self.instance + 1),
             "--no-udp",
+            "--physics-ms",
+            str(SITL_PHYSICS_STEP_MS),
             # A launched vehicle starts afresh and leaves no state behind: runs are repeatable.
             "--state-dir",
             "",
             *self.clock_args,
             *self.extra_args,
         ]
+        if lifeline_fd is not None:
+            args += ["--lifeline-fd", str(lifeline_fd)]
         if self.params:
             args += ["--params", self.params]
         if self.tlog is not None:
@@ -82,46 +158,89 @@ class SitlSpec:
         return f"tcp:127.0.0.1:{self.tcp_port}"
 
 
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(errors="replace")
+    except OSError:
+        return ""
+
+
+def sitl_error_line(log_text: str) -> str | None:
+    """The SITL's own ``coopsim-sitl: error: ...`` reason, if its output has one."""
+    for line in log_text.splitlines():
+        if line.startswith(SITL_ERROR_PREFIX):
+            return line[len(SITL_ERROR_PREFIX) :].strip()
+    return None
+
+
 class Fleet:
-    """The SITL processes of one run; every one is stopped by PID on ``stop()``."""
+    """The SITL processes of one run; every one is stopped by PID on ``stop()``, and by the lifeline
+    if this process dies first."""
 
     def __init__(self, log_dir: Path | None = None) -> None:
         self.log_dir = log_dir
         self.procs: dict[str, subprocess.Popen] = {}
-        self._logs: list = []
+        self.logs: dict[str, Path] = {}
+        self._files: list = []
+        self._tmp: tempfile.TemporaryDirectory | None = None
+        self._lifeline_r: int | None = None
+        self._lifeline_w: int | None = None
 
-    def launch(self, spec: SitlSpec, *, ready_timeout_s: float = 20.0) -> str:
-        """Start one SITL and wait for its TCP port to accept; returns its connection string."""
+    def _lifeline(self) -> int:
+        if self._lifeline_r is None:
+            self._lifeline_r, self._lifeline_w = os.pipe()  # both ends close-on-exec
+        return self._lifeline_r
+
+    def _log_path(self, vehicle_id: str) -> Path:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-            out = open(self.log_dir / f"sitl-{spec.vehicle_id}.log", "wb")  # noqa: SIM115 - closed in stop()
-            self._logs.append(out)
-        else:
-            out = subprocess.DEVNULL
+            return self.log_dir / f"sitl-{vehicle_id}.log"
+        if self._tmp is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="coopsim-fleet-")
+        return Path(self._tmp.name) / f"sitl-{vehicle_id}.log"
+
+    def launch(self, spec: SitlSpec, *, ready_timeout_s: float = 20.0) -> str:
+        """Start one SITL and wait for its ready line; returns its connection string."""
+        who = f"SITL for vehicle {spec.vehicle_id!r}"
+        if not tcp_port_free(spec.tcp_port):
+            holder = port_holder(spec.tcp_port) or "a process the OS does not name"
+            raise LaunchError(
+                f"{who}: TCP port {spec.tcp_port} (instance {spec.instance}) is already in use by {holder}; "
+                "stop that process, or choose other ports (--port-base N, or --port-base auto)"
+            )
+        log = self._log_path(spec.vehicle_id)
+        out = open(log, "wb")  # noqa: SIM115 - closed in stop()
+        self._files.append(out)
+        self.logs[spec.vehicle_id] = log
+        fd = self._lifeline()
+        argv = spec.argv(lifeline_fd=fd)
         proc = subprocess.Popen(
-            spec.argv(),
+            argv,
             stdout=out,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
+            # Its own session: a Ctrl-C in the terminal reaches the ground station only, which then
+            # brings the vehicles to a safe state before it stops them.
             start_new_session=True,
+            pass_fds=(fd,),
             env=dict(os.environ),
         )
         self.procs[spec.vehicle_id] = proc
         deadline = time.monotonic() + ready_timeout_s
+        expect = f" pid={proc.pid} "
         while time.monotonic() < deadline:
+            # Its ready line, complete (ends in a newline) and naming the PID this process started;
+            # a warning on stderr may come before it in the shared log.
+            lines = _read_text(log).split("\n")[:-1]
+            if any(line.startswith("ready ") and expect in line + " " for line in lines):
+                return spec.connection
             if proc.poll() is not None:
-                raise LaunchError(
-                    f"SITL for vehicle {spec.vehicle_id!r} exited with code {proc.returncode}; "
-                    f"command: {' '.join(spec.argv())}"
-                )
-            try:
-                with socket.create_connection(("127.0.0.1", spec.tcp_port), timeout=0.2):
-                    return spec.connection
-            except OSError:
-                time.sleep(0.05)
+                reason = sitl_error_line(_read_text(log)) or f"exited with code {proc.returncode}"
+                raise LaunchError(f"{who} did not start: {reason} (log: {log})")
+            time.sleep(0.02)
         raise LaunchError(
-            f"SITL for vehicle {spec.vehicle_id!r} not ready on TCP {spec.tcp_port} "
-            f"after {ready_timeout_s:.0f} s"
+            f"{who} printed no ready line within {ready_timeout_s:.0f} s (log: {log}); "
+            "the machine may be overloaded: retry, or run fewer vehicles"
         )
 
     def alive(self, vehicle_id: str) -> bool:
@@ -131,23 +250,33 @@ class Fleet:
     def pid(self, vehicle_id: str) -> int:
         return self.procs[vehicle_id].pid
 
+    def exit_reason(self, vehicle_id: str) -> str | None:
+        """The SITL's own error line, if it wrote one before exiting."""
+        log = self.logs.get(vehicle_id)
+        return sitl_error_line(_read_text(log)) if log is not None else None
+
     def stop(self, timeout_s: float = 5.0) -> None:
         for proc in self.procs.values():
             if proc.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.kill(proc.pid, signal.SIGTERM)
-                except ProcessLookupError:
-                    pass
         deadline = time.monotonic() + timeout_s
         for proc in self.procs.values():
             while proc.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.02)
             if proc.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
                 proc.wait(timeout=timeout_s)
-        for f in self._logs:
+        for f in self._files:
             f.close()
-        self._logs.clear()
+        self._files.clear()
+        for end in ("_lifeline_r", "_lifeline_w"):
+            fd = getattr(self, end)
+            if fd is not None:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+                setattr(self, end, None)
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
