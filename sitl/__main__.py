@@ -355,5 +355,18 @@ def _run_profiled(runner: object, profile_dir: str) -> None:
         profiler.dump_stats(os.path.join(profile_dir, f"sitl-{sysid}-{os.getpid()}.prof"))
 
 
+def entry() -> None:
+    """The process's entry point (``python -m sitl`` and ``coopsim-sitl``): run, then leave at once.
+
+    By the time main() returns, the sockets, the tlog, the statistics and the state file are closed and
+    the last line is printed; the interpreter's own teardown (unloading numpy, pymavlink ...) then took
+    another 0.2-0.7 s on a loaded machine, which a launcher waiting for its vehicles to go (the lifeline's
+    one second) should not have to wait for."""
+    status = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -100,6 +100,7 @@ def test_sigkill_of_the_ground_station_stops_every_sitl_within_a_second(processe
             time.sleep(0.01)
         gone_after_s = time.monotonic() - t0
         assert all(_state(p) is None for p in pids), f"SITLs still running 5 s after SIGKILL: {pids}"
+        print(f"SITLs gone {gone_after_s:.3f} s after SIGKILL of the ground station")
         assert gone_after_s <= LIFELINE_BOUND_S, f"SITLs took {gone_after_s:.2f} s to go"
     finally:
         _kill_leftovers(pids)
