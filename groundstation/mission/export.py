@@ -34,6 +34,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.mission.path import Arc, Path, Point
 from groundstation.mission.schema import Mission, VehicleSpec
+from groundstation.outputs.metrics import strict_json
 
 DEFAULT_CHORD_ERROR_M = 0.1
 WPL_HEADER = "QGC WPL 110"
@@ -197,7 +198,9 @@ def export_mission(
             if fmt == "plan":
                 path = out_dir / f"{stem}.plan"
                 body = plan_json(items, spec.vehicle_class, spec.nominal_speed_mps)
-                path.write_text(json.dumps(body, indent=4) + "\n", encoding="utf-8")
+                # QGroundControl writes an unused (NaN) parameter as null and reads null back as NaN.
+                text = json.dumps(strict_json(body), indent=4, allow_nan=False)
+                path.write_text(text + "\n", encoding="utf-8")
             elif fmt == "waypoints":
                 path = out_dir / f"{stem}.waypoints"
                 path.write_text(waypoints_text(items), encoding="utf-8")
