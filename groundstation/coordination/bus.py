@@ -512,7 +512,7 @@ class CoordinationBus:
             self._reject_state(str(exc), key_vehicle)
             return
         if state.vehicle_id != key_vehicle:
-            self._reject_state(f"a state of {state.vehicle_id!r} on this vehicle's key", key_vehicle)
+            self._reject_state(f"a state of {state.vehicle_id!r} on the key of {key_vehicle!r}", key_vehicle)
             return
         sender = state.vehicle_id
         with self._cond:
