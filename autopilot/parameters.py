@@ -1,10 +1,19 @@
 """The MAVLink parameter table: named, bounded values a ground station can read and set.
 
-Names follow ArduPilot's where one exists (``GUID_TIMEOUT``, ``WP_SPEED``, ``SR0_POSITION``); at
-most 16 characters (PARAM_VALUE.param_id). Controller gains are flattened from their frozen
-dataclasses (``gains_specs``) and rebuilt from the table when one changes (``gains_from_table``).
-Every value is checked against its spec on set: NaN, infinities, out-of-range or non-integral
-values for integer parameters are refused and the old value is kept.
+Every parameter ArduPilot also has carries ArduPilot's name, unit and storage type (``RTL_ALT`` INT32
+in cm, ``ANGLE_MAX`` INT16 in cdeg, ``WPNAV_SPEED`` REAL32 in cm/s); the project's own are under the
+``CS_`` prefix (``PROJECT_PREFIX``). A value exists twice: as the *wire* value, in the parameter's
+own unit and type (what PARAM_VALUE, parameter files, param.pck and the state file carry), and as the
+SI value the firmware reads with ``get`` (metres, seconds, radians): ``si = wire / scale``, computed
+once when the value is set, so the control loops never convert (docs/reference/ardupilot.md §10).
+
+Setting follows ArduPilot's ``AP_Param::set_float`` (docs/reference/ardupilot.md §10): NaN and
+infinities are refused; an integer type takes the value plus 0.01 towards its sign, truncated, and
+kept within the type's limits. Then, unlike ArduPilot, which stores any value and leaves the limits
+to the code using it, the value is constrained to the parameter's documented range (ArduPilot's
+``@Range``) and the caller is told (docs/sitl.md, "Parameters"). Controller gains are flattened
+from their frozen dataclasses (``gains_specs``) and rebuilt from the table when one changes
+(``gains_from_table``); an owner refusing a combination rolls the value back.
 """
 
 from __future__ import annotations
@@ -13,49 +22,96 @@ import dataclasses
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 T = TypeVar("T")
 
-# MAV_PARAM_TYPE values (common.xml) for the two kinds we use.
+# MAV_PARAM_TYPE values (common.xml) of ArduPilot's four storage types (GCS_MAVLINK::mav_param_type).
+MAV_PARAM_TYPE_INT8 = 2
+MAV_PARAM_TYPE_INT16 = 4
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
+INT8, INT16, INT32, REAL32 = (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
+                              MAV_PARAM_TYPE_REAL32)
+_INT_LIMITS = {INT8: (-128, 127), INT16: (-32768, 32767), INT32: (-(2**31), 2**31 - 1)}
+_FLOAT32_MAX = 3.4028234663852886e38
+# AP_Param's ap_var_type numbers, what param.pck stores per entry (AP_Filesystem_Param.cpp).
+AP_PARAM_TYPE = {INT8: 1, INT16: 2, INT32: 3, REAL32: 4}
 
 PARAM_ID_LEN = 16
+PROJECT_PREFIX = "CS_"  # parameters ArduPilot does not have (or has with another meaning)
+
+# Scales: wire units per SI unit.
+CM = 100.0  # cm, cm/s, cm/s/s per m, m/s, m/s/s
+CDEG = 18000.0 / math.pi  # centidegrees per radian
+DEG = 180.0 / math.pi  # degrees (or deg/s) per radian (or rad/s)
 
 
 @dataclass(frozen=True, slots=True)
 class ParamSpec:
+    """One parameter: its default and range are wire values (as ArduPilot documents them)."""
+
     name: str
     default: float
     min: float
     max: float
-    integer: bool = False
+    integer: bool = False  # shorthand for ptype=INT32
     description: str = ""
+    ptype: int = 0  # MAV_PARAM_TYPE; 0 = INT32 if integer else REAL32
+    unit: str = ""  # ArduPilot's @Units of the wire value ("cm", "cdeg", "s", "Hz", "PWM", ...)
+    scale: float = 1.0  # wire units per SI unit
 
     def __post_init__(self) -> None:
         if not self.name or len(self.name) > PARAM_ID_LEN or not self.name.isascii():
             raise ValueError(f"parameter name {self.name!r} must be 1..16 ASCII characters")
+        ptype = self.ptype or (INT32 if self.integer else REAL32)
+        if ptype not in AP_PARAM_TYPE:
+            raise ValueError(f"parameter {self.name}: type {ptype} is not one of ArduPilot's")
+        object.__setattr__(self, "ptype", ptype)
+        object.__setattr__(self, "integer", ptype != REAL32)
         if not (self.min <= self.default <= self.max):
             raise ValueError(
                 f"parameter {self.name}: default {self.default} outside [{self.min}, {self.max}]"
             )
+        if self.integer:
+            lo, hi = _INT_LIMITS[ptype]
+            if self.min < lo or self.max > hi or any(v != int(v) for v in (self.min, self.max, self.default)):
+                raise ValueError(f"parameter {self.name}: range or default not integers of its type")
+        if not (math.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"parameter {self.name}: scale must be > 0")
 
     @property
     def mav_type(self) -> int:
-        return MAV_PARAM_TYPE_INT32 if self.integer else MAV_PARAM_TYPE_REAL32
+        return self.ptype
+
+    def to_si(self, wire: float) -> float:
+        return wire / self.scale if self.scale != 1.0 else wire
 
     def check(self, value: float) -> str | None:
-        """None if ``value`` is acceptable, else the reason it is refused."""
+        """None if ``value`` can be stored at all, else why not (not a number, not finite)."""
         if not isinstance(value, int | float) or isinstance(value, bool):
             return f"{self.name}: expected a number, got {value!r}"
         if not math.isfinite(value):
             return f"{self.name}: {value} is not finite"
-        if value < self.min or value > self.max:
-            return f"{self.name}: {value:g} outside [{self.min:g}, {self.max:g}]"
-        if self.integer and value != int(value):
-            return f"{self.name}: must be an integer, got {value:g}"
         return None
+
+    def stored(self, value: float) -> float:
+        """What the storage type makes of ``value``: AP_Param::set_float adds 0.01 towards the
+        sign before truncating to an integer type and keeps it within the type's limits."""
+        if self.integer:
+            lo, hi = _INT_LIMITS[self.ptype]
+            v = value + (0.01 if value >= 0 else -0.01)
+            return float(int(max(lo, min(hi, v))))
+        return float(max(-_FLOAT32_MAX, min(_FLOAT32_MAX, value)))
+
+    def coerce(self, value: float) -> float:
+        """The wire value ``value`` becomes: stored in the type, then within our range."""
+        return max(self.min, min(self.max, self.stored(value)))
+
+
+class SetResult(NamedTuple):
+    accepted: bool
+    reason: str  # why refused, or, when accepted, "" or how the value was constrained
 
 
 class ParameterTable:
@@ -64,7 +120,8 @@ class ParameterTable:
     def __init__(self, specs: Iterable[ParamSpec]) -> None:
         self._specs: list[ParamSpec] = []
         self._index: dict[str, int] = {}
-        self._values: list[float] = []
+        self._wire: list[float] = []
+        self._values: list[float] = []  # SI, what get() returns
         self._watchers: list[tuple[str, Callable[[str, float], None]]] = []
         for spec in specs:
             self.add(spec)
@@ -74,7 +131,9 @@ class ParameterTable:
             raise ValueError(f"parameter {spec.name} defined twice")
         self._index[spec.name] = len(self._specs)
         self._specs.append(spec)
-        self._values.append(float(int(spec.default)) if spec.integer else float(spec.default))
+        wire = float(spec.default)
+        self._wire.append(wire)
+        self._values.append(spec.to_si(wire))
 
     def __len__(self) -> int:
         return len(self._specs)
@@ -95,35 +154,52 @@ class ParameterTable:
         return self._specs[index]
 
     def get(self, name: str) -> float:
+        """The SI value (metres, seconds, radians ...) the firmware uses."""
         return self._values[self._index[name]]
 
+    def wire(self, name: str) -> float:
+        """The value in the parameter's own unit, as a ground station sees it."""
+        return self._wire[self._index[name]]
+
     def value_at(self, index: int) -> float:
-        return self._values[index]
+        """The wire value of parameter number ``index`` (PARAM_VALUE)."""
+        return self._wire[index]
+
+    def changed(self) -> dict[str, float]:
+        """Wire values that differ from their defaults (what the state file keeps)."""
+        return {s.name: w for s, w in zip(self._specs, self._wire, strict=True) if w != float(s.default)}
 
     def watch(self, prefix: str, callback: Callable[[str, float], None]) -> None:
-        """Call ``callback(name, value)`` after any parameter starting with ``prefix`` changes."""
+        """Call ``callback(name, si_value)`` after any parameter starting with ``prefix`` changes."""
         self._watchers.append((prefix, callback))
 
-    def set(self, name: str, value: float) -> tuple[bool, str]:
-        """Set ``name``; returns (accepted, reason). On refusal the old value stays."""
+    def set(self, name: str, value: float) -> SetResult:
+        """Set ``name`` to the wire value ``value``. Refused (old value kept) when unknown, not
+        finite, or refused by its owner; constrained to the range otherwise."""
         i = self._index.get(name)
         if i is None:
-            return False, f"unknown parameter {name!r}"
+            return SetResult(False, f"unknown parameter {name!r}")
         spec = self._specs[i]
         reason = spec.check(value)
         if reason is not None:
-            return False, reason
-        old = self._values[i]
-        self._values[i] = float(value)
+            return SetResult(False, reason)
+        typed = spec.stored(float(value))
+        wire = max(spec.min, min(spec.max, typed))
+        note = ""
+        if wire != typed:
+            note = f"{name} {value:g} outside {spec.min:g}..{spec.max:g}, set to {wire:g}"
+        old_wire, old_si = self._wire[i], self._values[i]
+        self._wire[i] = wire
+        si = self._values[i] = spec.to_si(wire)
         for prefix, callback in self._watchers:
             if name.startswith(prefix):
                 try:
-                    callback(name, float(value))
+                    callback(name, si)
                 except (ValueError, TypeError) as exc:
                     # The owner refused the combination (say out_min > out_max): roll back.
-                    self._values[i] = old
-                    return False, f"{name}: {exc}"
-        return True, ""
+                    self._wire[i], self._values[i] = old_wire, old_si
+                    return SetResult(False, f"{name}: {exc}")
+        return SetResult(True, note)
 
 
 # Short names for the PidGains fields (autopilot/pid.py) and common gain words.
@@ -186,6 +262,7 @@ def gains_specs(prefix: str, gains: Any, aliases: dict[str, str] | None = None) 
 
 
 def gains_param_specs(prefix: str, gains: Any, aliases: dict[str, str] | None = None) -> list[ParamSpec]:
+    """REAL32 parameters (the gains are SI, scale 1) for ``gains_specs``."""
     specs = []
     for name, path in gains_specs(prefix, gains, aliases).items():
         value = _get_path(gains, path)

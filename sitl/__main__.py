@@ -163,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         type=_out,
         metavar="udp:HOST:PORT",
-        help="UDP link to HOST:PORT (repeatable; replaces the defaults 14550+10i and 14540+10i)",
+        help="UDP link to HOST:PORT (repeatable; replaces the defaults 14550+10i and 14551+10i)",
     )
     p.add_argument("--no-udp", action="store_true", help="no UDP links at all")
     p.add_argument("--tcp-port", type=int, help="TCP server port (default 5760+10i; 0 = any free port)")

@@ -28,8 +28,8 @@ from sitl.lifeline import Lifeline
 from sitl.vehicles import SIM_PROFILES, SimVehicle, make_vehicle, sim_profile
 
 TCP_BASE_PORT = 5760
-GCS_BASE_PORT = 14550
-API_BASE_PORT = 14540
+GCS_BASE_PORT = 14550  # sim_vehicle.py gives instance i's MAVProxy --out 14550+10i and 14551+10i
+SECOND_BASE_PORT = 14551
 PORTS_PER_INSTANCE = 10
 _KEEPALIVE_S = 1.0  # lockstep: a heartbeat this often (wall time) while no frame runs
 _BATCH_WALL_S = 0.02  # paced: poll the sockets at least this often (wall time)
@@ -54,7 +54,7 @@ class SitlConfig:
     tcp_host: str = "127.0.0.1"
     tcp_port: int | None = None  # None = 5760 + 10 i; 0 = any free port; -1 = no TCP server
     sysid: int | None = None  # None = i + 1
-    udp_out: tuple[tuple[str, int], ...] | None = None  # None = 14550 + 10 i and 14540 + 10 i
+    udp_out: tuple[tuple[str, int], ...] | None = None  # None = 14550 + 10 i and 14551 + 10 i
     tlog_path: str | None = None
     signing_key: bytes | None = field(default=None, repr=False)
     current_ne_mps: tuple[float, float] = (0.0, 0.0)
@@ -74,7 +74,7 @@ class SitlConfig:
             raise ValueError(f"--vehicle {self.vehicle!r} unknown; use {names}")
         if not 0 <= self.instance <= 250:
             raise ValueError(
-                f"--instance {self.instance}: must be in 0..250 (ports 5760+10i, 14550+10i, 14540+10i and "
+                f"--instance {self.instance}: must be in 0..250 (ports 5760+10i, 14550+10i, 14551+10i and "
                 "system id i+1 must stay valid)"
             )
         if self.sysid is not None and not 1 <= self.sysid <= 255:
@@ -117,7 +117,7 @@ class SitlConfig:
         if self.udp_out is not None:
             return self.udp_out
         k = PORTS_PER_INSTANCE * self.instance
-        return (("127.0.0.1", GCS_BASE_PORT + k), ("127.0.0.1", API_BASE_PORT + k))
+        return (("127.0.0.1", GCS_BASE_PORT + k), ("127.0.0.1", SECOND_BASE_PORT + k))
 
 
 class SitlRunner:
@@ -137,6 +137,7 @@ class SitlRunner:
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
         self.firmware: Firmware = make_firmware(c.vehicle, c.params, c.home)
         self.firmware.store = VehicleStore(self.state_path, wipe=c.wipe)
+        self.firmware.set_sysid(c.resolved_sysid)  # the command line's, whatever the state file says
         _check_writable(self.state_path)
         self.lifeline = Lifeline(c.lifeline_fd) if c.lifeline_fd is not None else None
         self.dt_s = self.vehicle.physics_dt_s
@@ -156,6 +157,7 @@ class SitlRunner:
             ),
             on_setpoint=self.frame if c.lockstep else None,
             actuator_outputs=self.vehicle.actuator_outputs,
+            on_reboot=self.reboot,
         )
         self.steps = 0
         self.frames = 0
@@ -198,6 +200,22 @@ class SitlRunner:
             f"pid={os.getpid()} tcp={tcp} out={outs} clock={clock} "
             f"signing={'on' if self.endpoint.signing.enabled else 'off'} tlog={c.tlog_path or '-'}"
         )
+
+    def reboot(self) -> None:
+        """PREFLIGHT_REBOOT_SHUTDOWN: a new firmware in place of the old one, reading the same state
+        file (parameters, missions, signing), booting now (its EKF comes up 2 s later); the physics,
+        the clock and the sockets carry on (docs/sitl.md, "Reboot")."""
+        c = self.config
+        store = self.firmware.store
+        fw = make_firmware(c.vehicle, c.params, c.home)
+        fw.store = store
+        # A SYSID_THISMAV set (and saved) before the reboot takes effect now; else the one in use stays.
+        sysid = int(store.get("params", {}).get("SYSID_THISMAV", self.endpoint.sysid))
+        fw.set_sysid(sysid)
+        fw.boot_s = self.sim_time_s
+        fw.observe(self._nav)
+        self.firmware = fw
+        self.endpoint.replace_firmware(fw, sysid)
 
     def stop(self, reason: str = "stop requested") -> None:
         if not self._stop:

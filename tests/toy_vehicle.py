@@ -118,7 +118,7 @@ class ToyFirmware(Firmware):
     output_scaling = SpeedFractionScaling(SPEED_MAX_MPS)
 
     def __init__(self, home: Home) -> None:
-        specs = [ParamSpec("SPEED_MAX", SPEED_MAX_MPS, 0.1, 5.0), ParamSpec("WP_SPEED", 1.0, 0.1, 2.0)]
+        specs = [ParamSpec("CS_SPEED_MAX", SPEED_MAX_MPS, 0.1, 5.0), ParamSpec("WP_SPEED", 1.0, 0.1, 2.0)]
         super().__init__(home, specs)
 
     def idle_outputs(self) -> tuple[float, ...]:

@@ -36,7 +36,7 @@ from autopilot.nav import NavState
 from autopilot.pid import Pid, PidGains
 
 HORIZONTAL_MODES = ("velocity", "position", "attitude")
-VERTICAL_MODES = ("altitude", "climb_rate")
+VERTICAL_MODES = ("altitude", "climb_rate", "thrust")
 YAW_MODES = ("angle", "rate")
 
 
@@ -112,7 +112,8 @@ class QuadSetpoint:
 
     horizontal: "position" (north_m, east_m), "velocity" (vn_mps, ve_mps) or "attitude"
     (roll_rad, pitch_rad, for attitude tests and manual flight); vertical: "altitude" (down_m,
-    negative above home) or "climb_rate" (vd_mps, negative = up); yaw_mode: "angle" (yaw_rad) or
+    negative above home), "climb_rate" (vd_mps, negative = up) or "thrust" (thrust_n, the total
+    thrust before tilt compensation: a pilot's throttle in STABILIZE); yaw_mode: "angle" (yaw_rad) or
     "rate" (yaw_rate_radps).
     """
 
@@ -126,6 +127,7 @@ class QuadSetpoint:
     vertical: str = "altitude"
     down_m: float = 0.0
     vd_mps: float = 0.0
+    thrust_n: float = 0.0
     yaw_mode: str = "angle"
     yaw_rad: float = 0.0
     yaw_rate_radps: float = 0.0
@@ -142,8 +144,9 @@ class QuadSetpoint:
 
 
 class SetpointCache:
-    """Builds the ``QuadSetpoint`` for what the firmware asks: a position or a velocity, an altitude
-    or a climb rate, a yaw angle or a yaw rate (None = not asked). Holding, the same setpoint
+    """Builds the ``QuadSetpoint`` for what the firmware asks: a position, a velocity or an attitude,
+    an altitude, a climb rate or a thrust, a yaw angle or a yaw rate (None = not asked). Holding, the same
+    setpoint
     repeats step after step, so the last one is reused: its validation is not free."""
 
     def __init__(self) -> None:
@@ -161,14 +164,21 @@ class SetpointCache:
         vd_mps: float | None = None,
         yaw_rad: float | None = None,
         yaw_rate_radps: float | None = None,
+        roll_rad: float | None = None,
+        pitch_rad: float | None = None,
+        thrust_n: float | None = None,
     ) -> QuadSetpoint:
         kw: dict[str, object] = {}
         if north_m is not None:
             kw.update(horizontal="position", north_m=north_m, east_m=east_m)
+        elif roll_rad is not None:
+            kw.update(horizontal="attitude", roll_rad=roll_rad, pitch_rad=pitch_rad or 0.0)
         else:
             kw.update(horizontal="velocity", vn_mps=vn_mps or 0.0, ve_mps=ve_mps or 0.0)
         if down_m is not None:
             kw.update(vertical="altitude", down_m=down_m)
+        elif thrust_n is not None:
+            kw.update(vertical="thrust", thrust_n=thrust_n)
         else:
             kw.update(vertical="climb_rate", vd_mps=vd_mps or 0.0)
         if yaw_rate_radps is not None:
@@ -312,8 +322,10 @@ class QuadController:
         tilt_gain = 1.0 / max(ct * cf, 0.25)
         if sp.vertical == "altitude":
             f_z = self._z.update(sp.down_m, nav.down_m, dt_s, measurement_rate=nav.vd_mps)
-        else:
+        elif sp.vertical == "climb_rate":
             f_z = self._vz.update(sp.vd_mps, nav.vd_mps, dt_s)
+        else:  # the pilot's thrust, with the tilt compensation ArduPilot calls angle boost
+            f_z = a.weight_n - sp.thrust_n
         u1 = min(max((a.weight_n - f_z) * tilt_gain, a.u1_min_n), a.u1_max_n)
 
         # Table 7 -> Euler-angle rate refs -> body rates (inverse of eq. 39).

@@ -22,11 +22,12 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.firmware.commands import SPEED_MAX
 from autopilot.firmware.mode import Mode
 from autopilot.geodetic import ned_to_geodetic
 from autopilot.mission.executor import MissionState, is_nav
 from autopilot.mission.items import MissionItem
-from autopilot.parameters import ParamSpec
+from autopilot.parameters import INT8, ParamSpec
 
 if TYPE_CHECKING:
     from autopilot.firmware.base import Firmware
@@ -52,7 +53,7 @@ COMMAND_NAMES = {
 
 def mission_param_specs() -> list[ParamSpec]:
     return [
-        ParamSpec("MIS_RESTART", 0, 0, 1, integer=True, description="AUTO: 0 resume, 1 restart the mission"),
+        ParamSpec("MIS_RESTART", 0, 0, 1, ptype=INT8, description="AUTO: 0 resume, 1 restart the mission"),
     ]
 
 
@@ -171,7 +172,7 @@ class AutoMode(Mode):
         if speed_type in (mavlink.SPEED_TYPE_CLIMB_SPEED, mavlink.SPEED_TYPE_DESCENT_SPEED):
             self.fw.change_vertical_speed(speed_type, speed_mps)
             return
-        self.fw.speed_override_mps = min(speed_mps, self.fw.params.get("SPEED_MAX"))
+        self.fw.speed_override_mps = min(speed_mps, self.fw.params.get(SPEED_MAX))
         self.fw.say(f"speed: {speed_mps:.1f} m/s")
 
     # ---------------------------------------------------------------- NAV_DELAY

@@ -20,10 +20,14 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.battery import Battery
+from autopilot.fence import Fence
 from autopilot.firmware.commands import ACCEPTED, COMMON, FAILED, UNSUPPORTED, CommandHandler
+from autopilot.firmware.failsafe import Failsafes
 from autopilot.firmware.missions import MissionSupport
 from autopilot.firmware.mode import Mode
 from autopilot.firmware.navigation import HomeAndGoto
+from autopilot.firmware.param_specs import FamilyDefaults, common_specs
 from autopilot.firmware.setpoints import (
     GLOBAL_ABSOLUTE_FRAMES,
     GLOBAL_RELATIVE_FRAMES,
@@ -33,10 +37,12 @@ from autopilot.firmware.setpoints import (
     decode,
     global_to_ned,
 )
+from autopilot.firmware.status import VehicleStatus
 from autopilot.geodetic import Home
 from autopilot.nav import NavState
-from autopilot.parameters import ParameterTable, ParamSpec
-from autopilot.storage import VehicleStore
+from autopilot.parameters import PROJECT_PREFIX, ParameterTable, ParamSpec
+from autopilot.rc import ManualAxes, RcInput
+from autopilot.storage import StorageError, VehicleStore
 
 if TYPE_CHECKING:
     from autopilot.firmware.profiles import OutputScaling
@@ -45,24 +51,8 @@ if TYPE_CHECKING:
 EKF_READY_AFTER_S = 2.0
 STATUSTEXT_REPEAT_S = 2.0  # the same refusal is reported at most this often (sim time)
 
-# Sensor bits reported in SYS_STATUS: present and enabled always, healthy once the EKF is up.
-_SENSORS_BASE = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-)
-_SENSOR_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
-_SENSOR_AHRS = mavlink.MAV_SYS_STATUS_AHRS
-_SENSOR_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-_SENSOR_Z = mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
 _ALL_GLOBAL_FRAMES = GLOBAL_RELATIVE_FRAMES | GLOBAL_ABSOLUTE_FRAMES
+SPEED_MAX = f"{PROJECT_PREFIX}SPEED_MAX"
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,30 +66,7 @@ class NavOutput:
     speed_error_mps: float = 0.0
 
 
-def _common_specs() -> list[ParamSpec]:
-    specs = [
-        ParamSpec("GUID_TIMEOUT", 3.0, 0.1, 5.0, description="s without a velocity setpoint before stopping"),
-        ParamSpec("ARMING_CHECK", 1, 0, 1, integer=True, description="1 = run pre-arm checks, 0 = skip"),
-        ParamSpec("BATT_CAPACITY", 5000, 100, 100_000, integer=True, description="battery capacity, mAh"),
-    ]
-    # Stream rates per link and group, Hz (ArduPilot SRn_; see autopilot.mavlink.streams.STREAM_GROUPS).
-    defaults = {"EXT_STAT": 2, "RC_CHAN": 2, "POSITION": 10, "EXTRA1": 10, "EXTRA2": 4, "EXTRA3": 1}
-    for link in range(4):
-        for group, hz in defaults.items():
-            specs.append(
-                ParamSpec(
-                    f"SR{link}_{group}",
-                    hz,
-                    0,
-                    50,
-                    integer=True,
-                    description=f"link {link} {group} stream rate, Hz",
-                )
-            )
-    return specs
-
-
-class Firmware(HomeAndGoto):
+class Firmware(HomeAndGoto, VehicleStatus):
     """What every vehicle class shares. A family sets the class attributes below, its parameters
     and its control laws; its modes do the rest."""
 
@@ -117,6 +84,13 @@ class Firmware(HomeAndGoto):
     base_mode_flags = 0  # HEARTBEAT base_mode bits this vehicle always reports
     output_scaling: OutputScaling  # actuator commands -> SERVO_OUTPUT_RAW and VFR_HUD throttle
     extra_capabilities = 0  # AUTOPILOT_VERSION capability bits of this family (SET_ATTITUDE_TARGET)
+    # What ArduPilot's Rover and Copter name or default differently (parameters, RC mode switch).
+    family = FamilyDefaults("MODE_CH", 8, "MODE", 0, {}, 910, 0.0, 5, 0, 6)
+    manual_axes = ManualAxes(None, None, None, None)  # MANUAL_CONTROL axes -> channels (none)
+    failsafe_class: type[Failsafes] = Failsafes
+    fence_alt_max = False  # the maximum-altitude fence applies (Copter)
+    wp_speed_param = "WP_SPEED"  # the speed of position targets and RTL
+    banner_text = "coopsim SITL"  # what it says it is (send_banner)
 
     def __init__(self, home: Home, extra_specs: list[ParamSpec]) -> None:
         self.home = home  # the EKF origin: {G}'s origin, what LOCAL_POSITION_NED is relative to
@@ -124,7 +98,8 @@ class Firmware(HomeAndGoto):
         # as ArduPilot keeps home apart from the EKF origin.
         self.home_point = home
         self.home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self.params = ParameterTable(_common_specs() + extra_specs)
+        self.params = ParameterTable(common_specs(1, self.family) + extra_specs)
+        self.boot_s = 0.0  # sim time the firmware started (PREFLIGHT_REBOOT_SHUTDOWN restarts it later)
         self.armed = False
         self.modes: dict[int, Mode] = {number: cls(self, number) for number, cls in self.mode_classes.items()}
         self.flight_mode: Mode = self.modes[self.boot_mode]
@@ -137,13 +112,19 @@ class Firmware(HomeAndGoto):
         self.events: list[str] = []  # "home" when home is set (the endpoint sends HOME_POSITION)
         self._last_text_s: dict[str, float] = {}
         self._ekf_was_ready = False
-        self.battery_consumed_mah = 0.0
-        self.battery_current_a = 0.0
+        self.battery = Battery(self.params)
         self.actuators: tuple[float, ...] = ()
+        self.rc = RcInput(self.params, self.family.mode_channel_param, self.family.mode_param_prefix,
+                          self._mode_switch)
+        self.fence = Fence(self.params, has_alt_max=self.fence_alt_max)
+        self.failsafes = self.failsafe_class(self)
         # What survives a restart (signing timestamp, missions, saved parameters): the SITL runner gives
         # the vehicle's state file; a firmware built alone keeps it in memory.
         self._store = VehicleStore(None)
+        self._saving_params = True
+        self._param_save_reported = False
         self.missions = MissionSupport(self, self._store)
+        self.params.watch("", self._param_changed)
 
     @property
     def store(self) -> VehicleStore:
@@ -153,6 +134,34 @@ class Firmware(HomeAndGoto):
     def store(self, store: VehicleStore) -> None:
         self._store = store
         self.missions.attach(store)  # the mission, fence and rally lists live in the state file
+        self._load_params()
+
+    # ---------------------------------------------------------------- saved parameters
+    def _load_params(self) -> None:
+        """The parameters saved in the state file (values that differ from the defaults, as
+        ArduPilot's eeprom keeps them). A value this table refuses is left at its default."""
+        saved = self._store.get("params", {})
+        if not isinstance(saved, dict) or not all(isinstance(v, int | float) for v in saved.values()):
+            raise StorageError(f"{self._store.path}: the params section is not a table of numbers; start "
+                               "with --wipe to replace it")
+        self._saving_params = False
+        try:
+            for name, value in saved.items():
+                if name in self.params:
+                    self.params.set(name, float(value))
+        finally:
+            self._saving_params = True
+
+    def _param_changed(self, name: str, value: float) -> None:
+        if not self._saving_params:
+            return
+        try:
+            self._store.put("params", self.params.changed())
+        except StorageError as exc:
+            # The value is in force; only saving it failed (a full disk): say so once, fly on.
+            if not self._param_save_reported:
+                self._param_save_reported = True
+                self.say(f"Param save failed: {exc}"[:50], mavlink.MAV_SEVERITY_WARNING)
 
     # ---------------------------------------------------------------- messages
     def say(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO, *, key: str | None = None) -> None:
@@ -176,7 +185,7 @@ class Firmware(HomeAndGoto):
 
     @property
     def ekf_ready(self) -> bool:
-        return self.time_s >= EKF_READY_AFTER_S and self._nav_finite()
+        return self.time_s - self.boot_s >= EKF_READY_AFTER_S and self._nav_finite()
 
     def _nav_finite(self) -> bool:
         n = self.nav
@@ -219,32 +228,6 @@ class Firmware(HomeAndGoto):
         if mode.has_manual_input:
             flags |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         return flags
-
-    def system_status(self) -> int:
-        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
-
-    def landed_state(self) -> int:
-        return mavlink.MAV_LANDED_STATE_ON_GROUND
-
-    def vtol_state(self) -> int:
-        return mavlink.MAV_VTOL_STATE_UNDEFINED
-
-    def sensors(self) -> tuple[int, int, int]:
-        """SYS_STATUS (present, enabled, health) bitmasks."""
-        present = _SENSORS_BASE | _SENSOR_GPS | _SENSOR_AHRS | _SENSOR_PREARM | _SENSOR_Z
-        health = _SENSORS_BASE | _SENSOR_Z
-        if self.ekf_ready:
-            health |= _SENSOR_GPS | _SENSOR_AHRS
-        if not self.prearm_failures():
-            health |= _SENSOR_PREARM
-        return present, present, health
-
-    def battery(self) -> tuple[float, float, int]:
-        """(voltage_v, current_a, remaining_pct) of a 4S pack drained by the actuator effort."""
-        capacity = self.params.get("BATT_CAPACITY")
-        remaining = max(0.0, 1.0 - self.battery_consumed_mah / capacity)
-        voltage = 4 * (3.5 + 0.7 * remaining)  # cells from 4.2 V full to 3.5 V empty
-        return voltage, self.battery_current_a, int(round(100 * remaining))
 
     # ---------------------------------------------------------------- arming and modes
     def arm(self, force: bool = False) -> int:
@@ -322,8 +305,8 @@ class Firmware(HomeAndGoto):
     def wp_speed_mps(self) -> float:
         """Speed for position targets and RTL: WP_SPEED unless DO_CHANGE_SPEED set one."""
         if self.speed_override_mps is not None:
-            return min(self.speed_override_mps, self.params.get("SPEED_MAX"))
-        return self.params.get("WP_SPEED")
+            return min(self.speed_override_mps, self.params.get(SPEED_MAX))
+        return self.params.get(self.wp_speed_param)
 
     # ---------------------------------------------------------------- setpoints
     def setpoint_local(
@@ -423,8 +406,9 @@ class Firmware(HomeAndGoto):
                 self.flight_mode.guided_timeout()
             out = self._control(nav, dt_s) if self.armed else self.idle_outputs()
         self.actuators = out
-        self.battery_current_a = self._current_a(out)
-        self.battery_consumed_mah += self.battery_current_a * dt_s / 3.6
+        self.battery.draw(self._current_a(out), dt_s)
+        if self.time_s >= self.failsafes.next_s:
+            self.failsafes.run(self.time_s)  # RC loop, GCS, battery, fence: each at its own rate
         return out
 
     def _control(self, nav: NavState, dt_s: float) -> tuple[float, ...]:

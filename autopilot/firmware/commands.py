@@ -19,6 +19,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware.setpoints import GLOBAL_ABSOLUTE_FRAMES, GLOBAL_RELATIVE_FRAMES
 from autopilot.geodetic import geodetic_to_ned
+from autopilot.parameters import PROJECT_PREFIX
+
+SPEED_MAX = f"{PROJECT_PREFIX}SPEED_MAX"
 
 if TYPE_CHECKING:
     from autopilot.firmware.base import Firmware
@@ -29,6 +32,7 @@ FAILED = mavlink.MAV_RESULT_FAILED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that skips the checks (ArduPilot, PX4)
+REBOOT_FORCE_MAGIC = 20190226  # PREFLIGHT_REBOOT_SHUTDOWN param4 that reboots an armed vehicle
 
 CommandHandler = Callable[["Firmware", tuple[float, ...], "int | None"], int]
 
@@ -58,7 +62,7 @@ def do_change_speed(fw: Firmware, p: tuple[float, ...], frame: int | None) -> in
     speed = p[1]
     if speed == -1:  # "no change" in the spec
         return ACCEPTED
-    if not math.isfinite(speed) or speed <= 0 or speed > fw.params.get("SPEED_MAX"):
+    if not math.isfinite(speed) or speed <= 0 or speed > fw.params.get(SPEED_MAX):
         return DENIED
     if int(p[0]) in (mavlink.SPEED_TYPE_CLIMB_SPEED, mavlink.SPEED_TYPE_DESCENT_SPEED):
         return fw.change_vertical_speed(int(p[0]), float(speed))
@@ -144,7 +148,45 @@ def do_set_mission_current(fw: Firmware, p: tuple[float, ...], frame: int | None
     return ACCEPTED if ok else FAILED
 
 
+def flight_termination(fw: Firmware, p: tuple[float, ...], frame: int | None) -> int:
+    """DO_FLIGHTTERMINATION: param1 > 0.5 disarms at once, flying or not (GCS_MAVLINK::
+    handle_flight_termination's fall-back without an advanced failsafe): the motors stop."""
+    if not (math.isfinite(p[0]) and p[0] > 0.5):
+        return FAILED
+    if fw.armed:
+        fw.say("Flight terminated", mavlink.MAV_SEVERITY_CRITICAL)
+        fw.do_disarm(fw.disarm_text)
+    return ACCEPTED
+
+
+def fence_enable(fw: Firmware, p: tuple[float, ...], frame: int | None) -> int:
+    """DO_FENCE_ENABLE: param1 0 off, 1 on (for the flight: FENCE_ENABLE is not changed), 2 floor off."""
+    if p[0] == 0:
+        fw.fence.enabled_override = False
+        fw.fence.breaches = 0
+    elif p[0] == 1:
+        fw.fence.enabled_override = True
+    elif p[0] != 2:  # no floor fence here: nothing to switch off
+        return FAILED
+    return ACCEPTED
+
+
+def preflight_reboot(fw: Firmware, p: tuple[float, ...], frame: int | None) -> int:
+    """PREFLIGHT_REBOOT_SHUTDOWN: param1 1 (or 3, to the bootloader) restarts the firmware once the
+    ACK is out (GCS_MAVLINK::handle_preflight_reboot); refused while armed unless param4 is
+    20190226; anything else UNSUPPORTED."""
+    if fw.armed and p[3] != REBOOT_FORCE_MAGIC:
+        return FAILED
+    if p[0] not in (1, 3):
+        return UNSUPPORTED
+    fw.events.append("reboot")
+    return ACCEPTED
+
+
 COMMON: Mapping[int, CommandHandler] = {
+    mavlink.MAV_CMD_DO_FLIGHTTERMINATION: flight_termination,
+    mavlink.MAV_CMD_DO_FENCE_ENABLE: fence_enable,
+    mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: preflight_reboot,
     mavlink.MAV_CMD_COMPONENT_ARM_DISARM: arm_disarm,
     mavlink.MAV_CMD_DO_SET_MODE: do_set_mode,
     mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: return_to_launch,

@@ -43,6 +43,7 @@ class Mode:
     in_guided_mode = False  # takes guided setpoints (SET_POSITION_TARGET_*)
     disarms_when_landed = False  # armed on the ground in this mode, the firmware disarms (LAND, RTL)
     runs_on_ground = False  # a copter armed on the ground still runs ``update`` (AUTO's takeoff)
+    is_landing = False  # descending to land (Copter's Mode::is_landing: failsafes let it carry on)
 
     def __init__(self, fw: Firmware, number: IntEnum) -> None:
         self.fw = fw

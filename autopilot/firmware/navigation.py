@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.firmware.commands import ACCEPTED, DENIED, FAILED
+from autopilot.firmware.commands import ACCEPTED, DENIED, FAILED, SPEED_MAX
 from autopilot.firmware.setpoints import GuidedTarget
 from autopilot.geodetic import Home, geodetic_to_ned, ned_to_geodetic
 
@@ -71,7 +71,7 @@ class HomeAndGoto:
         if not self.flight_mode.in_guided_mode and self.set_mode(self.guided_mode) != ACCEPTED:
             return FAILED
         if speed_mps is not None:
-            self.speed_override_mps = min(speed_mps, self.params.get("SPEED_MAX"))
+            self.speed_override_mps = min(speed_mps, self.params.get(SPEED_MAX))
         return ACCEPTED if self.guided_goto(north_m, east_m, down_m) else FAILED
 
     def mission_start(self: Firmware) -> int:

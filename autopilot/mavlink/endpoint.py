@@ -1,11 +1,13 @@
 """MavlinkEndpoint: serves one firmware over MAVLink 2 (the vehicle side).
 
-It owns the sockets (a TCP server and UDP "out" links, see ``links.py``), parses what arrives and
-dispatches it to handlers by message type, sends the telemetry streams as they fall due on
-simulation time (``streams.py``), builds each message once per tick for all links
-(``messages.py``) and writes the tlog. Every handler is wrapped: a malformed or hostile packet is
-counted and dropped, never fatal (``handler_errors`` counts what a handler raised; the fuzz test
-holds it at zero). Signing is one state for the whole vehicle (``signing.py``).
+It owns the sockets (a TCP server and UDP "out" links, see ``links.py``), parses what arrives,
+routes it between links as ArduPilot does (``routing.py``) and dispatches it to handlers by
+message type (one module per microservice: ``control.py`` commands and pilot input, ``params.py``,
+``missions.py``, ``ftp.py``), sends the telemetry streams as they fall due on simulation time
+(``streams.py``), builds each message once per tick for all links (``messages.py``) and writes the
+tlog. Every handler is wrapped: a malformed or hostile packet is counted and dropped, never fatal
+(``handler_errors`` counts what a handler raised; the fuzz test holds it at zero). Signing is one
+state for the whole vehicle (``signing.py``).
 """
 
 from __future__ import annotations
@@ -20,11 +22,14 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.firmware.base import Firmware
-from autopilot.firmware.setpoints import FORCE_SET, IGNORE_ALL
 from autopilot.mavlink import missions
-from autopilot.mavlink.guards import INT32_MAX, EndpointError, bind_failure, message_name, report
+from autopilot.mavlink.control import CONTROL_HANDLERS
+from autopilot.mavlink.ftp import FtpServer
+from autopilot.mavlink.guards import EndpointError, bind_failure, report
 from autopilot.mavlink.links import Link, TcpLink, Tlog, UdpLink
-from autopilot.mavlink.messages import TelemetryMessages, param_name, param_value
+from autopilot.mavlink.messages import TelemetryMessages
+from autopilot.mavlink.params import PARAM_HANDLERS
+from autopilot.mavlink.routing import Router
 from autopilot.mavlink.signing import VehicleSigning
 from autopilot.mavlink.streams import DATA_STREAM_GROUPS, STREAM_GROUPS
 from autopilot.storage import StorageError
@@ -38,7 +43,7 @@ class EndpointConfig:
     compid: int = 1
     tcp_host: str = "127.0.0.1"
     tcp_port: int | None = 5760  # None = no TCP server
-    udp_out: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
+    udp_out: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14551))
     signing_key: bytes | None = None
     tlog_path: str | None = None
     lockstep: bool = False
@@ -49,7 +54,8 @@ class MavlinkEndpoint:
     ``tick(now_s)`` after physics steps (streams due) and, in lockstep, ``end_frame(now_s)``;
     ``on_setpoint`` is called after every SET_POSITION_TARGET_* (the lockstep clock's tick).
     ``actuator_outputs`` gives what the actuators deliver (SERVO_OUTPUT_RAW, VFR_HUD throttle);
-    without it the firmware's commands are reported."""
+    without it the firmware's commands are reported. ``on_reboot`` restarts the firmware after a
+    PREFLIGHT_REBOOT_SHUTDOWN (the runner builds a new one and hands it to ``replace_firmware``)."""
 
     def __init__(
         self,
@@ -57,10 +63,12 @@ class MavlinkEndpoint:
         config: EndpointConfig,
         on_setpoint: Callable[[], None] | None = None,
         actuator_outputs: Callable[[], Sequence[float]] | None = None,
+        on_reboot: Callable[[], None] | None = None,
     ) -> None:
         self.fw = firmware
         self.config = config
         self.on_setpoint = on_setpoint
+        self.on_reboot = on_reboot
         self.sysid = config.sysid
         self.compid = config.compid
         self.links: list[Link] = []
@@ -84,7 +92,26 @@ class MavlinkEndpoint:
         self.rx_unknown = 0  # frames of ids outside the dialect (pymavlink's UNKNOWN_<id>)
         self.last_rx_wall_s = time.monotonic()  # when a MAVLink message last arrived (idle exit)
         self._storage_reported = False
+        self.router = Router(config.sysid, config.compid)
+        self.ftp = FtpServer()
         self.fw.params.watch("SR", self._stream_param_changed)
+
+    def replace_firmware(self, firmware: Firmware, sysid: int | None = None) -> None:
+        """A restarted firmware (PREFLIGHT_REBOOT_SHUTDOWN) takes over the links, which keep their
+        sockets but fall back to the SRn_ rates, as after ArduPilot's boot; a SYSID_THISMAV set before
+        the reboot takes effect now."""
+        self.fw = firmware
+        self.messages.fw = firmware
+        firmware.params.watch("SR", self._stream_param_changed)
+        if sysid is not None and sysid != self.sysid:
+            self.sysid = self.messages.sysid = self.router.sysid = sysid
+            for link in [*self.links, self.tlog]:
+                link.mav.srcSystem = sysid
+        for link in self.links:
+            link.streams.overrides.clear()
+            self._apply_slot_rates(link)
+            link.streams.reschedule(self.now_s)
+        self._cache.clear()
 
     # ------------------------------------------------------------------ sockets
     def open(self) -> None:
@@ -137,6 +164,8 @@ class MavlinkEndpoint:
             link.streams.group_hz[group] = self.fw.params.get(f"SR{link.slot}_{group}")
 
     def _stream_param_changed(self, name: str, value: float) -> None:
+        if not (len(name) > 4 and name[2].isdigit() and name[3] == "_"):
+            return  # another SR... parameter
         slot, group = int(name[2]), name[4:]
         for link in self.links:
             if link.slot == slot:
@@ -177,6 +206,7 @@ class MavlinkEndpoint:
             "rx_by_id": {str(k): v for k, v in sorted(self.rx_by_id.items())},
             "rx_unknown_ids": self.rx_unknown,
             "handler_errors": self.handler_errors,
+            "forwarded": self.router.forwarded,
             "signing": self.signing.stats(),
         }
 
@@ -233,6 +263,7 @@ class MavlinkEndpoint:
         link.close()
         if link in self.links:
             self.links.remove(link)
+        self.router.drop_link(link)
 
     def _flush(self) -> None:
         for link in list(self.links):
@@ -267,15 +298,16 @@ class MavlinkEndpoint:
                 self.rx_unknown += 1  # any of 2^24 ids: a count, never a key
             self.tlog.packet(bytes(msg.get_msgbuf()))
             try:
+                self.router.route(link, msg, self.links)
                 self._dispatch(link, msg)
             except Exception as exc:  # noqa: BLE001 - nothing a client sends may stop the vehicle
                 self.handler_errors += 1
                 if self._errors_reported < 20:
                     self._errors_reported += 1
                     report(f"sitl: error handling {msg.get_type()} from {link.name}: {exc!r}")
-            self._drain_firmware()
+            self.drain_firmware()
 
-    def _for_us(self, msg: Any) -> bool:
+    def for_us(self, msg: Any) -> bool:
         ts = getattr(msg, "target_system", 0)
         tc = getattr(msg, "target_component", 0)
         return ts in (0, self.sysid) and tc in (0, self.compid)
@@ -285,147 +317,8 @@ class MavlinkEndpoint:
         if handler is not None:
             handler(self, link, msg)
 
-    def _on_command_long(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
-            return
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        self._command(link, msg, msg.command, p, None)
-
-    def _on_command_int(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
-            return
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        self._command(link, msg, msg.command, p, msg.frame)
-
-    def _command(self, link: Link, msg: Any, cmd: int, p: tuple[float, ...], frame: int | None) -> None:
-        after: Callable[[], None] | None = None
-        if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_message_interval(link, p[0], p[1])
-        elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
-            result, after = self._get_message_interval(link, p[0])
-        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            result, after = self._request_message(link, p[0])
-        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            result, after = self._request_message(link, float(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
-        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
-            result, after = self._request_message(link, float(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
-        else:
-            result = self.fw.command(cmd, p, frame)
-        self._reply(
-            link, link.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
-        )
-        if after is not None:
-            after()
-
-    def _set_message_interval(self, link: Link, msg_id: float, interval_us: float) -> int:
-        name = message_name(msg_id)
-        if name is None or name == "AUTOPILOT_VERSION":
-            return mavlink.MAV_RESULT_DENIED
-        # An interval GET_MESSAGE_INTERVAL could not report, or a rate above 1 kHz: DENIED (streams.py).
-        if not link.streams.set_interval(name, interval_us, self.now_s):
-            return mavlink.MAV_RESULT_DENIED
-        return mavlink.MAV_RESULT_ACCEPTED
-
-    def _get_message_interval(self, link: Link, msg_id: float) -> tuple[int, Callable[[], None] | None]:
-        name = message_name(msg_id)
-        if name is None:
-            return mavlink.MAV_RESULT_DENIED, None
-        interval = link.streams.interval_s(name)
-        us = min(int(round(interval * 1e6)), INT32_MAX) if interval > 0 else -1
-        mid = int(msg_id)
-        return mavlink.MAV_RESULT_ACCEPTED, lambda: self._reply(
-            link, link.mav.message_interval_encode(mid, us)
-        )
-
-    def _request_message(self, link: Link, msg_id: float) -> tuple[int, Callable[[], None] | None]:
-        name = message_name(msg_id)
-        if name is None:
-            return mavlink.MAV_RESULT_DENIED, None
-        return mavlink.MAV_RESULT_ACCEPTED, lambda: self._send_fresh(link, name)
-
-    def _on_set_mode(self, link: Link, msg: Any) -> None:
-        if msg.target_system not in (0, self.sysid):
-            return
-        if msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            result = self.fw.set_mode(int(msg.custom_mode))
-        else:
-            result = mavlink.MAV_RESULT_DENIED
-        # ArduPilot answers SET_MODE with a COMMAND_ACK whose command is the message id (11).
-        self._reply(
-            link,
-            link.mav.command_ack_encode(
-                mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
-            ),
-        )
-
-    def _on_setpoint_local(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
-            return
-        if (msg.type_mask & IGNORE_ALL) != IGNORE_ALL:
-            self.fw.setpoint_local(
-                msg.coordinate_frame,
-                msg.type_mask & ~FORCE_SET,
-                (msg.x, msg.y, msg.z),
-                (msg.vx, msg.vy, msg.vz),
-                msg.yaw,
-                msg.yaw_rate,
-            )
-            self._drain_firmware()
-        if self.on_setpoint is not None:
-            self.on_setpoint()
-
-    def _on_setpoint_global(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
-            return
-        if (msg.type_mask & IGNORE_ALL) != IGNORE_ALL:
-            self.fw.setpoint_global(
-                msg.coordinate_frame,
-                msg.type_mask & ~FORCE_SET,
-                msg.lat_int,
-                msg.lon_int,
-                msg.alt,
-                (msg.vx, msg.vy, msg.vz),
-                msg.yaw,
-                msg.yaw_rate,
-            )
-            self._drain_firmware()
-        if self.on_setpoint is not None:
-            self.on_setpoint()
-
-    def _on_param_request_list(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
-            return
-        for i in range(len(self.fw.params)):
-            self._reply(link, param_value(link.mav, self.fw.params, i))
-
-    def _on_param_request_read(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
-            return
-        params = self.fw.params
-        index = msg.param_index
-        if index == -1:  # by name; any other index by number, as ArduPilot (other negatives: silence)
-            name = param_name(msg.param_id)
-            if name not in params:
-                return  # ArduPilot stays silent on unknown names
-            index = params.index_of(name)
-        if not 0 <= index < len(params):
-            return
-        self._reply(link, param_value(link.mav, params, index))
-
-    def _on_param_set(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
-            return
-        name = param_name(msg.param_id)
-        params = self.fw.params
-        if name not in params:
-            return
-        ok, reason = params.set(name, float(msg.param_value))
-        if not ok:
-            self.fw.say(f"Param refused: {reason}", mavlink.MAV_SEVERITY_WARNING)
-        self._broadcast_msg(lambda mav: param_value(mav, params, params.index_of(name)))
-
     def _on_request_data_stream(self, link: Link, msg: Any) -> None:
-        if not self._for_us(msg):
+        if not self.for_us(msg):
             return
         groups = DATA_STREAM_GROUPS.get(msg.req_stream_id)
         if groups is None:
@@ -436,11 +329,11 @@ class MavlinkEndpoint:
     def _on_timesync(self, link: Link, msg: Any) -> None:
         if msg.tc1 != 0:
             return  # a response to someone else's request
-        self._reply(link, link.mav.timesync_encode(int(round(self.now_s * 1e9)), msg.ts1))
+        self.reply(link, link.mav.timesync_encode(int(round(self.now_s * 1e9)), msg.ts1))
 
     def _on_setup_signing(self, link: Link, msg: Any) -> None:
         # As ArduPilot: only on a secure link (the TCP port) may a client install a key.
-        if not link.secure or not self._for_us(msg):
+        if not link.secure or not self.for_us(msg):
             return
         key = bytes(msg.secret_key)
         try:
@@ -448,70 +341,91 @@ class MavlinkEndpoint:
         except StorageError as exc:
             self._storage_failed(exc)
 
+    def _on_file_transfer(self, link: Link, msg: Any) -> None:
+        if msg.target_system in (0, self.sysid) and msg.target_component in (0, self.compid):
+            self.ftp.handle(self, link, msg, time.monotonic())
+
     _handlers: dict[str, Callable[[MavlinkEndpoint, Link, Any], None]] = {
-        "COMMAND_LONG": _on_command_long,
-        "COMMAND_INT": _on_command_int,
-        "SET_MODE": _on_set_mode,
-        "SET_POSITION_TARGET_LOCAL_NED": _on_setpoint_local,
-        "SET_POSITION_TARGET_GLOBAL_INT": _on_setpoint_global,
-        "PARAM_REQUEST_LIST": _on_param_request_list,
-        "PARAM_REQUEST_READ": _on_param_request_read,
-        "PARAM_SET": _on_param_set,
+        **CONTROL_HANDLERS,  # commands, SET_MODE, setpoints, RC input, heartbeats: mavlink/control.py
+        **PARAM_HANDLERS,  # PARAM_*: mavlink/params.py
         "REQUEST_DATA_STREAM": _on_request_data_stream,
         "TIMESYNC": _on_timesync,
         "SETUP_SIGNING": _on_setup_signing,
+        "FILE_TRANSFER_PROTOCOL": _on_file_transfer,  # mavlink/ftp.py
         **missions.MISSION_HANDLERS,  # MISSION_* and SET_ATTITUDE_TARGET: autopilot.mavlink.missions
     }
 
     # ------------------------------------------------------------------ send
-    def _reply(self, link: Link, msg: Any) -> None:
+    def reply(self, link: Link, msg: Any) -> None:
         link.mav.send(msg)
         self.tlog.message(msg)
 
-    def _broadcast_msg(self, build: Callable[[Any], Any]) -> None:
+    def send_banner(self, link: Link) -> None:
+        """The firmware's banner (ArduPilot's send_banner, on a parameter download)."""
+        for text in self.fw.banner():
+            self.reply(link, link.mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, text.encode()[:50]))
+
+    def broadcast(self, build: Callable[[Any], Any]) -> None:
         for link in self.links:
             if not link.closed:
                 link.mav.send(build(link.mav))
         self.tlog.message(build(self.tlog.mav))
 
-    def _drain_firmware(self) -> None:
+    def drain_firmware(self) -> None:
         fw = self.fw
         if fw.outbox:
             texts, fw.outbox = fw.outbox, []
             for severity, text in texts:
                 payload = text.encode("utf-8", "replace")[:50]
-                self._broadcast_msg(lambda mav, s=severity, p=payload: mav.statustext_encode(s, p))
+                self.broadcast(lambda mav, s=severity, p=payload: mav.statustext_encode(s, p))
         if fw.events:
             events, fw.events = fw.events, []
             for event in events:
                 if event == "mission_current":  # DO_SET_MISSION_CURRENT: report the new item at once
-                    self._broadcast_msg(lambda mav: missions.mission_current(mav, fw))
+                    self.broadcast(lambda mav: missions.mission_current(mav, fw))
                 elif event == "home":
-                    self._cache.clear()
-                    msg = self._build("HOME_POSITION")
-                    for link in self.links:
-                        link.mav.send(msg)
-                    self.tlog.message(msg)
+                    self._send_now("HOME_POSITION")
+                elif event == "fence_status":  # AC_Fence::record_breach sends FENCE_STATUS at once
+                    self._send_now("FENCE_STATUS")
+                elif event == "reboot" and self.on_reboot is not None:
+                    self.on_reboot()  # after the ACK: the firmware restarts in place
+                    return
+
+    def _send_now(self, name: str) -> None:
+        """``name`` to every link at once, built from the state right now."""
+        self._cache.clear()
+        msg = self._build(name)
+        if msg is None:
+            return
+        for link in self.links:
+            link.mav.send(msg)
+        self.tlog.message(msg)
 
     def _send(self, link: Link, name: str) -> None:
-        """Send stream ``name``, built once per tick for all links (and logged once)."""
-        msg = self._cache.get(name)
-        if msg is None:
-            msg = self._build(name)
-            self._cache[name] = msg
-            self.tlog.message(msg)
-        link.mav.send(msg)
+        """Send stream ``name``, built once per tick for all links (and logged once); a builder
+        returning None has nothing to send now (FENCE_STATUS without a fence)."""
+        cache = self._cache
+        if name in cache:
+            msg = cache[name]
+        else:
+            msg = cache[name] = self._build(name)
+            if msg is not None:
+                self.tlog.message(msg)
+        if msg is not None:
+            link.mav.send(msg)
 
-    def _send_fresh(self, link: Link, name: str) -> None:
+    def send_fresh(self, link: Link, name: str) -> None:
         """Send ``name`` on one link, built from the state right now (a reply to a request)."""
-        self._reply(link, self._build(name))
+        msg = self._build(name)
+        if msg is not None:
+            self.reply(link, msg)
 
     def tick(self, now_s: float, *, skip: str | None = None) -> None:
         """Send every stream that has fallen due by sim time ``now_s`` on every link."""
         self.now_s = now_s
         self._cache.clear()
         missions.update(self)  # MISSION_ITEM_REACHED of the commands completed in the last steps
-        self._drain_firmware()
+        self.drain_firmware()
         for link in self.links:
             if not link.closed:
                 self._tick_link(link, now_s, skip)
@@ -545,7 +459,7 @@ class MavlinkEndpoint:
         self._flush()
 
     # ------------------------------------------------------------------ messages
-    def _build(self, name: str) -> Any:
+    def _build(self, name: str) -> Any | None:
         try:
             return self.messages.build(name, self.tlog.mav, self.now_s)
         except Exception as exc:  # noqa: BLE001 - a broken state must not stop the streams

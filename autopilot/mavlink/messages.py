@@ -17,9 +17,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from autopilot.firmware.base import Firmware
 from autopilot.firmware.setpoints import IGNORE_ALL
 from autopilot.geodetic import ned_to_geodetic
+from autopilot.mavlink.fields import _boot_ms, _cdeg, _deg7, _finite_or, _i16, _i32, _pwm, _u16
 from autopilot.mavlink.missions import mission_current
+from autopilot.mavlink.sensor_messages import SensorMessages
 from autopilot.mavlink.streams import MSG_IDS
-from autopilot.parameters import ParameterTable
 
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -35,12 +36,9 @@ CAPABILITIES = (
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
 
 
-def _boot_ms(now_s: float) -> int:
-    return int(round(now_s * 1000.0)) & 0xFFFFFFFF
-
-
-class TelemetryMessages:
-    """Builds the messages the endpoint streams or sends on request, for one firmware."""
+class TelemetryMessages(SensorMessages):
+    """Builds the messages the endpoint streams or sends on request, for one firmware (the
+    sensors, estimator and RC messages are ``SensorMessages``')."""
 
     def __init__(
         self,
@@ -53,6 +51,7 @@ class TelemetryMessages:
         self.sysid = sysid
         self.start_unix_s = start_unix_s
         self._actuator_outputs = actuator_outputs
+        self._last_velocity: tuple[float, float, float, float] | None = None  # (t, vn, ve, vd): RAW_IMU
         self._builders: dict[str, Callable[[Any, float], Any]] = {
             name: getattr(self, f"_msg_{name.lower()}") for name in MSG_IDS
         }
@@ -75,7 +74,7 @@ class TelemetryMessages:
 
     def _msg_sys_status(self, mav: Any, now_s: float) -> Any:
         present, enabled, health = self.fw.sensors()
-        volt, amp, pct = self.fw.battery()
+        volt, amp, pct = self.fw.battery_state()
         return mav.sys_status_encode(
             present, enabled, health, 200, _u16(volt * 1000), _i16(amp * 100), pct, 0, 0, 0, 0, 0, 0
         )
@@ -165,7 +164,7 @@ class TelemetryMessages:
         return mav.extended_sys_state_encode(self.fw.vtol_state(), self.fw.landed_state())
 
     def _msg_battery_status(self, mav: Any, now_s: float) -> Any:
-        volt, amp, pct = self.fw.battery()
+        volt, amp, pct = self.fw.battery_state()
         cell = _u16(volt * 1000 / 4)
         cells = [cell] * 4 + [65535] * 6
         return mav.battery_status_encode(
@@ -260,47 +259,3 @@ class TelemetryMessages:
             0,
             0xC0051A0000000000 | self.sysid,
         )
-
-
-
-def param_value(mav: Any, params: ParameterTable, index: int) -> Any:
-    """PARAM_VALUE for parameter number ``index``."""
-    spec = params.spec_at(index)
-    return mav.param_value_encode(
-        spec.name.encode("ascii"), params.value_at(index), spec.mav_type, len(params), index
-    )
-
-
-def param_name(raw: Any) -> str:
-    """A param_id field as text (NUL-padded bytes or str)."""
-    if isinstance(raw, bytes):
-        raw = raw.decode("ascii", "replace")
-    return str(raw).split("\x00", 1)[0]
-
-
-def _finite_or(v: float, default: float = 0.0) -> float:
-    return v if math.isfinite(v) else default
-
-
-def _i16(v: float) -> int:
-    return int(max(-32768, min(32767, round(_finite_or(v)))))
-
-
-def _u16(v: float) -> int:
-    return int(max(0, min(65535, round(_finite_or(v)))))
-
-
-def _i32(v: float) -> int:
-    return int(max(-2147483648, min(2147483647, round(_finite_or(v)))))
-
-
-def _deg7(deg: float) -> int:
-    return _i32(deg * 1e7)
-
-
-def _cdeg(rad: float) -> int:
-    return int(round(math.degrees(_finite_or(rad)) * 100)) % 36000
-
-
-def _pwm(v: float) -> int:
-    return int(max(0, min(65535, round(_finite_or(v)))))

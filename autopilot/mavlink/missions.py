@@ -41,13 +41,13 @@ def send(ep: MavlinkEndpoint, outs: Iterable[Out]) -> None:
                 link = out.link
                 if not link.closed:  # type: ignore[attr-defined]
                     payload = out.text.encode("utf-8", "replace")[:50]
-                    ep._reply(link, link.mav.statustext_encode(out.severity, payload))  # type: ignore[attr-defined]  # noqa: SLF001
+                    ep.reply(link, link.mav.statustext_encode(out.severity, payload))  # type: ignore[attr-defined]
             continue
         link = out.link
         if link.closed:  # type: ignore[attr-defined]
             continue
-        ep._reply(link, _encode(link.mav, out, ep.fw))  # type: ignore[attr-defined]  # noqa: SLF001
-    ep._drain_firmware()  # noqa: SLF001 - texts queued through the firmware
+        ep.reply(link, _encode(link.mav, out, ep.fw))  # type: ignore[attr-defined]
+    ep.drain_firmware()  # texts queued through the firmware
 
 
 def _encode(mav: Any, r: Reply, fw: Any) -> Any:
@@ -109,13 +109,13 @@ def update(ep: MavlinkEndpoint) -> None:
     if missions.reached:
         reached, missions.reached = missions.reached, []
         for seq in reached:
-            ep._broadcast_msg(lambda mav, s=seq: mav.mission_item_reached_encode(s))  # noqa: SLF001
+            ep.broadcast(lambda mav, s=seq: mav.mission_item_reached_encode(s))
 
 
 # ---------------------------------------------------------------- handlers (endpoint, link, msg)
 def _wrap(handle: Callable[[MavlinkEndpoint, Link, Any], list[Out]]) -> Callable[..., None]:
     def handler(ep: MavlinkEndpoint, link: Link, msg: Any) -> None:
-        if not ep._for_us(msg):  # noqa: SLF001
+        if not ep.for_us(msg):
             return
         send(ep, handle(ep, link, msg))
 

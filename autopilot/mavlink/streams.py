@@ -11,28 +11,32 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-# Stream groups as ArduPilot's SRn_ parameters (docs/reference/ardupilot.md §1.3), plus
-# EXTENDED_SYS_STATE (MAVSDK reads landed state from it) and POSITION_TARGET_LOCAL_NED (the guided
-# target echo).
+# Stream groups as ArduPilot's SRn_ parameters (GCS_Mavlink.cpp's STREAM_* tables of Rover and Copter,
+# docs/reference/ardupilot.md §1.3 and §12), the ones this vehicle has, plus EXTENDED_SYS_STATE
+# (MAVSDK reads the landed state from it) and POSITION_TARGET_LOCAL_NED (the guided target echo).
 STREAM_GROUPS: dict[str, tuple[str, ...]] = {
+    "RAW_SENS": ("RAW_IMU", "SCALED_IMU", "SCALED_PRESSURE"),
     "EXT_STAT": (
         "SYS_STATUS",
+        "POWER_STATUS",
+        "MEMINFO",
         "GPS_RAW_INT",
         "NAV_CONTROLLER_OUTPUT",
         "POSITION_TARGET_LOCAL_NED",
         "EXTENDED_SYS_STATE",
         "MISSION_CURRENT",  # in ArduPilot's EXT_STAT group too (MSG_CURRENT_WAYPOINT)
+        "FENCE_STATUS",  # only while the fence is enabled
     ),
     "POSITION": ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
-    "EXTRA1": ("ATTITUDE",),
+    "EXTRA1": ("ATTITUDE", "AHRS2"),
     "EXTRA2": ("VFR_HUD",),
-    "EXTRA3": ("SYSTEM_TIME", "BATTERY_STATUS"),
-    "RC_CHAN": ("SERVO_OUTPUT_RAW",),
+    "EXTRA3": ("SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION"),
+    "RC_CHAN": ("SERVO_OUTPUT_RAW", "RC_CHANNELS"),
 }
 # REQUEST_DATA_STREAM stream ids -> groups (MAV_DATA_STREAM).
 DATA_STREAM_GROUPS: dict[int, tuple[str, ...]] = {
     mavlink.MAV_DATA_STREAM_ALL: tuple(STREAM_GROUPS),
-    mavlink.MAV_DATA_STREAM_RAW_SENSORS: (),
+    mavlink.MAV_DATA_STREAM_RAW_SENSORS: ("RAW_SENS",),
     mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("EXT_STAT",),
     mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("RC_CHAN",),
     mavlink.MAV_DATA_STREAM_RAW_CONTROLLER: (),

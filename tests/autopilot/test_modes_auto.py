@@ -129,7 +129,7 @@ def _quad(*items: MissionItem, fly: bool = False) -> fh.Driver:
     if fly:
         assert d.command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10.0) == fh.ACCEPTED
         d.move(down_m=-10.0)
-        d.step(200)  # the reference climbs 10 m at WP_SPEED_UP 1.5 m/s: done within 8 s, and then some
+        d.step(200)  # the reference climbs 10 m at WPNAV_SPEED_UP 1.5 m/s: done within 8 s, and then some
     d.texts()
     return d
 
@@ -224,7 +224,8 @@ def test_attitude_targets_are_flown_in_guided_refused_when_malformed_and_level_a
     assert fw.attitude_target(rates_ignored, q, (0, 0, 0), 0.75)
     sp = fw.attitude_sp
     assert abs(sp.roll_rad - 0.1) < 1e-9 and abs(sp.pitch_rad + 0.05) < 1e-9 and abs(sp.yaw_rad - 0.3) < 1e-9
-    assert abs(sp.climb_mps - 0.5 * fw.params.get("WP_SPEED_UP")) < 1e-12  # thrust 0.75: half the climb speed
+    # thrust 0.75: half the climb speed
+    assert abs(sp.climb_mps - 0.5 * fw.params.get("WPNAV_SPEED_UP")) < 1e-12
     assert not fw.attitude_target(rates_ignored, (0.9, 0, 0, 0), (0, 0, 0), 0.5)  # not a unit quaternion
     assert fw.attitude_sp is None and fw.target is None  # ArduCopter stops the vehicle
     assert not fw.attitude_target(

@@ -2,8 +2,8 @@
 
 The firmware is driven with NavState objects (``firmware_helpers.Driver``): no processes, no
 sockets, no physics; the vehicle is wherever the test puts it. Positions and speeds are chosen so
-that every expected value is exact (the braking distance v^2 / (2 WP_ACCEL) with v = 1.5 m/s and
-WP_ACCEL = 1.5 m/s^2 is 0.75 m); where a count of 10 ms steps decides, the comment says why it is
+that every expected value is exact (the braking distance v^2 / (2 WPNAV_ACCEL) with v = 1.5 m/s and
+WPNAV_ACCEL = 1.5 m/s^2 is 0.75 m); where a count of 10 ms steps decides, the comment says why it is
 that count.
 """
 
@@ -30,7 +30,7 @@ GUIDED_FLAG = {
     CopterMode.LAND,
     CopterMode.BRAKE,
 }
-BRAKES = {CopterMode.GUIDED, CopterMode.LOITER, CopterMode.BRAKE}  # stop at WP_ACCEL on entry
+BRAKES = {CopterMode.GUIDED, CopterMode.LOITER, CopterMode.BRAKE}  # stop at WPNAV_ACCEL on entry
 ALWAYS = mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
 HERE = (3.0, -4.0)
 ALT_M = 10.0
@@ -107,7 +107,7 @@ def test_every_transition_in_flight(src, dst):
     if dst is src or dst is CopterMode.AUTO:
         assert goal == (HERE[0], HERE[1], -ALT_M)  # not entered again: nothing moved the goal
     elif dst in BRAKES:
-        assert goal == (HERE[0] + 0.75, HERE[1], -ALT_M)  # stops 0.75 m on, at WP_ACCEL
+        assert goal == (HERE[0] + 0.75, HERE[1], -ALT_M)  # stops 0.75 m on, at WPNAV_ACCEL
     else:
         assert goal == (HERE[0], HERE[1], -ALT_M)  # holds where it is
     landing = now is CopterMode.LAND
@@ -230,12 +230,13 @@ def test_guided_velocity_target_times_out_into_a_braked_hold():
 
 
 @pytest.mark.parametrize("mode", [CopterMode.STABILIZE, CopterMode.ALT_HOLD], ids=_name)
-def test_stabilize_and_alt_hold_hold_level_flight_where_the_vehicle_is(mode):
+def test_stabilize_holds_no_position_alt_hold_holds_the_altitude_it_was_entered_at(mode):
     d = _flying()
     assert d.fw.set_mode(mode) == fh.ACCEPTED
     d.move(north_m=5.0, east_m=5.0, down_m=-12.0)
     d.step()
-    assert d.fw.reference.goal == (5.0, 5.0, -12.0)  # the reference follows, no position is held
+    # The reference follows the vehicle horizontally in both; ALT_HOLD keeps the altitude of entry.
+    assert d.fw.reference.goal == (5.0, 5.0, -12.0 if mode is CopterMode.STABILIZE else -ALT_M)
 
 
 def test_rtl_climbs_returns_and_lands_at_home():
@@ -249,7 +250,7 @@ def test_rtl_climbs_returns_and_lands_at_home():
     start = d.steps
     while rtl.phase == "climbing" and d.steps - start < 2000:
         d.step()
-    # The reference climbs 10 m at no more than WP_SPEED_UP = 1.5 m/s: at least 6.67 s.
+    # The reference climbs 10 m at no more than WPNAV_SPEED_UP = 1.5 m/s: at least 6.67 s.
     assert rtl.phase == "return" and (d.steps - start) * fh.DT_S >= 10.0 / 1.5
     assert fw.reference.goal == (0.0, 0.0, -15.0)
     d.step(3000)  # the reference gets home (22.4 m at WP_SPEED = 2 m/s) well within 30 s ...

@@ -30,7 +30,7 @@ def test_flat_earth_round_trip_and_scale():
         Home.parse("1")
 
 
-def test_parameter_table_refuses_bad_values_and_rolls_back():
+def test_parameter_table_refuses_non_finite_constrains_to_the_range_and_rolls_back():
     table = ParameterTable([ParamSpec("GAIN", 1.0, 0.0, 10.0), ParamSpec("COUNT", 3, 0, 5, integer=True)])
     seen = []
 
@@ -41,12 +41,16 @@ def test_parameter_table_refuses_bad_values_and_rolls_back():
 
     table.watch("GAIN", owner)
     assert table.set("GAIN", 2.5) == (True, "") and seen == [2.5]
-    for bad in (math.nan, math.inf, -1.0, 11.0):
+    for bad in (math.nan, math.inf, -math.inf):
         ok, reason = table.set("GAIN", bad)
         assert not ok and "GAIN" in reason and table.get("GAIN") == 2.5
-    ok, reason = table.set("GAIN", 9.0)  # in range, but the owner refuses it
-    assert not ok and "too stiff" in reason and table.get("GAIN") == 2.5
-    assert table.set("COUNT", 2.5)[0] is False and table.set("COUNT", 4.0)[0] is True
+    # Out of range: stored at the bound, and said so (ArduPilot would store the value as given).
+    assert table.set("GAIN", -1.0) == (True, "GAIN -1 outside 0..10, set to 0") and table.get("GAIN") == 0.0
+    ok, reason = table.set("GAIN", 11.0)  # constrained to 10, which the owner refuses: rolled back
+    assert not ok and "too stiff" in reason and table.get("GAIN") == 0.0
+    # Integer types: AP_Param::set_float adds 0.01 towards the sign and truncates.
+    assert table.set("COUNT", 2.5) == (True, "") and table.get("COUNT") == 2.0
+    assert table.set("COUNT", 3.995) == (True, "") and table.get("COUNT") == 4.0
     assert table.spec("COUNT").mav_type == mavlink.MAV_PARAM_TYPE_INT32
     with pytest.raises(ValueError, match="16"):
         ParamSpec("A_NAME_LONGER_THAN_16", 0.0, 0.0, 1.0)

@@ -20,7 +20,7 @@ def _airborne(processes, alt_m: float = 10.0):
     assert (
         h.command(conn, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt_m) == mavlink.MAV_RESULT_ACCEPTED
     )
-    # 10 m at WP_SPEED_UP 1.5 m/s: well within 20 s of sim time.
+    # 10 m at WPNAV_SPEED_UP 1.5 m/s: well within 20 s of sim time.
     h.tick_until(
         conn,
         "LOCAL_POSITION_NED",

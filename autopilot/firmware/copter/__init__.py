@@ -1,7 +1,7 @@
 """ArduCopter semantics for the quadcopter: mode numbers, the firmware, its profile.
 
-A moving reference point, limited in speed and acceleration (WP_SPEED, WP_SPEED_UP, WP_SPEED_DN,
-WP_ACCEL; ``reference.py``), feeds the position controller, so takeoff, guided position targets,
+A moving reference point, limited in speed and acceleration (WPNAV_SPEED, WPNAV_SPEED_UP, WPNAV_SPEED_DN,
+WPNAV_ACCEL; ``reference.py``), feeds the position controller, so takeoff, guided position targets,
 RTL and LAND fly smooth profiles. Without RC sticks, STABILIZE and ALT_HOLD hold level flight at
 zero climb rate. On the ground the rotors idle at MOT_SPIN_ARM once armed and the vehicle disarms
 after DISARM_DELAY without a takeoff. The modes live one per module (``mode_*.py``); what several
@@ -24,6 +24,7 @@ from autopilot.firmware.base import Firmware, NavOutput
 from autopilot.firmware.commands import ACCEPTED, COMMON, FAILED, CommandHandler
 from autopilot.firmware.copter import attitude
 from autopilot.firmware.copter.commands import land, takeoff
+from autopilot.firmware.copter.failsafe import CopterFailsafes
 from autopilot.firmware.copter.mode_althold import ModeAltHold
 from autopilot.firmware.copter.mode_auto import ModeAuto
 from autopilot.firmware.copter.mode_brake import ModeBrake
@@ -32,13 +33,28 @@ from autopilot.firmware.copter.mode_land import ModeLand
 from autopilot.firmware.copter.mode_loiter import ModeLoiter
 from autopilot.firmware.copter.mode_rtl import ModeRTL
 from autopilot.firmware.copter.mode_stabilize import ModeStabilize
+from autopilot.firmware.copter.pilot import PilotInput
 from autopilot.firmware.copter.reference import MovingReference
 from autopilot.firmware.mode import Mode
+from autopilot.firmware.param_specs import FamilyDefaults, speed_cm
 from autopilot.firmware.profiles import FirmwareProfile, SpeedFractionScaling, register
 from autopilot.firmware.setpoints import GuidedTarget
 from autopilot.geodetic import Home
 from autopilot.nav import NavState
-from autopilot.parameters import ParamSpec, gains_from_table, gains_param_specs, gains_specs
+from autopilot.parameters import (
+    CDEG,
+    CM,
+    DEG,
+    INT8,
+    INT16,
+    INT32,
+    PROJECT_PREFIX,
+    ParamSpec,
+    gains_from_table,
+    gains_param_specs,
+    gains_specs,
+)
+from autopilot.rc import ManualAxes
 
 
 class CopterMode(IntEnum):
@@ -72,7 +88,10 @@ _ALIASES = {
     "rate_p": "RATP",
     "rate_q": "RATQ",
     "rate_r": "RATR",
+    "position_error_max_m": "POS_EMAX",
 }
+GAINS_PREFIX = PROJECT_PREFIX[:-1]  # the report's cascade is ours, not ArduPilot's PSC_* / ATC_*
+LEAN_PREARM_RAD = math.radians(25.0)  # AP_Arming_Copter: "Leaning" above 25 deg (or ANGLE_MAX)
 
 
 class CopterFirmware(Firmware):
@@ -95,6 +114,20 @@ class CopterFirmware(Firmware):
     auto_mode = CopterMode.AUTO
     loiter_mode = CopterMode.LOITER  # what MAV_CMD_NAV_LOITER_UNLIM switches to
     land_mode = CopterMode.LAND  # what MAV_CMD_NAV_LAND switches to
+    stabilize_mode = CopterMode.STABILIZE
+    brake_mode = CopterMode.BRAKE
+    wp_speed_param = "WPNAV_SPEED"
+    banner_text = "coopsim quad SITL, ArduCopter semantics, Frame: QUAD/PLUS"
+    # ArduCopter: FLTMODE_CH 5, FLTMODE1..6 STABILIZE, dead zones 20 (roll, pitch, yaw) and 30
+    # (throttle), FS_THR_VALUE 975, BATT_LOW_VOLT 10.5, a quad frame, every fence type.
+    family = FamilyDefaults("FLTMODE_CH", 5, "FLTMODE", int(CopterMode.STABILIZE),
+                            {1: 20, 2: 20, 3: 30, 4: 20}, 975, 10.5, 7, 1, 7)
+    # GCS_MAVLINK_Copter::handle_manual_control_axes: y roll, x pitch (reversed), z throttle (0..1000), r yaw.
+    manual_axes = ManualAxes(("RCMAP_PITCH", 1000, 2000.0, True), ("RCMAP_ROLL", 1000, 2000.0, False),
+                             ("RCMAP_THROTTLE", 0, 1000.0, False), ("RCMAP_YAW", 1000, 2000.0, False),
+                             z_min=0)
+    failsafe_class = CopterFailsafes
+    fence_alt_max = True
     commands: Mapping[int, CommandHandler] = {
         **COMMON,
         mavlink.MAV_CMD_NAV_TAKEOFF: takeoff,  # type: ignore[dict-item]
@@ -113,31 +146,51 @@ class CopterFirmware(Firmware):
         *,
         max_rotor_radps: float = 925.0,
         hover_rotor_radps: float = 507.0,
+        weight_n: float = 0.0,
+        thrust_coeff: float = 0.0,
     ) -> None:
         gains = controller.gains
-        self._gains_names = gains_specs("PSC", gains, _ALIASES)
+        self._gains_names = gains_specs(GAINS_PREFIX, gains, _ALIASES)
+        hover_throttle = (weight_n / (4.0 * thrust_coeff * max_rotor_radps**2)) if weight_n else 0.35
         specs = [
-            ParamSpec("WP_SPEED", 2.0, 0.1, 15.0, description="horizontal speed of position targets, m/s"),
-            ParamSpec("WP_SPEED_UP", 1.5, 0.1, 5.0, description="climb speed, m/s"),
-            ParamSpec("WP_SPEED_DN", 1.0, 0.1, 5.0, description="descent speed, m/s"),
-            ParamSpec("WP_ACCEL", 1.5, 0.1, 10.0, description="reference acceleration, m/s^2"),
-            ParamSpec("SPEED_MAX", 5.0, 0.1, 20.0, description="velocity setpoint clamp, m/s"),
-            ParamSpec("LAND_SPEED", 0.5, 0.1, 3.0, description="final descent speed, m/s"),
-            ParamSpec("RTL_ALT", 15.0, 1.0, 300.0, description="minimum return altitude, m"),
-            ParamSpec("DISARM_DELAY", 10, 0, 127, integer=True, description="auto-disarm when landed, s"),
+            speed_cm("WPNAV_SPEED", 200, 20, 2000, "horizontal speed of position targets"),
+            speed_cm("WPNAV_SPEED_UP", 150, 10, 1000, "climb speed"),
+            speed_cm("WPNAV_SPEED_DN", 100, 10, 500, "descent speed"),
+            speed_cm("WPNAV_ACCEL", 150, 50, 500, "reference acceleration"),
+            ParamSpec("WPNAV_RADIUS", 200, 5, 1000, unit="cm", scale=CM, description="AUTO waypoint radius"),
+            ParamSpec(f"{PROJECT_PREFIX}SPEED_MAX", 5.0, 0.1, 20.0, unit="m/s", description="velocity clamp"),
+            ParamSpec("LAND_SPEED", 50, 30, 200, ptype=INT16, unit="cm/s", scale=CM,
+                      description="final descent speed"),
+            ParamSpec("RTL_ALT", 1500, 30, 300_000, ptype=INT32, unit="cm", scale=CM,
+                      description="minimum return altitude"),
+            ParamSpec("DISARM_DELAY", 10, 0, 127, ptype=INT8, unit="s", description="auto-disarm"),
             ParamSpec("MOT_SPIN_ARM", 0.1, 0.0, 0.3, description="armed idle rotor speed, fraction of max"),
-            ParamSpec("ANGLE_MAX", 45.0, 10.0, 80.0, description="pre-arm leaning limit, deg"),
-            ParamSpec("WP_RADIUS", 2.0, 0.05, 10.0, description="AUTO waypoint radius (WPNAV_RADIUS), m"),
-            ParamSpec("CIRCLE_RADIUS", 10.0, 0.5, 1000.0, description="NAV_LOITER_TURNS radius if 0, m"),
-            ParamSpec("AUTO_OPTIONS", 0, 0, 3, integer=True, description="bit 0 arm in AUTO, 1 no throttle"),
+            ParamSpec("MOT_THST_HOVER", round(hover_throttle, 4), 0.125, 0.6875,
+                      description="hover throttle (the airframe's, not learned)"),
+            ParamSpec("ANGLE_MAX", 4500, 1000, 8000, ptype=INT16, unit="cdeg", scale=CDEG,
+                      description="maximum lean angle"),
+            ParamSpec("CIRCLE_RADIUS", 1000, 50, 100_000, unit="cm", scale=CM,
+                      description="NAV_LOITER_TURNS radius if 0"),
+            ParamSpec("AUTO_OPTIONS", 0, 0, 2**31 - 1, ptype=INT32,
+                      description="bit 0 arm in AUTO, 1 no throttle"),
+            speed_cm("PILOT_SPEED_UP", 250, 50, 500, "ALT_HOLD / LOITER full-stick climb rate"),
+            speed_cm("PILOT_SPEED_DN", 0, 0, 500, "... descent rate (0: PILOT_SPEED_UP)"),
+            speed_cm("PILOT_ACCEL_Z", 250, 50, 500, "pilot climb-rate acceleration"),
+            ParamSpec("THR_DZ", 100, 0, 300, ptype=INT16, description="throttle dead band around the middle"),
+            ParamSpec("PILOT_Y_RATE", 202.5, 1.0, 500.0, unit="deg/s", scale=DEG, description="yaw stick"),
+            speed_cm("LOIT_SPEED", 500, 20, 3500, "LOITER full-stick speed"),
+            ParamSpec("FENCE_ALT_MAX", 100.0, 10.0, 1000.0, unit="m", description="highest above home"),
             *mission_param_specs(),
-            *gains_param_specs("PSC", gains, _ALIASES),
+            *gains_param_specs(GAINS_PREFIX, gains, _ALIASES),
         ]
         super().__init__(home, specs)
         self.controller = controller
         self.setpoints = SetpointCache()
-        self.params.watch("PSC_", self._gains_changed)
+        self.params.watch(PROJECT_PREFIX, self._gains_changed)
         self.max_rotor_radps = max_rotor_radps
+        # Full thrust of the four rotors [N]: STABILIZE's throttle is a fraction of it.
+        self.thrust_max_n = 4.0 * thrust_coeff * max_rotor_radps**2 if thrust_coeff else 0.0
+        self.pilot = PilotInput(self)
         self.hover_rotor_radps = hover_rotor_radps
         self.output_scaling = SpeedFractionScaling(max_rotor_radps)
         self.flying = False
@@ -154,10 +207,14 @@ class CopterFirmware(Firmware):
         self.attitude_sp: attitude.AttitudeSetpoint | None = None  # SET_ATTITUDE_TARGET in GUIDED
 
     def _gains_changed(self, name: str, value: float) -> None:
+        if name not in self._gains_names:
+            return
         gains = gains_from_table(self.controller.gains, self._gains_names, self.params)
         self.controller = self.controller.with_gains(gains)
 
     def system_status(self) -> int:
+        if self.failsafes.any_triggered:
+            return mavlink.MAV_STATE_CRITICAL  # GCS_MAVLINK_Copter::vehicle_system_status
         return mavlink.MAV_STATE_ACTIVE if self.armed and self.flying else mavlink.MAV_STATE_STANDBY
 
     def landed_state(self) -> int:
@@ -177,7 +234,7 @@ class CopterFirmware(Firmware):
         n = self.nav
         if reasons or self.params.get("ARMING_CHECK") == 0 or n is None:
             return reasons
-        if max(abs(n.roll_rad), abs(n.pitch_rad)) > math.radians(min(25.0, self.params.get("ANGLE_MAX"))):
+        if max(abs(n.roll_rad), abs(n.pitch_rad)) > min(LEAN_PREARM_RAD, self.params.get("ANGLE_MAX")):
             reasons.append("Leaning")
         return reasons
 
@@ -246,12 +303,12 @@ class CopterFirmware(Firmware):
     @property
     def speed_up_mps(self) -> float:
         o = self.speed_up_override_mps
-        return self.params.get("WP_SPEED_UP") if o is None else o
+        return self.params.get("WPNAV_SPEED_UP") if o is None else o
 
     @property
     def speed_dn_mps(self) -> float:
         o = self.speed_dn_override_mps
-        return self.params.get("WP_SPEED_DN") if o is None else o
+        return self.params.get("WPNAV_SPEED_DN") if o is None else o
 
     def change_vertical_speed(self, speed_type: int, speed_mps: float) -> int:
         """DO_CHANGE_SPEED of the climb (type 2) or descent (3) speed."""
@@ -319,7 +376,7 @@ class CopterFirmware(Firmware):
 
     # ---------------------------------------------------------------- what the modes share
     def brake_to_stop(self) -> None:
-        self.reference.brake_to_stop(self.nav, self.params.get("WP_ACCEL"))
+        self.reference.brake_to_stop(self.nav, self.params.get("WPNAV_ACCEL"))
 
     def landed_check(self, nav: NavState, dt_s: float) -> bool:
         """Touchdown: low, and the vertical speed has died out for a second."""
@@ -329,23 +386,32 @@ class CopterFirmware(Firmware):
             self.landed_for_s = 0.0
         return self.landed_for_s >= _LANDED_FOR_S
 
-    def level_hold(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
-        """Level flight at zero climb rate on the yaw reference (STABILIZE, ALT_HOLD without sticks)."""
-        ref = self.reference
-        sp = self.setpoints.make(vn_mps=0.0, ve_mps=0.0, vd_mps=0.0, yaw_rad=ref.yaw_rad)
-        ref.hold_keep_yaw(nav)
-        self.nav_output = NavOutput(ref.yaw_rad, ref.yaw_rad)
-        return tuple(self.controller.update(nav, sp, dt_s))
+    def pilot_takeoff_or_landed(self, nav: NavState, dt_s: float, climb_mps: float) -> bool:
+        """The ground of ALT_HOLD and LOITER: on it, a climb demand takes off (False: fly); flying,
+        a second low and still with no climb asked lands (True: idle, the ground logic takes over)."""
+        if not self.flying:
+            if climb_mps <= 0.0:
+                return True
+            self.flying = True
+            self.landed_for_s = 0.0
+            self.reference.hold(nav)
+            return False
+        if climb_mps <= 0.0 and self.landed_check(nav, dt_s):
+            self.flying = False
+            return True
+        if climb_mps > 0.0:
+            self.landed_for_s = 0.0
+        return False
 
     def fly_to_goal(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
-        """Move the reference toward its goal at WP_SPEED and track it (takeoff, position targets,
+        """Move the reference toward its goal at WPNAV_SPEED and track it (takeoff, position targets,
         LOITER, BRAKE, RTL's climb and return)."""
         ref = self.reference
         ref.velocity = None
         speed_h = self.wp_speed_mps
         ref.move(
             dt_s,
-            self.params.get("WP_ACCEL"),
+            self.params.get("WPNAV_ACCEL"),
             speed_h,
             self.speed_up_mps,
             self.speed_dn_mps,
@@ -370,6 +436,8 @@ def _build(params: str, home: Home) -> CopterFirmware:
         QuadController(config.gains, airframe),
         max_rotor_radps=airframe.rotor_speed_max_radps,
         hover_rotor_radps=hover,
+        weight_n=airframe.weight_n,
+        thrust_coeff=airframe.thrust_coeff,
     )
 
 

@@ -4,7 +4,7 @@
 The message is taken only in GUIDED and in the air. Refused, the vehicle stops and holds (ArduCopter
 calls ``mode_guided.init``): the thrust field ignored, a quaternion that is not of unit length
 (+-1e-3), body rates given for some axes only. The thrust is a climb rate: 0.5 holds the altitude,
-1 climbs at WP_SPEED_UP, 0 descends at WP_SPEED_DN. With the attitude ignored the body rates drive the
+1 climbs at WPNAV_SPEED_UP, 0 descends at WPNAV_SPEED_DN. With the attitude ignored the body rates drive the
 attitude (integrated here: the inner loop takes angles). Without a new target for GUID_TIMEOUT the
 vehicle levels and holds its altitude and heading, as ArduCopter's angle control does.
 """
@@ -84,7 +84,7 @@ def decode(
         climb = (t - 0.5) * 2.0 * fw.speed_up_mps
     else:
         climb = (t - 0.5) * 2.0 * fw.speed_dn_mps
-    tilt = math.radians(params.get("ANGLE_MAX"))
+    tilt = params.get("ANGLE_MAX")
     roll, pitch = max(-tilt, min(tilt, roll)), max(-tilt, min(tilt, pitch))
     return AttitudeSetpoint(fw.time_s, roll, pitch, yaw, rates if use_rates else None, climb)
 
@@ -95,7 +95,7 @@ def run(fw: CopterFirmware, sp: AttitudeSetpoint, nav: NavState, dt_s: float) ->
         sp.roll_rad = sp.pitch_rad = sp.climb_mps = 0.0
         sp.rates = None
     elif sp.rates is not None:
-        tilt = math.radians(fw.params.get("ANGLE_MAX"))
+        tilt = fw.params.get("ANGLE_MAX")
         p, q, r = sp.rates
         sp.roll_rad = max(-tilt, min(tilt, sp.roll_rad + p * dt_s))
         sp.pitch_rad = max(-tilt, min(tilt, sp.pitch_rad + q * dt_s))

@@ -3,11 +3,11 @@
 - Entering: refused without a mission ("no mission"), and armed on the ground unless the mission
   starts with a takeoff ("Auto: Missing Takeoff Cmd"); arming in AUTO needs AUTO_OPTIONS bit 0. The
   vehicle holds where it is until the first command starts.
-- NAV_TAKEOFF: climb to param7 (at least 1 m above the ground) at WP_SPEED_UP; on the ground it waits,
+- NAV_TAKEOFF: climb to param7 (at least 1 m above the ground) at WPNAV_SPEED_UP; on the ground it waits,
   as ArduCopter does for the pilot's throttle, until MISSION_START (or AUTO_OPTIONS bit 1) lets it go.
-- NAV_WAYPOINT: fly there at WP_SPEED (DO_CHANGE_SPEED changes it); zero latitude/longitude or altitude
+- NAV_WAYPOINT: fly there at WPNAV_SPEED (DO_CHANGE_SPEED changes it); zero latitude/longitude or altitude
   keep the current ones; reached when the moving reference has arrived and the vehicle is within
-  WP_RADIUS (AC_WPNav), then param1 seconds of hold ("Reached command #N"). With a waypoint or loiter
+  WPNAV_RADIUS (AC_WPNav), then param1 seconds of hold ("Reached command #N"). With a waypoint or loiter
   next and no hold, the reference flies through at the corner's speed instead of stopping
   (``set_next_wp``). The nose follows the track (WP_YAW_BEHAVIOR's default).
 - NAV_LOITER_UNLIM / NAV_LOITER_TIME (param1 s) / NAV_LOITER_TURNS (param1 turns of radius |param3|,
@@ -118,7 +118,7 @@ class ModeAuto(AutoMode):
         ref.velocity = None
         ref.move(
             dt_s,
-            fw.params.get("WP_ACCEL"),
+            fw.params.get("WPNAV_ACCEL"),
             fw.wp_speed_mps,
             fw.speed_up_mps,
             fw.speed_dn_mps,
@@ -133,13 +133,13 @@ class ModeAuto(AutoMode):
         return tuple(fw.controller.update(nav, sp, dt_s))
 
     def _circle(self, nav: NavState, dt_s: float) -> tuple[float, ...]:
-        """AC_Circle in short: the reference runs round the centre at up to WP_SPEED, speeding up at
-        WP_ACCEL, the nose toward the centre."""
+        """AC_Circle in short: the reference runs round the centre at up to WPNAV_SPEED, speeding up at
+        WPNAV_ACCEL, the nose toward the centre."""
         fw = self.fw
         cn, ce, radius, direction, _turns = self.circle  # type: ignore[misc]
         params = fw.params
         rate_max = fw.wp_speed_mps / radius
-        self.circle_rate = min(rate_max, self.circle_rate + params.get("WP_ACCEL") / radius * dt_s)
+        self.circle_rate = min(rate_max, self.circle_rate + params.get("WPNAV_ACCEL") / radius * dt_s)
         step = direction * self.circle_rate * dt_s
         self.circle_theta += step
         self.circle_angle += abs(step)
@@ -207,7 +207,7 @@ class ModeAuto(AutoMode):
 
     def _corner_speed(self, item: MissionItem, dest: tuple[float, float]) -> float:
         """The speed to pass ``dest`` at: 0 (stop) unless the next NAV command is flown through
-        (ModeAuto::set_next_wp), then WP_SPEED scaled by the cosine of the turn there."""
+        (ModeAuto::set_next_wp), then WPNAV_SPEED scaled by the cosine of the turn there."""
         if item.param1 > 0 and item.command == _C.MAV_CMD_NAV_WAYPOINT:
             return 0.0
         if item.command != _C.MAV_CMD_NAV_WAYPOINT:
@@ -298,11 +298,12 @@ class ModeAuto(AutoMode):
         return False
 
     def _reached_wp(self) -> bool:
-        """AC_WPNav: the reference has arrived and, unless flown through, the vehicle is within WP_RADIUS."""
+        """AC_WPNav: the reference has arrived and, unless flown through, the vehicle is within
+        WPNAV_RADIUS."""
         fw = self.fw
         if self.submode not in ("wp", "circle_edge") or not fw.reference.reached():
             return False
-        return self.end_speed > 0.0 or self.distance_to_destination() <= fw.params.get("WP_RADIUS")
+        return self.end_speed > 0.0 or self.distance_to_destination() <= fw.params.get("WPNAV_RADIUS")
 
     def _verify_circle(self) -> bool:
         fw = self.fw

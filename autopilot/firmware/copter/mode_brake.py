@@ -1,4 +1,4 @@
-"""Copter BRAKE: stop at WP_ACCEL and hold there. Not armable (ArduCopter's BRAKE is not either)."""
+"""Copter BRAKE: stop at WPNAV_ACCEL and hold there. Not armable (ArduCopter's BRAKE is not either)."""
 
 from __future__ import annotations
 

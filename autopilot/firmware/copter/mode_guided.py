@@ -1,8 +1,8 @@
 """Copter GUIDED: takeoff, then position, velocity, climb-rate, yaw or yaw-rate targets.
 
 Targets are refused until the vehicle has taken off (MAV_CMD_NAV_TAKEOFF, in this mode). Entering
-the mode, and a velocity target timing out after GUID_TIMEOUT, brake at WP_ACCEL and hold; a
-position target persists. Velocity targets are slewed at WP_ACCEL and clamped to SPEED_MAX.
+the mode, and a velocity target timing out after GUID_TIMEOUT, brake at WPNAV_ACCEL and hold; a
+position target persists. Velocity targets are slewed at WPNAV_ACCEL and clamped to CS_SPEED_MAX.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.firmware.base import NavOutput
+from autopilot.firmware.base import SPEED_MAX, NavOutput
 from autopilot.firmware.copter import attitude
 from autopilot.firmware.mode import Mode
 from autopilot.firmware.setpoints import GuidedTarget
@@ -29,7 +29,7 @@ class ModeGuided(Mode):
     in_guided_mode = True
 
     def enter(self) -> None:
-        self.fw.brake_to_stop()  # no target yet: stop at WP_ACCEL and hold
+        self.fw.brake_to_stop()  # no target yet: stop at WPNAV_ACCEL and hold
 
     def target_refusal(self, target: GuidedTarget) -> str:
         if not (self.fw.armed and self.fw.flying):
@@ -76,16 +76,16 @@ class ModeGuided(Mode):
         ref = fw.reference
         vn, ve = (t.vn_mps or 0.0), (t.ve_mps or 0.0)
         speed = math.hypot(vn, ve)
-        vmax = params.get("SPEED_MAX")
+        vmax = params.get(SPEED_MAX)
         if speed > vmax:
             vn, ve = vn * vmax / speed, ve * vmax / speed
-        # Velocity steps are slewed at WP_ACCEL (as ArduPilot's guided velocity shaping), so a
+        # Velocity steps are slewed at WPNAV_ACCEL (as ArduPilot's guided velocity shaping), so a
         # step in the command does not kick the attitude loops.
         if ref.velocity is None:
             ref.velocity = (nav.vn_mps, nav.ve_mps)
         dvn, dve = vn - ref.velocity[0], ve - ref.velocity[1]
         dv = math.hypot(dvn, dve)
-        max_dv = params.get("WP_ACCEL") * dt_s
+        max_dv = params.get("WPNAV_ACCEL") * dt_s
         if dv > max_dv:
             vn, ve = ref.velocity[0] + dvn * max_dv / dv, ref.velocity[1] + dve * max_dv / dv
         ref.velocity = (vn, ve)
@@ -99,11 +99,12 @@ class ModeGuided(Mode):
         ref.speed_h_mps = nav.ground_speed_mps
         fw.nav_output = NavOutput(ref.yaw_rad, math.atan2(ve, vn), 0.0, 0.0, speed - nav.ground_speed_mps)
         if t.vd_mps is not None:
-            vd = max(-params.get("WP_SPEED_UP"), min(params.get("WP_SPEED_DN"), t.vd_mps))
+            vd = max(-params.get("WPNAV_SPEED_UP"), min(params.get("WPNAV_SPEED_DN"), t.vd_mps))
             ref.point = [nav.north_m, nav.east_m, nav.down_m]
             ref.goal = (nav.north_m, nav.east_m, nav.down_m)
             sp = fw.setpoints.make(vn_mps=vn, ve_mps=ve, vd_mps=vd, yaw_rad=ref.yaw_rad)
         else:
-            ref.move(dt_s, params.get("WP_ACCEL"), 0.0, params.get("WP_SPEED_UP"), params.get("WP_SPEED_DN"))
+            ref.move(dt_s, params.get("WPNAV_ACCEL"), 0.0, params.get("WPNAV_SPEED_UP"),
+                     params.get("WPNAV_SPEED_DN"))
             sp = fw.setpoints.make(vn_mps=vn, ve_mps=ve, down_m=ref.point[2], yaw_rad=ref.yaw_rad)
         return tuple(fw.controller.update(nav, sp, dt_s))

@@ -30,6 +30,10 @@ class ModeRTL(Mode):
         super().__init__(fw, number)
         self.phase = ""
 
+    @property
+    def is_landing(self) -> bool:  # type: ignore[override]
+        return self.phase == "land"
+
     def enter(self) -> None:
         self.phase = "climb"
 

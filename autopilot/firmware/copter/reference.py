@@ -2,8 +2,8 @@
 flight (takeoff, guided targets, RTL, LAND) has bounded speed and acceleration.
 
 The reference moves toward a goal with a trapezoidal speed profile per axis group: horizontal
-speed up to a limit, vertical up or down at theirs, both accelerating and braking at WP_ACCEL so
-it arrives at rest. Velocity targets are slewed at WP_ACCEL too (as ArduPilot's guided velocity
+speed up to a limit, vertical up or down at theirs, both accelerating and braking at WPNAV_ACCEL so
+it arrives at rest. Velocity targets are slewed at WPNAV_ACCEL too (as ArduPilot's guided velocity
 shaping), kept in ``velocity`` while they last. The state is shared by every mode, as ArduPilot's
 position controller is: a mode change keeps what the next mode starts from.
 """

@@ -20,7 +20,9 @@ from autopilot.control.asv import AsvController, AsvGains
 from autopilot.firmware.auto import mission_param_specs
 from autopilot.firmware.base import Firmware, NavOutput
 from autopilot.firmware.mode import Mode
+from autopilot.firmware.param_specs import FamilyDefaults
 from autopilot.firmware.profiles import FirmwareProfile, SignedPercentScaling, register
+from autopilot.firmware.rover.failsafe import RoverFailsafes
 from autopilot.firmware.rover.mode_auto import ModeAuto
 from autopilot.firmware.rover.mode_guided import ModeGuided
 from autopilot.firmware.rover.mode_hold import ModeHold
@@ -30,8 +32,16 @@ from autopilot.firmware.rover.mode_rtl import ModeRTL
 from autopilot.firmware.setpoints import GuidedTarget
 from autopilot.geodetic import Home
 from autopilot.nav import NavState
-from autopilot.parameters import ParamSpec, gains_from_table, gains_param_specs, gains_specs
+from autopilot.parameters import (
+    INT8,
+    PROJECT_PREFIX,
+    ParamSpec,
+    gains_from_table,
+    gains_param_specs,
+    gains_specs,
+)
 from autopilot.pid import wrap_pi
+from autopilot.rc import ManualAxes
 
 
 class RoverMode(IntEnum):
@@ -46,6 +56,7 @@ class RoverMode(IntEnum):
 
 
 _STOPPED_MPS = 0.05  # station keeping: below this the thrusters rest
+NAV_SPEED_K = f"{PROJECT_PREFIX}NAV_SPEED_K"
 
 _ALIASES = {
     "heading": "HDG",
@@ -60,6 +71,7 @@ _ALIASES = {
     "ff_mass_kg": "FF_MASS",
     "command_dead_zone_pct": "CMD_DZ",
 }
+GAINS_PREFIX = PROJECT_PREFIX[:-1]  # the heading and speed loops are ours, not ArduPilot's ATC_*
 
 
 class RoverFirmware(Firmware):
@@ -80,36 +92,55 @@ class RoverFirmware(Firmware):
     auto_mode = RoverMode.AUTO
     manual_mode = RoverMode.MANUAL  # MIS_DONE_BEHAVE = 3
     loiter_mode = RoverMode.LOITER  # where a guided timeout falls back to
+    hold_mode = RoverMode.HOLD  # failsafes' last resort
+    banner_text = "coopsim boat SITL, ArduPilot Rover semantics"
     arm_text = "Throttle armed"
     disarm_text = "Throttle disarmed"
     output_scaling = SignedPercentScaling()
+    # Rover/Parameters.cpp and radio.cpp: MODE_CH 8, MODE1..6 MANUAL, dead zone 30 on the mapped
+    # channels, FS_THR_VALUE 910, no low-voltage default, a boat frame, circle + polygon fences.
+    family = FamilyDefaults("MODE_CH", 8, "MODE", int(RoverMode.MANUAL), {1: 30, 2: 30, 3: 30, 4: 30}, 910,
+                            0.0, 5, 2, 6)
+    # GCS_MAVLINK_Rover::handle_manual_control_axes: y steers, z is the throttle (-1000..1000).
+    manual_axes = ManualAxes(None, ("RCMAP_ROLL", 1000, 2000.0, False),
+                             ("RCMAP_THROTTLE", 1000, 2000.0, False), None)
+    failsafe_class = RoverFailsafes
 
     def __init__(self, home: Home, controller: HeadingSpeedController, *, top_speed_mps: float = 1.5) -> None:
         gains = controller.gains
-        self._gains_names = gains_specs("ATC", gains, _ALIASES)
+        self._gains_names = gains_specs(GAINS_PREFIX, gains, _ALIASES)
         specs = [
-            ParamSpec("WP_SPEED", 0.5, 0.05, top_speed_mps, description="guided position / RTL speed, m/s"),
-            ParamSpec("SPEED_MAX", top_speed_mps, 0.05, 5.0, description="velocity setpoint clamp, m/s"),
-            ParamSpec("WP_RADIUS", 1.0, 0.1, 50.0, description="arrival radius, m"),
-            ParamSpec("LOIT_RADIUS", 2.0, 0.2, 100.0, description="station-keeping radius, m"),
-            ParamSpec("NAV_SPEED_K", 0.3, 0.01, 10.0, description="approach speed per metre to go, 1/s"),
-            ParamSpec("NAVL1_PERIOD", 20.0, 1.0, 60.0, description="AUTO track: L1 period, s"),
+            ParamSpec("WP_SPEED", 0.5, 0.05, top_speed_mps, unit="m/s", description="position targets, RTL"),
+            ParamSpec(f"{PROJECT_PREFIX}SPEED_MAX", top_speed_mps, 0.05, 5.0, unit="m/s",
+                      description="velocity setpoint clamp"),
+            ParamSpec("WP_RADIUS", 1.0, 0.1, 50.0, unit="m", description="arrival radius"),
+            ParamSpec("LOIT_RADIUS", 2.0, 0.2, 100.0, unit="m", description="station-keeping radius"),
+            ParamSpec(f"{PROJECT_PREFIX}NAV_SPEED_K", 0.3, 0.01, 10.0, unit="1/s",
+                      description="approach speed per metre to go"),
+            ParamSpec("NAVL1_PERIOD", 20.0, 1.0, 60.0, unit="s", description="AUTO track: L1 period"),
             ParamSpec("NAVL1_DAMPING", 0.75, 0.6, 1.0, description="AUTO track: L1 damping"),
-            ParamSpec("MIS_DONE_BEHAVE", 0, 0, 3, integer=True, description="mission end: 0 stop, 1 loiter"),
+            ParamSpec("MIS_DONE_BEHAVE", 0, 0, 3, ptype=INT8, description="mission end: 0 stop, 1 loiter"),
+            ParamSpec("FS_ACTION", 2, 0, 6, ptype=INT8, description="radio / GCS failsafe action (2 Hold)"),
+            ParamSpec("FS_TIMEOUT", 1.5, 1.0, 100.0, unit="s", description="a failsafe lasts this long: act"),
+            ParamSpec("MOT_STR_THR_MIX", 0.5, 0.2, 1.0, description="steering over throttle priority"),
             *mission_param_specs(),
-            *gains_param_specs("ATC", gains, _ALIASES),
+            *gains_param_specs(GAINS_PREFIX, gains, _ALIASES),
         ]
         super().__init__(home, specs)
         self.controller = controller
-        self.params.watch("ATC_", self._gains_changed)
+        self.params.watch(PROJECT_PREFIX, self._gains_changed)
         self.hold_point: tuple[float, float] | None = None  # where station is kept (None = here)
         self.holding = False  # inside the station-keeping circle, drifting
 
     def _gains_changed(self, name: str, value: float) -> None:
+        if name not in self._gains_names:
+            return
         gains = gains_from_table(self.controller.gains, self._gains_names, self.params)
         self.controller = self.controller.with_gains(gains)  # raises ValueError if the gains are refused
 
     def system_status(self) -> int:
+        if self.failsafes.any_triggered:
+            return mavlink.MAV_STATE_CRITICAL
         if not self.armed or self.mode == RoverMode.HOLD:
             return mavlink.MAV_STATE_STANDBY
         return mavlink.MAV_STATE_ACTIVE
@@ -170,7 +201,7 @@ class RoverFirmware(Firmware):
                 return tuple(self.controller.update(nav, nav.yaw_rad, 0.0, dt_s))
             self.controller.reset()
             return (0.0, 0.0)
-        speed = min(self.wp_speed_mps, max(0.1, self.params.get("NAV_SPEED_K") * dist))
+        speed = min(self.wp_speed_mps, max(0.1, self.params.get(NAV_SPEED_K) * dist))
         # Turn first, then drive: the speed reference falls with the heading error.
         speed *= max(0.0, math.cos(wrap_pi(bearing - nav.yaw_rad)))
         self.nav_output = NavOutput(bearing, bearing, dist, 0.0, speed - nav.ground_speed_mps)

@@ -29,6 +29,7 @@ from autopilot.firmware.rover.wpnav import l1_distance_m, track_step
 from autopilot.firmware.setpoints import GuidedTarget
 from autopilot.mission.items import MissionItem
 from autopilot.nav import NavState
+from autopilot.parameters import PROJECT_PREFIX
 from autopilot.pid import wrap_pi
 
 if TYPE_CHECKING:
@@ -41,6 +42,7 @@ _LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
 _LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME
 _RTL = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
 DONE_HOLD, DONE_LOITER, DONE_ACRO, DONE_MANUAL = 0, 1, 2, 3  # MIS_DONE_BEHAVE
+NAV_SPEED_K = f"{PROJECT_PREFIX}NAV_SPEED_K"
 
 
 class ModeAuto(AutoMode):
@@ -180,7 +182,7 @@ class ModeAuto(AutoMode):
             self.reached = self.leg_done = True
         if not self.fast:
             # Arrive at rest: slow down over the last metres as station keeping does.
-            speed = min(speed, max(0.1, params.get("NAV_SPEED_K") * step.dist_to_dest_m))
+            speed = min(speed, max(0.1, params.get(NAV_SPEED_K) * step.dist_to_dest_m))
         # Turn first, then drive: the speed reference falls with the heading error.
         speed *= max(0.0, math.cos(wrap_pi(step.bearing_rad - nav.yaw_rad)))
         bearing_to_dest = math.atan2(self.dest[1] - nav.east_m, self.dest[0] - nav.north_m)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.firmware.base import NavOutput
+from autopilot.firmware.base import SPEED_MAX, NavOutput
 from autopilot.firmware.mode import Mode
 from autopilot.firmware.setpoints import GuidedTarget
 from autopilot.nav import NavState
@@ -69,7 +69,7 @@ class ModeGuided(Mode):
         speed = 0.0
         heading = self._heading_ref if self._heading_ref is not None else nav.yaw_rad
         if t.has_velocity:
-            speed = min(math.hypot(t.vn_mps, t.ve_mps), fw.params.get("SPEED_MAX"))  # type: ignore[arg-type]
+            speed = min(math.hypot(t.vn_mps, t.ve_mps), fw.params.get(SPEED_MAX))  # type: ignore[arg-type]
             if speed > 1e-3:
                 heading = math.atan2(t.ve_mps, t.vn_mps)  # type: ignore[arg-type]
         if t.yaw_rad is not None:
