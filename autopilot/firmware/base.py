@@ -406,7 +406,9 @@ class Firmware(HomeAndGoto, VehicleStatus):
                 self.flight_mode.guided_timeout()
             out = self._control(nav, dt_s) if self.armed else self.idle_outputs()
         self.actuators = out
-        self.battery.draw(self._current_a(out), dt_s)
+        battery = self.battery  # Battery.draw, inlined: this runs every physics step
+        battery.current_a = current = self._current_a(out)
+        battery.consumed_mah += current * dt_s / 3.6
         if self.time_s >= self.failsafes.next_s:
             self.failsafes.run(self.time_s)  # RC loop, GCS, battery, fence: each at its own rate
         return out

@@ -113,6 +113,7 @@ class VehicleStatus:
             return False
         self.rc.override_message(values, self.time_s)
         self.failsafes.gcs_seen(self.time_s)
+        self.failsafes.next_s = 0.0  # the RC loop runs at the next step
         return True
 
     def manual_control(
@@ -124,6 +125,7 @@ class VehicleStatus:
         x, y, z, r = axes
         self.rc.manual_control(self.manual_axes, x, y, z, r, self.time_s)
         self.failsafes.gcs_seen(self.time_s)  # "considered to be a 'heartbeat'" (GCS_Common.cpp)
+        self.failsafes.next_s = 0.0  # the RC loop runs at the next step
         return True
 
     def _mode_switch(self: Firmware, number: int) -> None:

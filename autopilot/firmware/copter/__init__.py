@@ -117,7 +117,10 @@ class CopterFirmware(Firmware):
     stabilize_mode = CopterMode.STABILIZE
     brake_mode = CopterMode.BRAKE
     wp_speed_param = "WPNAV_SPEED"
-    banner_text = "coopsim quad SITL, ArduCopter semantics, Frame: QUAD/PLUS"
+    banner_text = "coopsim quad SITL (ArduCopter semantics)"
+
+    def banner(self) -> list[str]:
+        return [self.banner_text, "Frame: QUAD/PLUS"]
     # ArduCopter: FLTMODE_CH 5, FLTMODE1..6 STABILIZE, dead zones 20 (roll, pitch, yaw) and 30
     # (throttle), FS_THR_VALUE 975, BATT_LOW_VOLT 10.5, a quad frame, every fence type.
     family = FamilyDefaults("FLTMODE_CH", 5, "FLTMODE", int(CopterMode.STABILIZE),

@@ -93,7 +93,7 @@ class RoverFirmware(Firmware):
     manual_mode = RoverMode.MANUAL  # MIS_DONE_BEHAVE = 3
     loiter_mode = RoverMode.LOITER  # where a guided timeout falls back to
     hold_mode = RoverMode.HOLD  # failsafes' last resort
-    banner_text = "coopsim boat SITL, ArduPilot Rover semantics"
+    banner_text = "coopsim boat SITL (ArduPilot Rover semantics)"
     arm_text = "Throttle armed"
     disarm_text = "Throttle disarmed"
     output_scaling = SignedPercentScaling()
