@@ -2,10 +2,11 @@
 ArduPilot's GCS_Param.cpp answers them (docs/reference/ardupilot.md §10):
 
 - a list is every PARAM_VALUE with its index, after the banner;
-- a read by name (index -1) is answered with index -1, a read by index with that index; an
+- a read by name (index -1) is answered with index -1 (65535 in PARAM_VALUE's uint16), a read by
+  index with that index; an
   unknown name or index gets PARAM_ERROR (DOES_NOT_EXIST, ArduPilot since Oct 2025; older
   versions stay silent);
-- a set is echoed to every link with index -1 and the value now in force; NaN and infinities are
+- a set is echoed to every link with index -1 (65535) and the value now in force; NaN and infinities are
   refused with PARAM_ERROR (VALUE_OUT_OF_RANGE) and the old value echoed; an unknown name gets
   PARAM_ERROR (DOES_NOT_EXIST); a value outside the range is stored at the nearest bound and a
   STATUSTEXT says so (ArduPilot would store it as given).
@@ -21,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.parameters import ParameterTable
+
+NO_INDEX = 0xFFFF  # ArduPilot's -1 in PARAM_VALUE.param_index (uint16)
 
 if TYPE_CHECKING:
     from autopilot.mavlink.endpoint import MavlinkEndpoint
@@ -71,7 +74,7 @@ def on_request_read(ep: MavlinkEndpoint, link: Link, msg: Any) -> None:
         if name not in params:
             _error(ep, link, msg, _id(name), -1, mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)
             return
-        ep.reply(link, param_value(link.mav, params, params.index_of(name), -1))
+        ep.reply(link, param_value(link.mav, params, params.index_of(name), NO_INDEX))
         return
     if not 0 <= index < len(params):
         _error(ep, link, msg, b"", index, mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)
@@ -94,7 +97,7 @@ def on_set(ep: MavlinkEndpoint, link: Link, msg: Any) -> None:
     elif reason:
         ep.fw.say(reason, mavlink.MAV_SEVERITY_WARNING)
     index = params.index_of(name)
-    ep.broadcast(lambda mav: param_value(mav, params, index, -1))
+    ep.broadcast(lambda mav: param_value(mav, params, index, NO_INDEX))
 
 
 PARAM_HANDLERS = {

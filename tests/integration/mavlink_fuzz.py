@@ -60,7 +60,8 @@ ORDERS = frozenset({
     "SET_MODE", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET",
     "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE", "SET_HOME_POSITION", "SET_GPS_GLOBAL_ORIGIN",
 })
-# Parameters the fuzz tries to set to values that must be refused (names that exist on the ASV).
+# Parameters the fuzz tries to set to NaN or infinities, which must be refused (names that exist on the
+# ASV). A huge finite value is no longer refused: it is stored at the range's bound (docs/sitl.md).
 PARAMS_POKED = ("GUID_TIMEOUT", "WP_SPEED")
 # Commands whose meaningful parameters (0-based indices) get NaN/inf/huge: each must be refused.
 NON_FINITE_TARGETS = (
@@ -354,7 +355,8 @@ class Corpus:
                                                           lon, *vals)
         elif choice == 4:
             name = self.rng.choice(PARAMS_POKED).encode()
-            msg = m.param_set_encode(SYSID, 1, name, bad, self.rng.choice((9, 6, 0, 200)))
+            value = self.rng.choice(NON_FINITE[:3])  # NaN, +-inf
+            msg = m.param_set_encode(SYSID, 1, name, value, self.rng.choice((9, 6, 0, 200)))
         elif choice == 5:
             msg = m.set_mode_encode(SYSID, self.rng.choice((0, 1, 129, 255)),
                                     self.rng.choice((0xFFFFFFFF, 0x7FFFFFFF, 1000, 2**31)))

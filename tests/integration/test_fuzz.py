@@ -7,7 +7,7 @@ length), every kind of broken frame, and well-formed orders carrying NaN/inf/hug
 
 Afterwards the same process (same PID, still running) answers the fuzzed UDP link and a fresh TCP
 client; it is still in GUIDED and disarmed, has not moved, kept every parameter the fuzz tried to set
-to NaN/inf/huge, has only finite parameters and finite telemetry, and has not had signing switched on.
+to NaN/inf, has only finite parameters and finite telemetry, and has not had signing switched on.
 Its --stats (written at SIGTERM) say no handler raised (handler_errors == 0, the endpoint's count of
 exceptions caught around every handler), no physics step failed, and it parsed a frame of every id
 of the dialect. Deterministic corpus (a pure function of SEED). Budget: < 60 s wall on 2 busy cores.
@@ -127,7 +127,7 @@ def test_vehicle_survives_100k_hostile_packets_over_udp_and_tcp(processes, tmp_p
     assert not hb1.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     moved_m = h.distance_m((pos0.x, pos0.y, pos0.z), (pos1.x, pos1.y, pos1.z))
     assert moved_m < 0.01, f"disarmed vehicle moved {moved_m:.3f} m during the fuzz"
-    assert params1 == params0, "a NaN/inf/huge PARAM_SET was accepted"
+    assert params1 == params0, "a NaN/inf PARAM_SET was accepted"
     assert not hb1._signed, "fuzz switched MAVLink signing on"  # noqa: SLF001 - pymavlink's flag
     params = _all_params(conn)
     bad = {k: v for k, v in params.items() if not math.isfinite(v)}
