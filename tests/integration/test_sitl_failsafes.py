@@ -38,12 +38,28 @@ def _frames_until(conn, cond, *, send=None, max_frames: int = 200) -> tuple[floa
     raise AssertionError(f"nothing met the condition within {max_frames} frames")
 
 
-def _text(m, text: str) -> bool:
-    return m.get_type() == "STATUSTEXT" and m.text == text
+def _text(m, text: str, prefix: bool = False) -> bool:
+    return m.get_type() == "STATUSTEXT" and (m.text.startswith(text) if prefix else m.text == text)
+
+
+def _after(seen: list, cond) -> list:
+    """The messages after the first that meets ``cond`` (those sent once the vehicle acted)."""
+    i = next(i for i, m in enumerate(seen) if cond(m))
+    return seen[i + 1:]
 
 
 def _mode(m, mode: int) -> bool:
     return m.get_type() == "HEARTBEAT" and m.custom_mode == mode
+
+
+def _mode_follows(conn, seen: list, mode: int) -> None:
+    """The mode the failsafe set shows in the next HEARTBEAT (sent at 1 Hz): one already seen in the
+    frame that acted, or the first within 1 s and a frame after it."""
+    beats = [m for m in seen if m.get_type() == "HEARTBEAT"]
+    if not (beats and _mode(beats[-1], mode)):
+        _, more = _frames_until(conn, lambda m: m.get_type() == "HEARTBEAT", max_frames=11)
+        beats = [m for m in more if m.get_type() == "HEARTBEAT"]
+    assert beats[-1].custom_mode == mode, (beats[-1].custom_mode, mode)
 
 
 def test_quad_gcs_failsafe_rtl_5_s_after_the_last_heartbeat_then_flight_termination(processes):
@@ -60,10 +76,10 @@ def test_quad_gcs_failsafe_rtl_5_s_after_the_last_heartbeat_then_flight_terminat
 
     h.tick_until(conn, "GLOBAL_POSITION_INT", lambda m: m.relative_alt > 4500, send=hb_tick, max_frames=100)
     last = h.frame_messages(conn, hb_tick)[-1].time_boot_ms / 1000.0 - FRAME_S  # handled at the frame's start
-    t, _ = _frames_until(conn, lambda m: _text(m, "GCS Failsafe"), max_frames=80)
+    t, seen = _frames_until(conn, lambda m: _text(m, "GCS Failsafe"), max_frames=80)
     # FS_GCS_TIMEOUT 5 s, checked at 3 Hz (Copter's three_hz_loop): after 5 s, within 1/3 s and a frame.
     assert 5.0 < t - last <= 5.0 + 1.0 / 3.0 + FRAME_S + 1e-6, t - last
-    _frames_until(conn, lambda m: _mode(m, h.COPTER["RTL"]), max_frames=5)
+    _mode_follows(conn, _after(seen, lambda m: _text(m, "GCS Failsafe")), h.COPTER["RTL"])
 
     _, seen = _frames_until(conn, lambda m: _text(m, "GCS Failsafe Cleared"), send=hb_tick, max_frames=10)
     before = [m for m in seen if m.get_type() == "GLOBAL_POSITION_INT"][-1].relative_alt
@@ -108,8 +124,8 @@ def test_boat_battery_failsafe_after_batt_low_timer_and_the_fence_rtl(processes)
                             max_frames=60)
     # Checked at 10 Hz while armed: the first read starts the timer, it must exceed BATT_LOW_TIMER.
     assert 2.0 < t - armed_at <= 2.0 + 2 * 0.1 + FRAME_S + 1e-6, t - armed_at
-    _frames_until(conn, lambda m: _mode(m, h.ROVER["HOLD"]), max_frames=3)
-    sys_status = h.wait_msg(conn, "SYS_STATUS")
+    _mode_follows(conn, _after(seen, lambda m: _text(m, "Battery 1 is low", prefix=True)), h.ROVER["HOLD"])
+    sys_status = h.tick_until(conn, "SYS_STATUS", max_frames=11)  # 1 Hz in EXTENDED_STATUS
     assert not sys_status.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
 
     # The fence: a circle of FENCE_RADIUS 30 m around home; RTL (FENCE_ACTION 1) on crossing it.
@@ -120,12 +136,18 @@ def test_boat_battery_failsafe_after_batt_low_timer_and_the_fence_rtl(processes)
     def north() -> None:
         h.setpoint_local(conn, h.MASK_VELOCITY, vel=(1.0, 0.0, 0.0))
 
-    t, seen = _frames_until(conn, lambda m: _mode(m, h.ROVER["RTL"]), send=north, max_frames=600)
+    breached = lambda m: _text(m, "Circle fence breached")  # noqa: E731
+    t, seen = _frames_until(conn, breached, send=north, max_frames=600)
     at = [m for m in seen if m.get_type() == "LOCAL_POSITION_NED"][-1]
     # Checked at 10 Hz (Rover's fence_check): past 30 m by less than 0.2 s of travel at 1 m/s.
     assert 30.0 <= math.hypot(at.x, at.y) <= 30.0 + 0.2 * 1.05, (at.x, at.y)
     assert any(m.get_type() == "FENCE_STATUS" and m.breach_status == 1 for m in seen)
+    _mode_follows(conn, _after(seen, breached), h.ROVER["RTL"])
+    # The next SYS_STATUS (1 Hz) reports the fence unhealthy while the boat is still outside.
+    _, seen = _frames_until(conn, lambda m: m.get_type() == "SYS_STATUS", max_frames=11)
+    at = [m for m in seen if m.get_type() == "LOCAL_POSITION_NED"][-1]
     health = [m for m in seen if m.get_type() == "SYS_STATUS"][-1].onboard_control_sensors_health
+    assert math.hypot(at.x, at.y) > 30.0, (at.x, at.y)  # still outside (turning back at 1 m/s)
     assert not health & mavlink.MAV_SYS_STATUS_GEOFENCE
 
 
@@ -136,10 +158,10 @@ def test_reboot_restarts_the_firmware_in_place_keeping_parameters_and_a_new_sysi
     assert _set(conn, "RTL_ALT", 2500) == 2500
     assert _set(conn, "SYSID_THISMAV", 7) == 7  # takes effect at the reboot, as in ArduPilot
     assert h.command(conn, mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == mavlink.MAV_RESULT_ACCEPTED
+    conn.target_system = 7  # the new firmware answers (and takes its clock ticks) as system 7
     rebooted = h.tick(conn).time_boot_ms / 1000.0
-    hb = h.wait_msg(conn, "HEARTBEAT", sysid=7, timeout_s=5.0)
-    assert hb.custom_mode == h.COPTER["STABILIZE"]  # the boot mode again, on the same TCP link
-    conn.target_system = 7
+    hb = h.tick_until(conn, "HEARTBEAT", max_frames=11)  # 1 Hz
+    assert hb.get_srcSystem() == 7 and hb.custom_mode == h.COPTER["STABILIZE"]  # boot mode, same TCP link
     conn.mav.param_request_read_send(7, 1, b"RTL_ALT", -1)
     assert h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "RTL_ALT", sysid=7).param_value == 2500
     # A new boot: the EKF is up 2 s later, not at once.
