@@ -10,6 +10,7 @@ where a number is compared. Budget: about 20 s wall per vehicle.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -35,10 +36,11 @@ def _param(conn, name: str, cond, what: str):
                       what=what)
 
 
-def _connected(processes, sitl, tmp_path, boot: str):
-    """MAVProxy up, its parameters loaded by FTP; the lines it printed on the way."""
+def _connected(processes, sitl, tmp_path, boot: str, **more: str):
+    """MAVProxy up, its parameters loaded by FTP (and ``more`` patterns seen); the lines it printed."""
     mp = _mavproxy(processes, sitl, tmp_path)
-    found, lines = _mavproxy_until(mp, {"boot": rf"{boot}> Mode {boot}$", "ftp": FTP_LOADED}, timeout_s=30.0)
+    found, lines = _mavproxy_until(mp, {"boot": rf"{boot}> Mode {boot}$", "ftp": FTP_LOADED, **more},
+                                   timeout_s=30.0)
     return mp, found, lines
 
 
@@ -54,7 +56,7 @@ def test_mavproxy_loads_params_by_ftp_round_trips_a_param_file_and_drives_the_bo
     assert int(found["ftp"].group(1)) == count
     saved = tmp_path / "boat.parm"
     _say(mp, f"param save {saved}")
-    _, more = _mavproxy_until(mp, {"saved": rf"Saved {count} parameters to"}, timeout_s=20.0)
+    _, more = _mavproxy_until(mp, {"saved": rf"Saved {count} parameters to {re.escape(str(saved))}$"}, timeout_s=20.0)
     text = saved.read_text()
     assert "WP_SPEED         0.500000" in text and "MODE_CH          8" in text  # Rover's names and units
     _say(mp, "param set WP_SPEED 0.3")
@@ -89,11 +91,13 @@ def test_mavproxy_rc_3_1600_climbs_the_quad_in_alt_hold_and_sees_no_fence_breach
     sitl = h.start_sitl(processes, "quad", "--speedup", "4", ready_timeout_s=30.0)
     ours = h.connect(sitl.url, source_system=251)
     h.wait_ready_to_arm(ours)
-    mp, _, lines = _connected(processes, sitl, tmp_path, "STABILIZE")
-    _, more = _mavproxy_until(mp, {"fence": r"fence present"}, timeout_s=20.0)  # GEOFENCE present, healthy
+    # GEOFENCE present (FENCE_TYPE 7: circle and altitude are present once configured, AC_Fence::present)
+    mp, _, lines = _connected(processes, sitl, tmp_path, "STABILIZE", fence=r"fence present")
+    more: list[str] = []
     saved = tmp_path / "quad.parm"
     _say(mp, f"param save {saved}")
-    _mavproxy_until(mp, {"saved": r"Saved \d+ parameters to"}, timeout_s=20.0)
+    # (MAVProxy also saves mav.parm in its state directory once it has fetched: not that line)
+    _mavproxy_until(mp, {"saved": rf"Saved \d+ parameters to {re.escape(str(saved))}$"}, timeout_s=20.0)
     assert "RTL_ALT          1500" in saved.read_text()  # ArduCopter's cm, an integer
     _say(mp, "param set RTL_ALT 2500")
     _param(ours, "RTL_ALT", lambda v: v == 2500, "2500 cm")
