@@ -26,13 +26,15 @@ FTP_LOADED = r"Received (\d+) parameters \(ftp\)"
 
 def _mavproxy(processes, sitl, tmp_path):
     return processes.start(
-        [sys.executable, str(MAVPROXY), f"--master=tcp:127.0.0.1:{sitl.tcp_port}", f"--state-basedir={tmp_path}",
+        [sys.executable, str(MAVPROXY), f"--master=tcp:127.0.0.1:{sitl.tcp_port}",
+         f"--state-basedir={tmp_path}",
          f"--default-modules={MODULES}"],
         stdin=subprocess.PIPE, env={"PYTHONUNBUFFERED": "1"})
 
 
 def _param(conn, name: str, cond, what: str):
-    return h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == name and cond(m.param_value), timeout_s=20.0,
+    return h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == name and cond(m.param_value),
+                      timeout_s=20.0,
                       what=what)
 
 
@@ -45,7 +47,8 @@ def _connected(processes, sitl, tmp_path, boot: str, **more: str):
 
 
 @pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy is not installed in this venv")
-def test_mavproxy_loads_params_by_ftp_round_trips_a_param_file_and_drives_the_boat_with_rc(processes, tmp_path):
+def test_mavproxy_loads_params_by_ftp_round_trips_a_param_file_and_drives_the_boat_with_rc(
+        processes, tmp_path):
     sitl = h.start_sitl(processes, "asv", "--speedup", "2", ready_timeout_s=30.0)
     ours = h.connect(sitl.url, source_system=251)
     h.wait_ready_to_arm(ours)
@@ -56,7 +59,8 @@ def test_mavproxy_loads_params_by_ftp_round_trips_a_param_file_and_drives_the_bo
     assert int(found["ftp"].group(1)) == count
     saved = tmp_path / "boat.parm"
     _say(mp, f"param save {saved}")
-    _, more = _mavproxy_until(mp, {"saved": rf"Saved {count} parameters to {re.escape(str(saved))}$"}, timeout_s=20.0)
+    _, more = _mavproxy_until(mp, {"saved": rf"Saved {count} parameters to {re.escape(str(saved))}$"},
+                              timeout_s=20.0)
     text = saved.read_text()
     assert "WP_SPEED         0.500000" in text and "MODE_CH          8" in text  # Rover's names and units
     _say(mp, "param set WP_SPEED 0.3")
@@ -114,7 +118,8 @@ def test_mavproxy_rc_3_1600_climbs_the_quad_in_alt_hold_and_sees_no_fence_breach
                sim_timeout_s=30.0, what="at 5 m")
     _say(mp, "rc 3 1500")  # the stick in the middle first: ALT_HOLD holds
     _say(mp, "mode ALT_HOLD")
-    h.wait_msg(ours, "HEARTBEAT", lambda m: m.custom_mode == h.COPTER["ALT_HOLD"], timeout_s=20.0, clock=clock)
+    h.wait_msg(ours, "HEARTBEAT", lambda m: m.custom_mode == h.COPTER["ALT_HOLD"], timeout_s=20.0,
+               clock=clock)
     h.wait_msg(ours, "RC_CHANNELS", lambda m: m.chan3_raw == 1500, timeout_s=20.0, clock=clock)
     _say(mp, "rc 3 1600")
     h.wait_msg(ours, "RC_CHANNELS", lambda m: m.chan3_raw == 1600, timeout_s=20.0, clock=clock)

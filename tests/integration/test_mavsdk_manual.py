@@ -49,13 +49,16 @@ async def _client(url: str) -> None:
         await sdk.add_any_connection(url)
         system = await sdk.first_autopilot(timeout_s=15.0)
         assert system is not None, "MAVSDK found no autopilot"
-        tel, act, man, par = TelemetryAsync(system), ActionAsync(system), ManualControlAsync(system), ParamAsync(system)
-        await _first(tel.subscribe_health(), lambda x: x.is_armable and x.is_home_position_ok, 20.0, "armable")
+        tel, act = TelemetryAsync(system), ActionAsync(system)
+        man, par = ManualControlAsync(system), ParamAsync(system)
+        await _first(tel.subscribe_health(), lambda x: x.is_armable and x.is_home_position_ok, 20.0,
+                     "armable")
         rtl_m = await act.get_return_to_launch_altitude()
         rtl_cm = await par.get_param_int("RTL_ALT")
         wpnav = await par.get_param_float("WPNAV_SPEED")
         await act.set_return_to_launch_altitude(20.0)
-        _result("units", rtl_m=rtl_m, rtl_cm=rtl_cm, wpnav=wpnav, rtl_after_cm=await par.get_param_int("RTL_ALT"),
+        _result("units", rtl_m=rtl_m, rtl_cm=rtl_cm, wpnav=wpnav,
+                rtl_after_cm=await par.get_param_int("RTL_ALT"),
                 rtl_after_m=await act.get_return_to_launch_altitude(), sysid=config.system_id)
         await par.set_param_int("SYSID_MYGCS", config.system_id)
         await act.arm()
@@ -67,7 +70,8 @@ async def _client(url: str) -> None:
             await man.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.1)
         await man.start_altitude_control()
-        mode = await _first(tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0, "altitude control")
+        mode = await _first(tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0,
+                            "altitude control")
         for _ in range(10):
             await man.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.1)

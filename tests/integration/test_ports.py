@@ -76,7 +76,8 @@ def _ports_free_and_quiet() -> str | None:
     try:
         for i in INSTANCES:
             tcp, udp1, udp2 = ports(i)
-            for port, kind in ((tcp, socket.SOCK_STREAM), (udp1, socket.SOCK_DGRAM), (udp2, socket.SOCK_DGRAM)):
+            kinds = ((tcp, socket.SOCK_STREAM), (udp1, socket.SOCK_DGRAM), (udp2, socket.SOCK_DGRAM))
+            for port, kind in kinds:
                 s = socket.socket(socket.AF_INET, kind)
                 socks.append(s)
                 try:
@@ -112,10 +113,11 @@ def test_eight_instances_on_default_ports_each_mavsdk_sees_exactly_one_system(pr
     clients = {}
     for i in INSTANCES:
         results = tmp_path / f"mavsdk-{i}.jsonl"
-        clients[i] = (processes.python("-m", "tests.integration.test_ports", "--url", mavsdk_url(i), "--results",
+        clients[i] = (processes.python("-m", "tests.integration.test_ports", "--url", mavsdk_url(i),
+                                       "--results",
                                        str(results)), results)
     deadline = time.monotonic() + 60.0
-    for i, (proc, _) in clients.items():
+    for proc, _ in clients.values():
         while proc.poll() is None and time.monotonic() < deadline:
             if proc.stdout is not None:  # libmavsdk's own log lines: read so the pipe never fills
                 r, _, _ = select.select([proc.stdout.fileno()], [], [], 0.2)

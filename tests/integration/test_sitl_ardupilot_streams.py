@@ -81,7 +81,8 @@ def test_parameter_protocol_answers_as_ardupilot(processes):
     conn.mav.param_set_send(target, 1, b"RTL_ALT", math.nan, mavlink.MAV_PARAM_TYPE_INT32)
     assert h.wait_msg(conn, "PARAM_ERROR").error == mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
     echo = h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "RTL_ALT")
-    assert (echo.param_value, echo.param_type, echo.param_index) == (1500, mavlink.MAV_PARAM_TYPE_INT32, 65535)
+    assert (echo.param_value, echo.param_type, echo.param_index) == (
+        1500, mavlink.MAV_PARAM_TYPE_INT32, 65535)
     conn.mav.param_set_send(target, 1, b"RTL_ALT", 1e9, mavlink.MAV_PARAM_TYPE_INT32)
     # Beyond @Range (30..300000 cm): stored at the bound and said so (ArduPilot would keep 1e9).
     assert h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "RTL_ALT").param_value == 300_000

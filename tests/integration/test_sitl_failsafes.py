@@ -120,7 +120,7 @@ def test_boat_battery_failsafe_after_batt_low_timer_and_the_fence_rtl(processes)
     assert h.set_mode(conn, h.ROVER["GUIDED"]) == 0
     armed_at = h.tick(conn).time_boot_ms / 1000.0
     assert h.arm(conn) == 0
-    t, seen = _frames_until(conn, lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Battery 1 is low"),
+    t, seen = _frames_until(conn, lambda m: _text(m, "Battery 1 is low", prefix=True),
                             max_frames=60)
     # Checked at 10 Hz while armed: the first read starts the timer, it must exceed BATT_LOW_TIMER.
     assert 2.0 < t - armed_at <= 2.0 + 2 * 0.1 + FRAME_S + 1e-6, t - armed_at
