@@ -1,7 +1,8 @@
 """Eight SITL instances side by side on their default ports (sim_vehicle.py's: TCP 5760+10i, UDP out
 14550+10i and 14551+10i; docs/clients.md), each watched by its own MAVSDK process connected exactly
 as docs/clients.md says (``udpin://127.0.0.1:14551+10i``), which must see one system, that
-instance's (system id i+1).
+instance's (system id i+1); and by a pymavlink ground station on ``udpin:127.0.0.1:14550+10i``,
+which must hear that one system only.
 
 Default ports cannot be chosen free, so this test uses instances 20-27 (TCP 5960-6030, UDP
 14750-14821), high enough to be out of the way of a user's instance 0-9. Before starting anything it
@@ -39,6 +40,11 @@ def ports(i: int) -> tuple[int, int, int]:
 def mavsdk_url(i: int) -> str:
     """MAVSDK for instance i (docs/clients.md): listen on the second UDP port."""
     return f"udpin://127.0.0.1:{ports(i)[2]}"
+
+
+def gcs_url(i: int) -> str:
+    """pymavlink (and MAVProxy's --master) for instance i as a ground station (docs/clients.md)."""
+    return f"udpin:127.0.0.1:{ports(i)[1]}"
 
 
 async def _client(url: str) -> None:
@@ -114,8 +120,21 @@ def test_eight_instances_on_default_ports_each_mavsdk_sees_exactly_one_system(pr
     for i in INSTANCES:
         results = tmp_path / f"mavsdk-{i}.jsonl"
         clients[i] = (processes.python("-m", "tests.integration.test_ports", "--url", mavsdk_url(i),
-                                       "--results",
-                                       str(results)), results)
+                                       "--results", str(results)), results)
+    # Meanwhile a pymavlink ground station on each instance's GCS port: the systems it hears in 3 s.
+    gcs = {i: h.mavutil.mavlink_connection(gcs_url(i), source_system=255, dialect="ardupilotmega")
+           for i in INSTANCES}
+    heard: dict[int, set[int]] = {i: set() for i in INSTANCES}
+    listen_end = time.monotonic() + 3.0
+    while time.monotonic() < listen_end:
+        for i, conn in gcs.items():
+            while (msg := conn.recv_match(blocking=False)) is not None:
+                if msg.get_type() != "BAD_DATA":
+                    heard[i].add(msg.get_srcSystem())
+        time.sleep(0.05)
+    for conn in gcs.values():
+        conn.close()
+    assert heard == {i: {i + 1} for i in INSTANCES}, heard  # one system on each GCS port, its own
     deadline = time.monotonic() + 60.0
     for proc, _ in clients.values():
         while proc.poll() is None and time.monotonic() < deadline:
