@@ -1,15 +1,20 @@
 """What an ArduPilot ground station reads from a real SITL process (docs/sitl.md): the sensor,
 estimator, power and RC messages in their SRn_ groups, SYS_STATUS's GEOFENCE and RC_RECEIVER bits,
 the parameter protocol's answers (PARAM_ERROR, a range's bound), and MAVLink routing between two
-clients as ArduPilot's MAVLink_routing does it. Lockstep; budget ~5 s wall."""
+clients as ArduPilot's MAVLink_routing does it, and MAVLink FTP's immediate NACKs. Lockstep; budget
+~6 s wall."""
 
 from __future__ import annotations
 
 import math
+import struct
 
 from tests.integration import sitl_helpers as h
 
 mavlink = h.mavlink
+# MAVLink FTP opcodes and NACK codes (GCS_FTP.h; docs/reference/ardupilot.md §13).
+FTP_LIST_DIRECTORY, FTP_OPEN_RO, FTP_CREATE_FILE, FTP_ACK, FTP_NACK = 3, 4, 6, 128, 129
+FTP_FAIL, FTP_FILE_NOT_FOUND = 1, 10
 GEOFENCE = mavlink.MAV_SYS_STATUS_GEOFENCE
 RC = mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
 
@@ -117,3 +122,35 @@ def test_heartbeats_and_targeted_messages_are_routed_between_links(processes):
     assert (cmd.target_system, cmd.command) == (201, mavlink.MAV_CMD_DO_SET_MODE)
     acks = [m for m in h.frame_messages(gcs) if m.get_type() == "COMMAND_ACK"]
     assert not acks
+
+
+def _ftp(conn, seq: int, opcode: int, data: bytes = b"", session: int = 0, offset: int = 0):
+    """Send one MAVLink FTP request (GCS_FTP's 12-byte header) and return the reply's
+    (seq, opcode, req_opcode, data)."""
+    payload = struct.pack("<HBBBBBBI", seq, session, opcode, len(data), 0, 0, 0, offset) + data
+    conn.mav.file_transfer_protocol_send(0, conn.target_system, 1, payload.ljust(251, b"\0"))
+    reply = bytes(h.wait_msg(conn, "FILE_TRANSFER_PROTOCOL", timeout_s=5.0).payload)
+    r_seq, _, r_op, r_size, r_req = struct.unpack_from("<HBBBB", reply)
+    return r_seq, r_op, r_req, reply[12:12 + r_size]
+
+
+def test_ftp_answers_every_other_file_and_operation_at_once_with_a_nack(processes):
+    """Only @PARAM/param.pck exists (MAVProxy's download of it: test_mavproxy_ardupilot.py); any other
+    file, a directory listing or a write is NACKed in the reply to the request, so a ground station
+    never waits out its FTP time-out (GCS_FTP's error codes, docs/reference/ardupilot.md §13)."""
+    sitl = h.start_sitl(processes, "quad", "--lockstep")
+    conn = h.connect(sitl.url)
+    cases = [
+        (FTP_OPEN_RO, b"@SYS/threads.txt", FTP_FILE_NOT_FOUND),
+        (FTP_LIST_DIRECTORY, b"/", FTP_FILE_NOT_FOUND),
+        (FTP_CREATE_FILE, b"/tmp/x", FTP_FAIL),
+    ]
+    for seq, (op, name, error) in enumerate(cases, start=1):
+        r_seq, r_op, r_req, data = _ftp(conn, seq, op, name)
+        assert (r_seq, r_op, r_req) == (seq + 1, FTP_NACK, op), (name, r_op)
+        assert data[:1] == bytes([error]), (name, data)
+    # The pack itself opens: the ACK's size is ArduPilot's estimate, 12 bytes a parameter.
+    conn.mav.param_request_read_send(sitl.sysid, 1, b"", 0)
+    count = h.wait_msg(conn, "PARAM_VALUE").param_count
+    r_seq, r_op, r_req, data = _ftp(conn, 10, FTP_OPEN_RO, b"@PARAM/param.pck")
+    assert (r_op, r_req) == (FTP_ACK, FTP_OPEN_RO) and struct.unpack("<I", data[:4])[0] == 12 * count
