@@ -45,6 +45,16 @@ UNUSED_STREAMS = (
     "BATTERY_STATUS",
     "SERVO_OUTPUT_RAW",
     "MISSION_CURRENT",
+    # What an ArduPilot vehicle also streams (its RAW_SENS, EXT_STAT, EXTRA1, EXTRA3, RC_CHAN groups).
+    "RAW_IMU",
+    "SCALED_IMU",
+    "SCALED_PRESSURE",
+    "POWER_STATUS",
+    "MEMINFO",
+    "AHRS2",
+    "EKF_STATUS_REPORT",
+    "VIBRATION",
+    "RC_CHANNELS",
 )
 
 

@@ -95,28 +95,35 @@ def test_parameter_round_trip_and_refusals(processes):
     conn = h.connect(sitl.url)
     params = _read_all_params(conn)
     assert params["GUID_TIMEOUT"] == 3.0 and params["SR0_POSITION"] == 10
-    assert {"WP_SPEED", "LOIT_RADIUS", "ATC_HDG_P", "ATC_SPD_I", "SR1_EXT_STAT"} <= set(params)
+    assert {"WP_SPEED", "LOIT_RADIUS", "CS_HDG_P", "CS_SPD_I", "SR1_EXT_STAT"} <= set(params)
     assert _set(conn, "GUID_TIMEOUT", 1.5) == 1.5
     conn.mav.param_request_read_send(conn.target_system, 1, b"GUID_TIMEOUT", -1)
     by_name = h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "GUID_TIMEOUT")
     assert by_name.param_value == 1.5
-    conn.mav.param_request_read_send(conn.target_system, 1, b"", by_name.param_index)
-    assert h.wait_msg(conn, "PARAM_VALUE").param_id == "GUID_TIMEOUT"
-    # Refused values echo the old one (and say why).
+    assert by_name.param_index == 65535  # ArduPilot answers a read by name with index -1
+    index = list(params).index("GUID_TIMEOUT")  # the list came in index order over TCP
+    conn.mav.param_request_read_send(conn.target_system, 1, b"", index)
+    by_index = h.wait_msg(conn, "PARAM_VALUE")
+    assert (by_index.param_id, by_index.param_index) == ("GUID_TIMEOUT", index)
+    # NaN is refused (PARAM_ERROR, as ArduPilot; here also a STATUSTEXT and the old value echoed).
     assert _set(conn, "GUID_TIMEOUT", math.nan) == 1.5
     assert "not finite" in h.wait_msg(conn, "STATUSTEXT", lambda m: "Param refused" in m.text).text
-    assert _set(conn, "GUID_TIMEOUT", 99.0) == 1.5  # range 0.1..5 s (ArduPilot's)
-    assert _set(conn, "ATC_HDG_P", -1.0) == params["ATC_HDG_P"]
-    assert _set(conn, "ATC_SPD_MIN", -1000.0) != params["ATC_SPD_MIN"]  # accepted: -1000 < ATC_SPD_MAX
-    assert _set(conn, "ATC_SPD_MIN", 1000.0) == -1000.0  # above ATC_SPD_MAX: refused
-    assert _set(conn, "SR0_EXTRA1", 2.5) == params["SR0_EXTRA1"]  # integer parameter
+    # Out of range: stored at the bound, and said so (docs/sitl.md, "Parameters"; ArduPilot stores it
+    # as given).
+    assert _set(conn, "GUID_TIMEOUT", 99.0) == 5.0  # range 0.1..5 s (ArduPilot's)
+    said = h.wait_msg(conn, "STATUSTEXT", lambda m: "GUID_TIMEOUT" in m.text).text
+    assert "outside 0.1..5, set to 5" in said
+    assert _set(conn, "CS_HDG_P", -1.0) == 0.0  # a gain is >= 0
+    assert _set(conn, "CS_SPD_MIN", -1000.0) == -1000.0  # accepted: -1000 < CS_SPD_MAX
+    assert _set(conn, "CS_SPD_MIN", 1000.0) == 0.0  # the range's top (CS_SPD_MIN <= 0)
+    assert _set(conn, "SR0_EXTRA1", 2.5) == 2  # an INT16: truncated as AP_Param::set_float does
 
 
 def test_parameters_take_effect(processes):
     sitl = h.start_sitl(processes, "asv", "--lockstep")
     conn = h.connect(sitl.url)
     assert _set(conn, "GUID_TIMEOUT", 1.0) == 1.0
-    assert abs(_set(conn, "ATC_VMAX", 0.3) - 0.3) < 1e-6  # the speed loop's reference clip
+    assert abs(_set(conn, "CS_VMAX", 0.3) - 0.3) < 1e-6  # the speed loop's reference clip
     h.wait_ready_to_arm(conn, lockstep=True)
     assert h.set_mode(conn, h.ROVER["GUIDED"]) == 0 and h.arm(conn) == 0
     for _ in range(200):
