@@ -131,6 +131,9 @@ class RcInput:
                 c = self.cal[channel - 1]
                 v = -value if reverse else value
                 pwm = int(c.min + (c.max - c.min) * (v + offset) / scaler)
+                # An axis beyond +-1000 would leave the pulse range (ArduPilot's int16 wraps): keep
+                # it a pulse width RC_CHANNELS can carry, 1 us .. UINT16_MAX - 2 (0 means released).
+                pwm = max(1, min(UINT16_MAX - 2, pwm))
             self.set_override(channel, pwm, now_s)
 
     def _new_frame(self, now_s: float) -> None:

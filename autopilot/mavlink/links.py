@@ -21,6 +21,10 @@ from autopilot.mavlink.signing import LinkSigning
 from autopilot.mavlink.streams import LinkStreams
 
 TCP_OUT_LIMIT_B = 4 << 20  # a TCP client that stops reading is dropped past this backlog
+# Forwarded packets (routing.py) go out only while a TCP client's backlog is below this, as
+# ArduPilot forwards only when the channel has payload space: a slow reader loses forwarded
+# traffic, never its own link.
+FORWARD_LIMIT_B = 64 << 10
 
 
 class VehicleMAVLink(mavlink.MAVLink):
@@ -57,6 +61,10 @@ class Link:
         self.closed = False
         self.rx_packets = 0
         self.rx_errors = 0
+
+    def has_room(self, n: int) -> bool:
+        """Whether ``n`` more bytes of forwarded traffic may be queued (a datagram link always)."""
+        return True
 
     def write(self, buf: bytes) -> None:
         raise NotImplementedError
@@ -124,6 +132,9 @@ class TcpLink(Link):
         self.out += buf
         if len(self.out) > TCP_OUT_LIMIT_B:
             self.close()
+
+    def has_room(self, n: int) -> bool:
+        return len(self.out) + n <= FORWARD_LIMIT_B
 
     def receive(self, feed: Callable[[bytes], None]) -> bool:
         try:

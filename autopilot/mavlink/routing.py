@@ -13,7 +13,8 @@ Every packet teaches a route: its (sysid, compid) is reachable on the link it ca
   for this system and nothing else took it. (Stricter than ArduPilot in one case: a packet for this
   system and a component never seen is not handled here, as the handlers check the component.)
 
-Packets are forwarded as they arrived (header, sequence and signature untouched).
+Packets are forwarded as they arrived (header, sequence and signature untouched), and only to a
+link with room for them: a TCP client with a backlog loses forwarded packets, not its link.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class Router:
         self.compid = compid
         self.routes: dict[tuple[int, int], list[Link]] = {}
         self.forwarded = 0
+        self.not_forwarded = 0
 
     def drop_link(self, link: Link) -> None:
         for links in self.routes.values():
@@ -81,5 +83,9 @@ class Router:
                         self._send(out, msg)
 
     def _send(self, out: Link, msg: Any) -> None:
-        out.write(bytes(msg.get_msgbuf()))
+        buf = bytes(msg.get_msgbuf())
+        if not out.has_room(len(buf)):
+            self.not_forwarded += 1  # no payload space (check_and_forward skips such a channel)
+            return
+        out.write(buf)
         self.forwarded += 1

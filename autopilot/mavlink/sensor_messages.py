@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.mavlink.fields import _boot_ms, _deg7, _finite_or, _i16, _i32
+from autopilot.mavlink.fields import _boot_ms, _deg7, _finite_or, _i16, _i32, _u16
 
 if TYPE_CHECKING:
     from autopilot.firmware.base import Firmware
@@ -123,7 +123,7 @@ class SensorMessages:
 
     def _msg_rc_channels(self, mav: Any, now_s: float) -> Any:
         count, values = self.fw.rc.raw()
-        return mav.rc_channels_encode(_boot_ms(now_s), count, *values, 255)
+        return mav.rc_channels_encode(_boot_ms(now_s), count, *(_u16(v) for v in values), 255)
 
     def _msg_fence_status(self, mav: Any, now_s: float) -> Any | None:
         fence = self.fw.fence

@@ -106,7 +106,7 @@ def frame_v2(msg_id: int, payload: bytes, crc_extra: int, seq: int, sysid: int =
 # Fields whose value decides whether a message is an order to this vehicle: a payload is never cut
 # short before them (the receiver would read zeros there: target 0 = broadcast, or a command number
 # with its high byte gone, which may be RTL or LAND).
-_DECIDING = ("target_system", "command")
+_DECIDING = ("target_system", "target", "command")  # MANUAL_CONTROL names its target "target"
 
 
 @dataclass(frozen=True)
@@ -250,7 +250,7 @@ class Corpus:
         if name in ("COMMAND_LONG", "COMMAND_INT") and values["command"] in STATE_CHANGING_COMMANDS:
             values["command"] = 31000 + values["command"] % 1000  # MAV_CMD_USER range: unsupported here
         elif name in ORDERS or (name == "SETUP_SIGNING" and link == "tcp"):
-            values["target_system"] = OTHER_SYSID
+            values["target" if name == "MANUAL_CONTROL" else "target_system"] = OTHER_SYSID
 
     def typed(self, link: str) -> bytes:
         return self._valid(link, count=True)[1]
@@ -411,13 +411,20 @@ class Peer:
             r, _, _ = select.select([self.sock], [], [], 0.0)
         return out
 
-    def ping(self, timeout_s: float = 3.0) -> bool:
-        """TIMESYNC request after a parser flush; True once the vehicle's answer is back."""
+    def ping(self, timeout_s: float = 3.0, resend_s: float = 0.5) -> bool:
+        """TIMESYNC request after a parser flush, repeated every ``resend_s`` (a datagram may be lost:
+        under the fuzz's stream requests the vehicle sends thousands of messages a second, more than
+        this Python parser drains, and the kernel drops what overflows our receive buffer); True
+        once the vehicle's answer is back."""
         ts1 = PING_TS1_BASE + self.pings_sent
         self.pings_sent += 1
-        self.send(FLUSH + bytes(self.parser.timesync_encode(0, ts1).pack(self.parser)))
+        request = FLUSH + bytes(self.parser.timesync_encode(0, ts1).pack(self.parser))
         end = time.monotonic() + timeout_s
+        next_send = time.monotonic()
         while time.monotonic() < end:
+            if time.monotonic() >= next_send:
+                self.send(request)
+                next_send = time.monotonic() + resend_s
             for m in self.drain(0.05):
                 if m.get_type() == "TIMESYNC" and m.ts1 == ts1 and m.tc1 != 0:
                     self.pings_answered += 1

@@ -110,7 +110,7 @@ def test_vehicle_survives_100k_hostile_packets_over_udp_and_tcp(processes, tmp_p
     # It answers on the fuzzed UDP link: PARAM_REQUEST_READ by index, COMMAND_LONG with an ACK.
     pv = udp.request(lambda m: m.param_request_read_encode(fz.SYSID, 1, b"", 0), "PARAM_VALUE",
                      lambda m: m.param_index == 0)
-    assert pv.param_id == "GUID_TIMEOUT"
+    assert pv.param_id == "SYSID_THISMAV"  # parameter 0
     version_id = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
     ack = udp.request(lambda m: m.command_long_encode(fz.SYSID, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                                       version_id, 0, 0, 0, 0, 0, 0),
