@@ -108,11 +108,16 @@ def test_mavproxy_rc_3_1600_climbs_the_quad_in_alt_hold_and_sees_no_fence_breach
     _say(mp, f"param load {saved}")
     _param(ours, "RTL_ALT", lambda v: v == 1500, "loaded back to 1500 cm")
 
+    # No auto-disarm while MAVProxy, on a busy machine, gets from "arm" to "takeoff" (DISARM_DELAY 0
+    # disables it, as in ArduCopter).
+    _say(mp, "param set DISARM_DELAY 0")
+    _param(ours, "DISARM_DELAY", lambda v: v == 0, "auto-disarm off")
     _say(mp, "mode GUIDED")
     _mavproxy_until(mp, {"mode": r"GUIDED> Mode GUIDED$"}, timeout_s=20.0)
     _say(mp, "arm throttle")
     _mavproxy_until(mp, {"armed": r"\bARMED$"}, timeout_s=20.0)
     _say(mp, "takeoff 5")
+    _mavproxy_until(mp, {"takeoff": r"NAV_TAKEOFF: ACCEPTED"}, timeout_s=20.0)
     clock = h.SimClock()
     h.wait_msg(ours, "GLOBAL_POSITION_INT", lambda m: m.relative_alt > 4900, timeout_s=40.0, clock=clock,
                sim_timeout_s=30.0, what="at 5 m")
