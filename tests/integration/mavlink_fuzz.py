@@ -60,7 +60,8 @@ ORDERS = frozenset({
     "SET_MODE", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET",
     "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE", "SET_HOME_POSITION", "SET_GPS_GLOBAL_ORIGIN",
 })
-# Parameters the fuzz tries to set to values that must be refused (names that exist on the ASV).
+# Parameters the fuzz tries to set to NaN or infinities, which must be refused (names that exist on the
+# ASV). A huge finite value is no longer refused: it is stored at the range's bound (docs/sitl.md).
 PARAMS_POKED = ("GUID_TIMEOUT", "WP_SPEED")
 # Commands whose meaningful parameters (0-based indices) get NaN/inf/huge: each must be refused.
 NON_FINITE_TARGETS = (
@@ -105,7 +106,7 @@ def frame_v2(msg_id: int, payload: bytes, crc_extra: int, seq: int, sysid: int =
 # Fields whose value decides whether a message is an order to this vehicle: a payload is never cut
 # short before them (the receiver would read zeros there: target 0 = broadcast, or a command number
 # with its high byte gone, which may be RTL or LAND).
-_DECIDING = ("target_system", "command")
+_DECIDING = ("target_system", "target", "command")  # MANUAL_CONTROL names its target "target"
 
 
 @dataclass(frozen=True)
@@ -249,7 +250,7 @@ class Corpus:
         if name in ("COMMAND_LONG", "COMMAND_INT") and values["command"] in STATE_CHANGING_COMMANDS:
             values["command"] = 31000 + values["command"] % 1000  # MAV_CMD_USER range: unsupported here
         elif name in ORDERS or (name == "SETUP_SIGNING" and link == "tcp"):
-            values["target_system"] = OTHER_SYSID
+            values["target" if name == "MANUAL_CONTROL" else "target_system"] = OTHER_SYSID
 
     def typed(self, link: str) -> bytes:
         return self._valid(link, count=True)[1]
@@ -354,7 +355,8 @@ class Corpus:
                                                           lon, *vals)
         elif choice == 4:
             name = self.rng.choice(PARAMS_POKED).encode()
-            msg = m.param_set_encode(SYSID, 1, name, bad, self.rng.choice((9, 6, 0, 200)))
+            value = self.rng.choice(NON_FINITE[:3])  # NaN, +-inf
+            msg = m.param_set_encode(SYSID, 1, name, value, self.rng.choice((9, 6, 0, 200)))
         elif choice == 5:
             msg = m.set_mode_encode(SYSID, self.rng.choice((0, 1, 129, 255)),
                                     self.rng.choice((0xFFFFFFFF, 0x7FFFFFFF, 1000, 2**31)))
@@ -409,13 +411,20 @@ class Peer:
             r, _, _ = select.select([self.sock], [], [], 0.0)
         return out
 
-    def ping(self, timeout_s: float = 3.0) -> bool:
-        """TIMESYNC request after a parser flush; True once the vehicle's answer is back."""
+    def ping(self, timeout_s: float = 3.0, resend_s: float = 0.5) -> bool:
+        """TIMESYNC request after a parser flush, repeated every ``resend_s`` (a datagram may be lost:
+        under the fuzz's stream requests the vehicle sends thousands of messages a second, more than
+        this Python parser drains, and the kernel drops what overflows our receive buffer); True
+        once the vehicle's answer is back."""
         ts1 = PING_TS1_BASE + self.pings_sent
         self.pings_sent += 1
-        self.send(FLUSH + bytes(self.parser.timesync_encode(0, ts1).pack(self.parser)))
+        request = FLUSH + bytes(self.parser.timesync_encode(0, ts1).pack(self.parser))
         end = time.monotonic() + timeout_s
+        next_send = time.monotonic()
         while time.monotonic() < end:
+            if time.monotonic() >= next_send:
+                self.send(request)
+                next_send = time.monotonic() + resend_s
             for m in self.drain(0.05):
                 if m.get_type() == "TIMESYNC" and m.ts1 == ts1 and m.tc1 != 0:
                     self.pings_answered += 1
