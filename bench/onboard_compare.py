@@ -43,7 +43,8 @@ What it shows:
   where the other vehicles are, so they complete each segment apart by the difference of their lane
   lengths over the speed: 75 s after the first arc (inner and outer lanes 6 m apart: pi x 6 m at
   0.25 m/s), back under a second after the second arc, which turns the other way; the ground station's
-  coordination (eq. 75) keeps it at a frame or two. Coordination is not possible onboard.
+  coordination (the schedule's speed profile and PI consensus, docs/coordination.md) keeps it at a frame
+  or two. Coordination is not possible onboard.
 - The cross-track errors on board are one to two orders of magnitude above the ground station's: the
   arcs are flown as chords (each up to the chord error off the arc), the autopilot turns at each
   waypoint once within WP_RADIUS or past it instead of following the curvature (the ground station's
