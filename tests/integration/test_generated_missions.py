@@ -5,12 +5,19 @@ every vehicle's own telemetry (summary "truth"), never on what the agents believ
 
 The targets (issue 10): every vehicle completes every segment; true progress spread after convergence
 <= 0.5 s with no loss, Bernoulli up to 50 % and Gilbert-Elliott bursts, <= 1 s above 50 % Bernoulli;
-max |v_corr| after convergence <= 5 % of the vehicle's U_nominal. Convergence: the first frame, once
-every vehicle is within 1 m of its path, where the true spread is <= 0.25 s (groundstation.outputs.metrics).
+max |v_corr| after convergence <= 5 % of the vehicle's U_nominal. Convergence: once every vehicle is within
+1 m of its path, the start of the first 10 s in which the true spread stays <= 0.25 s
+(groundstation.outputs.metrics).
 
-Seeds: eight drawn as they come (their own loss, delay, topology, starts), two forced to 90 % Bernoulli
-and two to Gilbert-Elliott 30 % in 2 s bursts (20 messages at 10 Hz), the issue's extremes. More seeds:
-bench/generated_missions.py. Wall time ~4-6 min on 2 cores (the suite's largest part; docs/loss-study.md).
+Seeds: six drawn as they come (their own loss, delay, topology, starts: line, ring and all-to-all, 2-6
+vehicles, none to 77 % Bernoulli), one forced to 90 % Bernoulli (a line of six, the slowest graph) and
+one to Gilbert-Elliott 30 % in 2 s bursts (20 messages at 10 Hz; a line of six), the issue's extremes.
+The count keeps `make test` within its budget: the twelve seeds this test ran first took 14 min of the
+suite at a machine load of 10 (three suites at once), the longest (205, 208: 1081 s and 985 s missions)
+4 min of it; those and 212 (90 %), 213 (bursts) moved to the bench with the rest:
+`python -m bench.generated_missions --seeds 205,208`, `--seeds 211,212 --loss bernoulli:0.9`,
+`--seeds 213,214 --loss ge:0.3/20`. The nine runs left take ~6 min at load 10 (from the runs' own wall
+times).
 Plus the largest gain the stability bound accepts, on an uncoordinated start with the longest delay:
 no limit cycle.
 """
@@ -30,11 +37,9 @@ from groundstation.mission.loop import loop_model
 from groundstation.outputs.sweep import run_many
 from tests.generators.missions import generate, loss_level
 
-NATURAL = (201, 202, 203, 204, 205, 206, 207, 208)
+NATURAL = (201, 202, 203, 204, 206, 207)
 FORCED = {
     211: {"kind": "bernoulli", "p": 0.9},
-    212: {"kind": "bernoulli", "p": 0.9},
-    213: {"kind": "gilbert_elliott", "mean_loss_rate": 0.3, "mean_burst_length": 20.0},
     214: {"kind": "gilbert_elliott", "mean_loss_rate": 0.3, "mean_burst_length": 20.0},
 }
 SEEDS = NATURAL + tuple(FORCED)
