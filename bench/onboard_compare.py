@@ -51,10 +51,11 @@ What it shows:
   guidance has curvature feed-forward), and the boat's L1 track control and the copter's waypoint
   reference lag each corner. They stay a fraction of a metre: the exported files fly the same lawnmower
   on an ArduPilot vehicle.
-- The boats' last segment does not count as done on board: AUTO reaches its last waypoint within
-  WP_RADIUS (1 m) and holds station there (NAV_LOITER_UNLIM) a few centimetres short of the path's end,
-  which the tracker (gamma >= 1) does not count; the ground station's hold command drives to the end
-  point itself.
+- With the demo's 740 s (issue 10's schedule) every vehicle counts its last segment done on board too,
+  the boats 33 s after the quadcopters; in the earlier 660 s version the boats' last segment did not
+  count (AUTO reaches its last waypoint within WP_RADIUS, 1 m, and holds there, NAV_LOITER_UNLIM, a few
+  centimetres short of the path's end, which the tracker, gamma >= 1, does not count; the ground
+  station's hold command drives to the end point itself). Why they now reach it was not investigated.
 """
 
 
