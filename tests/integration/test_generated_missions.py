@@ -16,8 +16,8 @@ The count keeps `make test` within its budget: the twelve seeds this test ran fi
 suite at a machine load of 10 (three suites at once), the longest (205, 208: 1081 s and 985 s missions)
 4 min of it; those and 212 (90 %), 213 (bursts) moved to the bench with the rest:
 `python -m bench.generated_missions --seeds 205,208`, `--seeds 211,212 --loss bernoulli:0.9`,
-`--seeds 213,214 --loss ge:0.3/20`. The nine runs left take ~6 min at load 10 (from the runs' own wall
-times).
+`--seeds 213,214 --loss ge:0.3/20`. The nine runs left took 8.6 min alone at load 10 (another bench
+beside them), against 14 min for the twelve.
 Plus the largest gain the stability bound accepts, on an uncoordinated start with the longest delay:
 no limit cycle.
 """
