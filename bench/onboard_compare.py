@@ -43,17 +43,19 @@ What it shows:
   where the other vehicles are, so they complete each segment apart by the difference of their lane
   lengths over the speed: 75 s after the first arc (inner and outer lanes 6 m apart: pi x 6 m at
   0.25 m/s), back under a second after the second arc, which turns the other way; the ground station's
-  coordination (eq. 75) keeps it at a frame or two. Coordination is not possible onboard.
+  coordination (the schedule's speed profile and PI consensus, docs/coordination.md) keeps it at a frame
+  or two. Coordination is not possible onboard.
 - The cross-track errors on board are one to two orders of magnitude above the ground station's: the
   arcs are flown as chords (each up to the chord error off the arc), the autopilot turns at each
   waypoint once within WP_RADIUS or past it instead of following the curvature (the ground station's
   guidance has curvature feed-forward), and the boat's L1 track control and the copter's waypoint
   reference lag each corner. They stay a fraction of a metre: the exported files fly the same lawnmower
   on an ArduPilot vehicle.
-- The boats' last segment does not count as done on board: AUTO reaches its last waypoint within
-  WP_RADIUS (1 m) and holds station there (NAV_LOITER_UNLIM) a few centimetres short of the path's end,
-  which the tracker (gamma >= 1) does not count; the ground station's hold command drives to the end
-  point itself.
+- With the demo's 740 s (issue 10's schedule) every vehicle counts its last segment done on board too,
+  the boats 33 s after the quadcopters; in the earlier 660 s version the boats' last segment did not
+  count (AUTO reaches its last waypoint within WP_RADIUS, 1 m, and holds there, NAV_LOITER_UNLIM, a few
+  centimetres short of the path's end, which the tracker, gamma >= 1, does not count; the ground
+  station's hold command drives to the end point itself). Why they now reach it was not investigated.
 """
 
 

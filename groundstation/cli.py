@@ -7,9 +7,23 @@ render a report, sweep a grid."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
+import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from groundstation.flags import (
+    chord_error_arg,
+    duration_arg,
+    jobs_arg,
+    kill_arg,
+    port_base_arg,
+    seed_arg,
+    speedup_arg,
+    viewer_arg,
+)
 
 if TYPE_CHECKING:
     from groundstation.mission import Mission
@@ -19,7 +33,7 @@ if TYPE_CHECKING:
 
 def _clock_args(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--speedup", type=float, metavar="K", help="run at K x real time")
+    g.add_argument("--speedup", type=speedup_arg, metavar="K", help="run at K x real time")
     g.add_argument("--lockstep", action="store_true", help="deterministic, as fast as the CPU allows")
     g.add_argument("--realtime", action="store_true", help="run at real time")
 
@@ -36,21 +50,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="connect to running vehicles (the mission's connection strings) instead of launching SITLs",
     )
     _clock_args(run)
-    run.add_argument("--seed", type=int, help="network model seed (overrides the mission's)")
+    run.add_argument("--seed", type=seed_arg, help="network model seed (overrides the mission's)")
     run.add_argument("--out", type=Path, default=None, help="results directory (default runs/<mission>)")
-    run.add_argument("--duration", type=float, metavar="S", help="override the mission duration [s]")
+    run.add_argument("--duration", type=duration_arg, metavar="S", help="override the mission duration [s]")
     run.add_argument(
         "--viewer",
+        type=viewer_arg,
         default=None,
         help="'spawn' (native viewer), 'web' (serve on 127.0.0.1) or a rerun+http:// URL",
     )
     run.add_argument(
         "--port-base",
-        default="5760",
+        type=port_base_arg,
+        default=5760,
         help="TCP port of instance 0 (instance i uses base+10i), or 'auto' for free ports",
     )
     run.add_argument(
         "--kill",
+        type=kill_arg,
         action="append",
         default=[],
         metavar="ID@T",
@@ -69,13 +86,14 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--vehicle", required=True, help="vehicle id from the mission file")
     agent.add_argument("--connect", help="MAVLink connection string (default: the mission's)")
     _clock_args(agent)
-    agent.add_argument("--seed", type=int)
+    agent.add_argument("--seed", type=seed_arg)
     agent.add_argument("--out", type=Path, default=None)
-    agent.add_argument("--duration", type=float, metavar="S")
+    agent.add_argument("--duration", type=duration_arg, metavar="S")
     agent.add_argument("--quiet", action="store_true")
     agent.add_argument(
         "--port-base",
-        default="auto",
+        type=port_base_arg,
+        default=None,
         help="TCP port of instance 0 for a launched SITL (base+10i), or 'auto' (default)",
     )
     agent.add_argument(
@@ -99,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", type=Path, required=True, help="directory for the files")
     export.add_argument(
         "--chord-error",
-        type=float,
+        type=chord_error_arg,
         default=0.1,
         metavar="M",
         help="largest distance of a chord from its arc [m]",
@@ -111,11 +129,11 @@ def build_parser() -> argparse.ArgumentParser:
     sweep = sub.add_parser("sweep", help="run a grid of missions and tabulate the results")
     sweep.add_argument("spec", type=Path)
     sweep.add_argument("--out", type=Path, default=None)
-    sweep.add_argument("--jobs", type=int, default=None)
+    sweep.add_argument("--jobs", type=jobs_arg, default=None)
     return parser
 
 
-def print_summary(summary: Summary, out_dir: Path) -> None:
+def print_summary(summary: Summary, out_dir: Path, *, recorded: bool = True) -> None:
     cols = [
         ("vehicle", "{}"),
         ("class", "{}"),
@@ -157,13 +175,44 @@ def print_summary(summary: Summary, out_dir: Path) -> None:
         print("  " + "  ".join(cells))
     spreads = summary["completion_spread_s"]
     if spreads:
-        print("  segment completion spread [s]: " + ", ".join(f"{s:.2f}" for s in spreads))
-        print(f"  max arc completion spread: {summary['max_arc_completion_spread_s']:.3f} s")
+        print(
+            "  segment completion spread [s]: " + ", ".join("-" if s is None else f"{s:.2f}" for s in spreads)
+        )
+        arc = summary["max_arc_completion_spread_s"]
+        if arc is not None:
+            print(f"  max arc completion spread: {arc:.3f} s")
+    for row in summary.get("completion", []):
+        if row["not_finished"]:
+            print(f"  segment {row['segment']}: not finished by {', '.join(row['not_finished'])}")
+    truth = summary.get("truth")
+    if truth:
+
+        def fmt(x, unit):
+            return "-" if x is None else f"{x:.3f} {unit}"
+
+        after = fmt(truth["spread_after_convergence_max_s"], "s")
+        print(
+            f"  truth: converged at {fmt(truth['time_to_converge_s'], 's')} (spread <= "
+            f"{truth['converged_threshold_s']:g} s), spread after: max {after}"
+            f", RMS {fmt(truth['spread_after_convergence_rms_s'], 's')}; max |v_corr| after "
+            f"{fmt(truth['max_abs_v_corr_after_convergence_mps'], 'm/s')} "
+            f"({fmt(truth['max_abs_v_corr_after_convergence_pct'], '%')} of U)"
+        )
+        msgs = summary["messages"]
+        print(
+            f"  messages: {msgs['sent_per_s']:.1f} sent/s, {msgs['delivered_per_s']:.1f} delivered/s "
+            f"({msgs['broadcast']})"
+        )
     if summary["lost"]:
         for vid, t in summary["lost"].items():
             print(f"  LOST: {vid} at t = {t:.1f} s")
-    print(f"\nResults in {out_dir}/ (summary.json, timeseries.csv, events.csv, run.rrd)")
-    print(f"Open the recording with:  rerun {out_dir}/run.rrd")
+    if recorded:
+        print(f"\nResults in {out_dir}/ (summary.json, timeseries.csv, events.csv, run.rrd)")
+        print(f"Open the recording with:  rerun {out_dir}/run.rrd")
+    else:
+        print(
+            f"\nResults in {out_dir}/ (summary.json, timeseries.csv, events.csv; no recording: --no-record)"
+        )
 
 
 def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions:
@@ -177,14 +226,20 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
         clock, speedup = "speedup", args.speedup
     elif getattr(args, "realtime", False):
         clock, speedup = "realtime", 1.0
-    kills = {}
-    for item in getattr(args, "kill", []) or []:
-        vid, _, at = item.partition("@")
-        try:
-            kills[vid] = float(at)
-        except ValueError:
-            raise RunError(f"--kill {item!r}: use ID@SECONDS, e.g. --kill quad2@120") from None
-    port_base = getattr(args, "port_base", "5760")
+    kills = dict(getattr(args, "kill", []) or [])
+    port_base = getattr(args, "port_base", None)
+    out_dir = args.out
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        raise RunError(f"--out {out_dir}: is a file, not a directory; give a directory for the results")
+    if port_base is not None and not getattr(args, "attach", False):
+        for k, v in enumerate(mission.vehicles):
+            port = port_base + 10 * v.instance
+            if v.connection == "launch" and port > 65535:
+                raise RunError(
+                    f"{mission.source}: vehicles[{k}] ({v.id}).instance {v.instance}: with --port-base "
+                    f"{port_base} its TCP port would be {port} > 65535; use a lower --port-base (at most "
+                    f"{65535 - 10 * v.instance}) or --port-base auto"
+                )
     return RunOptions(
         clock=clock,
         speedup=speedup,
@@ -192,7 +247,7 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
         out_dir=args.out,
         attach=getattr(args, "attach", False),
         viewer=getattr(args, "viewer", None),
-        port_base=None if port_base == "auto" else int(port_base),
+        port_base=port_base,
         kills=kills,
         quiet=args.quiet,
         duration_s=args.duration,
@@ -231,7 +286,19 @@ def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
     except (MissionError, RunError, LinkError, LaunchError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print_summary(summary, run.out_dir)
+    print_summary(summary, run.out_dir, recorded=opts.record)
+    if summary["interrupted"]:
+        import signal
+
+        from groundstation.run.interrupts import exit_status
+
+        name = summary["interrupted_by"] or "SIGINT"
+        print(
+            f"interrupted by {name} at t = {summary['sim_time_reached_s']:.1f} s: the results above are "
+            "for the part that ran",
+            file=sys.stderr,
+        )
+        return exit_status(signal.Signals[name])
     return 0
 
 
@@ -244,29 +311,60 @@ def agent_from_args(args: argparse.Namespace) -> int:
     return _run_and_report(args, agent=args.vehicle)
 
 
+def _command(args: argparse.Namespace) -> int:
+    if args.command == "run":
+        return run_from_args(args)
+    if args.command == "agent":
+        return agent_from_args(args)
+    if args.command == "export":
+        from groundstation.mission.export import export_from_args
+
+        return export_from_args(args)
+    if args.command == "report":
+        from groundstation.outputs.report import main as report_main
+
+        return report_main([str(args.run_dir)])
+    if args.command == "sweep":
+        from groundstation.outputs.sweep import sweep_from_args
+
+        return sweep_from_args(args)
+    return 2
+
+
+def _crash_report(exc: BaseException) -> Path | None:
+    """The traceback of an unexpected error, kept in a file for the bug report (never on the terminal)."""
+    try:
+        fd, name = tempfile.mkstemp(prefix="groundstation-error-", suffix=".txt")
+        with os.fdopen(fd, "w") as f:
+            f.write(" ".join(sys.argv) + "\n\n")
+            traceback.print_exception(exc, file=f)
+        return Path(name)
+    except OSError:
+        return None
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Exit status: 0 done, 1 an unexpected internal error, 2 a problem with the input or the vehicles
+    (one line saying which and what to do), 128 + N stopped by signal N (130 SIGINT, 143 SIGTERM)."""
     args = build_parser().parse_args(argv)
     try:
-        if args.command == "run":
-            return run_from_args(args)
-        if args.command == "agent":
-            return agent_from_args(args)
-        if args.command == "export":
-            from groundstation.mission.export import export_from_args
-
-            return export_from_args(args)
-        if args.command == "report":
-            from groundstation.outputs.report import main as report_main
-
-            return report_main([str(args.run_dir)])
-        if args.command == "sweep":
-            from groundstation.outputs.sweep import sweep_from_args
-
-            return sweep_from_args(args)
+        return _command(args)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    return 2
+    except OSError as exc:  # a file or directory the user named: unreadable, unwritable, disk full
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: no traceback reaches a user
+        report = _crash_report(exc)
+        kept = f"; the details are in {report}" if report else ""
+        print(
+            f"groundstation: internal error: {type(exc).__name__}: {exc}{kept}. This is a bug: please report "
+            "it with that file",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """Mission files (TOML) -> frozen dataclasses, validated with errors that name the field, the value and
-the fix. Every problem raises :class:`MissionError` (never a bare traceback from deep inside).
+the fix. Every problem raises :class:`MissionError` (never a bare traceback from deep inside). The
+``[coordination]`` and ``[network]`` tables are read in ``coordination_table`` and ``network_table``.
 
 The format is documented in ``docs/missions.md``; the shipped missions are in ``missions/``. What the
 reader allows is not listed here: the vehicle classes and their defaults come from
@@ -19,41 +20,45 @@ from pathlib import Path as FsPath
 from typing import Any
 
 from groundstation.coordination import (
-    COORDINATION_LAWS,
-    TOPOLOGIES,
-    CoordinationError,
-    CoordinationSettings,
     make_topology,
-    validate_no_reverse,
 )
-from groundstation.coordination.settings import Rule, rules
 from groundstation.guidance import GUIDANCE_LAWS, GuidanceError
+from groundstation.mission.coordination_table import read_coordination
+from groundstation.mission.loop import finish_coordination
+from groundstation.mission.network_table import read_network
 from groundstation.mission.path import Arc, Path, PathError
 from groundstation.mission.schema import (
     ArcSpec,
     ClockSpec,
-    CoordinationSpec,
+    EnvironmentSpec,
     GuidanceSpec,
     Home,
     LineSpec,
     Mission,
     MissionError,
-    NetworkSpec,
     PathSpec,
     StartPose,
     VehicleSpec,
+    build_schedule,
     min_turn_diameters_m,
 )
-from groundstation.mission.table import REQUIRED, Table, toml_type
-from groundstation.profiles import VEHICLE_CLASSES, vehicle_profile
+from groundstation.mission.table import MAX_EXTENT_M, REQUIRED, Table, toml_type
+from groundstation.profiles import SITL_PHYSICS_STEP_MS, VEHICLE_CLASSES, vehicle_profile
 
 SCHEMA = 1
 CLOCK_MODES = ("realtime", "speedup", "lockstep")
 END_BEHAVIOURS = ("hold", "land")
-LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
 BUILDERS = ("lawnmower", "racetrack", "multi_lawnmower")
 _CONNECTION = re.compile(r"^(udp|udpin|udpout|tcp):([A-Za-z0-9][A-Za-z0-9.\-]*):(\d{1,5})$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
+# Bounds beyond which a value is a typo, never a study (docs/missions.md, "What is checked").
+MAX_DURATION_S = 7 * 24 * 3600.0  # a week of sim time
+MAX_SEGMENTS = 1000  # per builder path
+MAX_VEHICLES = 254  # MAVLink system ids 1..255, SYSID = instance + 1
+MAX_ALTITUDE_M = 1000.0  # the report flies 10 m; ArduPilot's FENCE_ALT_MAX defaults to 100 m
+# ArduCopter drops a GUIDED velocity setpoint after 3 s without a new one: slower guidance is no
+# guidance at all.
+MIN_GUIDANCE_RATE_HZ = 1.0
 
 
 def _read_segment(t: Table) -> LineSpec | ArcSpec:
@@ -83,24 +88,30 @@ def _read_path(t: Table, shared: bool) -> PathSpec:
         return PathSpec("segments", segments=segs)
     builder = t.string("builder", choices=BUILDERS)
     common: dict[str, Any] = {
-        "swath_m": t.number("swath_m", example="20.0", above=0.0),
-        "n_segments": t.integer("segments", example="5", min_value=1),
-        "start_north_m": t.number("start_north_m", 0.0),
-        "start_east_m": t.number("start_east_m", 0.0),
+        "swath_m": t.number("swath_m", example="20.0", above=0.0, max_value=MAX_EXTENT_M),
+        "n_segments": t.integer("segments", example="5", min_value=1, max_value=MAX_SEGMENTS),
+        "start_north_m": t.number("start_north_m", 0.0, min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
+        "start_east_m": t.number("start_east_m", 0.0, min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
         "heading_deg": t.number("heading_deg", 90.0),
         "first_turn": t.string("first_turn", "ccw", choices=("ccw", "cw")),
     }
     if builder in ("lawnmower", "racetrack"):
         spec = PathSpec(
-            builder, arc_diameter_m=t.number("arc_diameter_m", example="20.0", above=0.0), **common
+            builder,
+            arc_diameter_m=t.number("arc_diameter_m", example="20.0", above=0.0, max_value=MAX_EXTENT_M),
+            **common,
         )
     else:
         spec = PathSpec(
             builder,
-            min_arc_diameter_m=t.number("min_arc_diameter_m", example="25.0", above=0.0),
-            lateral_offset_m=t.number("lateral_offset_m", example="5.0", min_value=0.0),
+            min_arc_diameter_m=t.number(
+                "min_arc_diameter_m", example="25.0", above=0.0, max_value=MAX_EXTENT_M
+            ),
+            lateral_offset_m=t.number(
+                "lateral_offset_m", example="5.0", min_value=0.0, max_value=MAX_EXTENT_M
+            ),
             # In the shared [path] table n and index come from the vehicle list.
-            n=1 if shared else t.integer("n", example="2", min_value=1),
+            n=1 if shared else t.integer("n", example="2", min_value=1, max_value=MAX_VEHICLES),
             index=1 if shared else t.integer("index", example="1", min_value=1),
             **common,
         )
@@ -133,103 +144,6 @@ def _read_guidance(t: Table, vehicle_class: str) -> GuidanceSpec:
     return GuidanceSpec(law, gains)
 
 
-def _read_rule(t: Table, name: str, rule: Rule) -> Any:
-    if rule.kind == "number":
-        return t.number(name, min_value=rule.min_value, above=rule.above, allow_inf=rule.allow_inf)
-    if rule.kind == "choice":
-        return t.string(name, choices=rule.choices)
-    return t.boolean(name)
-
-
-def _coordination_rules() -> list[tuple[str, Rule]]:
-    """Every key of a [coordination] table but law, topology and neighbours: each law's gains (in registry
-    order) and the shared settings, grouped numbers, choices, booleans (the order they are read in)."""
-    seen: dict[str, Rule] = {}
-    for cls in [gains_cls for gains_cls, _ in COORDINATION_LAWS.values()] + [CoordinationSettings]:
-        for f, rule in rules(cls):
-            seen.setdefault(f.name, rule)
-    return [
-        (name, rule)
-        for kind in ("number", "choice", "boolean")
-        for name, rule in seen.items()
-        if rule.kind == kind
-    ]
-
-
-def _read_coordination(t: Table | None, ids: tuple[str, ...], nominal: dict[str, float]) -> CoordinationSpec:
-    if t is None:
-        return CoordinationSpec()
-    law = t.string("law", choices=tuple(COORDINATION_LAWS))
-    gains_cls = COORDINATION_LAWS[law][0]
-    # Every law's keys are read and checked whichever law is chosen (a sweep over laws keeps one table);
-    # the law takes its own.
-    values = {name: _read_rule(t, name, rule) for name, rule in _coordination_rules() if t.has(name)}
-    for f, rule in rules(gains_cls):
-        if rule.required and f.name not in values:
-            raise t.error(f.name, f"missing; add `{f.name} = {rule.required}`{rule.required_note}")
-    topology = t.string("topology", "all", choices=TOPOLOGIES)
-    neighbours: dict[str, tuple[str, ...]] = {}
-    nt = t.table("neighbours", required=topology == "explicit")
-    if nt is not None:
-        if topology != "explicit":
-            raise t.error(
-                "neighbours", f'only used with topology = "explicit" (topology is {topology!r}); remove it'
-            )
-        for vid, lst in nt.data.items():
-            nt.used.add(vid)
-            if not isinstance(lst, list) or not all(isinstance(x, str) for x in lst):
-                raise nt.error(
-                    vid, f'expected an array of vehicle ids, got {lst!r}; e.g. {vid} = ["{ids[0]}"]'
-                )
-            neighbours[vid] = tuple(lst)
-    t.finish()
-    try:
-        gains = gains_cls(**{f.name: values[f.name] for f in fields(gains_cls) if f.name in values})
-        shared = {f.name: values[f.name] for f, _ in rules(CoordinationSettings) if f.name in values}
-        settings = CoordinationSettings(
-            **shared, topology=topology, neighbours=types.MappingProxyType(neighbours)
-        )
-        make_topology(topology, ids, neighbours if topology == "explicit" else None)
-        validate_no_reverse(gains, nominal)
-    except CoordinationError as exc:
-        raise MissionError(f"{t.source}: {exc}") from None
-    return CoordinationSpec(law, gains, settings)
-
-
-def _read_network(t: Table | None) -> NetworkSpec:
-    if t is None:
-        return NetworkSpec()
-    lt = t.table("loss")
-    loss: dict[str, Any] = {"kind": "none"}
-    if lt is not None:
-        kind = lt.string("kind", choices=LOSS_MODELS)
-        loss = {"kind": kind}
-        if kind == "bernoulli":
-            loss["p"] = lt.number("p", example="0.1", min_value=0.0, max_value=1.0)
-        elif kind == "gilbert_elliott":
-            if lt.has("mean_loss_rate") or lt.has("mean_burst_length"):
-                loss["mean_loss_rate"] = lt.number(
-                    "mean_loss_rate", example="0.2", min_value=0.0, max_value=1.0
-                )
-                loss["mean_burst_length"] = lt.number("mean_burst_length", example="5.0", min_value=1.0)
-            else:
-                loss["p_good_to_bad"] = lt.number(
-                    "p_good_to_bad", example="0.05", min_value=0.0, max_value=1.0
-                )
-                loss["p_bad_to_good"] = lt.number("p_bad_to_good", example="0.5", above=0.0, max_value=1.0)
-                loss["loss_good"] = lt.number("loss_good", 0.0, min_value=0.0, max_value=1.0)
-                loss["loss_bad"] = lt.number("loss_bad", 1.0, min_value=0.0, max_value=1.0)
-        lt.finish()
-    spec = NetworkSpec(
-        loss=types.MappingProxyType(loss),
-        delay_ms=t.number("delay_ms", 0.0, min_value=0.0),
-        jitter_ms=t.number("jitter_ms", 0.0, min_value=0.0),
-        seed=t.integer("seed", 0, min_value=0),
-    )
-    t.finish()
-    return spec
-
-
 def _indefinite(noun: str) -> str:
     return f"{'an' if noun[:1].upper() in 'AEIOU' else 'a'} {noun}"
 
@@ -256,8 +170,19 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     if not _NAME.match(name):
         raise top.error("name", f"{name!r}: use letters, digits, '_' and '-' only (it is part of Zenoh keys)")
     description = top.string("description", "")
-    duration_s = top.number("duration_s", example="600.0", above=0.0)
-    guidance_rate_hz = top.number("guidance_rate_hz", 10.0, above=0.0)
+    duration_s = top.number("duration_s", example="600.0", above=0.0, max_value=MAX_DURATION_S)
+    guidance_rate_hz = top.number(
+        "guidance_rate_hz", 10.0, min_value=MIN_GUIDANCE_RATE_HZ, max_value=1000.0 / SITL_PHYSICS_STEP_MS
+    )
+    period_steps = 1000.0 / guidance_rate_hz / SITL_PHYSICS_STEP_MS
+    if abs(period_steps - round(period_steps)) > 1e-9:
+        good = ", ".join(f"{1000.0 / (SITL_PHYSICS_STEP_MS * n):g}" for n in (1, 2, 4, 5, 10, 20, 50, 100))
+        raise top.error(
+            "guidance_rate_hz",
+            f"{guidance_rate_hz:g}: the guidance period must be a whole number of the SITL's "
+            f"{SITL_PHYSICS_STEP_MS} ms physics steps (lockstep advances whole steps per frame); "
+            f"use one of {good}",
+        )
     end_behaviour = top.string("end_behaviour", "hold", choices=END_BEHAVIOURS)
     allow_small_arcs = top.boolean("allow_small_arcs", False)
 
@@ -266,7 +191,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
     home = Home(
         ht.number("lat_deg", example="38.7", min_value=-90.0, max_value=90.0),
         ht.number("lon_deg", example="-9.3", min_value=-180.0, max_value=180.0),
-        ht.number("alt_m", 0.0),
+        ht.number("alt_m", 0.0, min_value=-500.0, max_value=9000.0),
         ht.number("heading_deg", 0.0),
     )
     ht.finish()
@@ -318,7 +243,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             raise vt.error(
                 "params", f"{params!r} is not a parameter set name; use letters, digits, '_' and '-'"
             )
-        speed = vt.number("nominal_speed_mps", example="0.5", above=0.0)
+        speed = vt.number("nominal_speed_mps", example="0.5", above=0.0, max_value=profile.max_speed_mps)
         connection = vt.string("connection", "launch", example='"launch"')
         if connection != "launch":
             m = _CONNECTION.match(connection)
@@ -329,7 +254,8 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                     "string udp:HOST:PORT, udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT "
                     '(e.g. "tcp:127.0.0.1:5760"), port 1-65535',
                 )
-        instance = vt.integer("instance", k, min_value=0)
+        # SYSID_THISMAV = instance + 1, and MAVLink system ids stop at 255.
+        instance = vt.integer("instance", k, min_value=0, max_value=254)
         if instance in seen_instances:
             raise vt.error(
                 "instance",
@@ -337,13 +263,32 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             )
         seen_instances[instance] = vid
         if profile.flies:
-            altitude = vt.number("altitude_m", example="10.0", above=0.0)
+            altitude = vt.number("altitude_m", example="10.0", above=0.0, max_value=MAX_ALTITUDE_M)
         else:
             if vt.has("altitude_m"):
                 raise vt.error(
                     "altitude_m", f"{_indefinite(profile.noun)} stays on the surface; remove altitude_m"
                 )
             altitude = None
+        env = EnvironmentSpec()
+        et = vt.table("environment")
+        if et is not None:
+            env = EnvironmentSpec(
+                et.numbers("current_ne_mps", (0.0, 0.0), count=2, example="[0.1, 0.0]"),
+                et.numbers("wind_ned_mps", (0.0, 0.0, 0.0), count=3, example="[2.0, 0.0, 0.0]"),
+            )
+            for key, feel, values in (
+                ("current_ne_mps", "current", env.current_ne_mps),
+                ("wind_ned_mps", "wind", env.wind_ned_mps),
+            ):
+                if any(values) and feel not in profile.environment:
+                    feels = " and ".join(profile.environment) or "nothing"
+                    raise et.error(
+                        key,
+                        f"{list(values)}: {_indefinite(profile.noun)} does not feel the {feel} in its SITL "
+                        f"(it feels {feels}); remove {key}",
+                    )
+            et.finish()
         pt = vt.table("path")
         own_path = _read_path(pt, shared=False) if pt is not None else None
         if own_path is None and shared_path is None:
@@ -358,6 +303,16 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             "connection": connection,
             "instance": instance,
             "altitude": altitude,
+            "environment": env,
+            "segment_speeds": vt.numbers(
+                "segment_speeds_mps",
+                None,
+                example="[0.5, 0.3, 0.5]",
+                above=0.0,
+                max_value=profile.max_speed_mps,
+            )
+            if vt.has("segment_speeds_mps")
+            else None,
         }
         pending.append((vt, info, own_path, vt.where))
 
@@ -387,12 +342,18 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             start = StartPose(path.start[0], path.start[1], math.degrees(path.start_heading_rad))
         else:
             start = StartPose(
-                st.number("north_m", path.start[0]),
-                st.number("east_m", path.start[1]),
+                st.number("north_m", path.start[0], min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
+                st.number("east_m", path.start[1], min_value=-MAX_EXTENT_M, max_value=MAX_EXTENT_M),
                 st.number("yaw_deg", math.degrees(path.start_heading_rad)),
             )
             st.finish()
         vt.finish()
+        speeds = info["segment_speeds"]
+        if speeds is not None and len(speeds) != len(path):
+            raise MissionError(
+                f"{source}: {where}.segment_speeds_mps: {len(speeds)} speeds for a path of {len(path)} "
+                f"segments; give one speed per segment"
+            )
         v = VehicleSpec(
             info["id"],
             info["class"],
@@ -403,6 +364,8 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             info["connection"],
             info["instance"],
             spec,
+            speeds,
+            info["environment"],
         )
         if not allow_small_arcs:
             _check_arcs(path, v, where, source, limits)
@@ -422,18 +385,29 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                 guidance[cls] = _read_guidance(sub, cls)
         gt.finish()
 
-    coordination = _read_coordination(
+    coordination = read_coordination(
         top.table("coordination"), ids, {v.id: v.nominal_speed_mps for v in vehicles}
     )
-    if coordination.settings.whole_path == "count":
+    if coordination.settings.progress == "segment" and coordination.settings.whole_path == "count":
         counts = {len(p) for p in paths.values()}
         if len(counts) > 1:
             raise MissionError(
                 f'{source}: coordination.whole_path: "count" needs the same number of segments on every path '
                 f'(found {sorted(counts)}); use "length" or give every vehicle the same number of segments'
             )
-    network = _read_network(top.table("network"))
+    network = read_network(top.table("network"), ids)
     top.finish()
+    schedule = build_schedule(vehicles, paths)
+    topologies = [
+        {v: make_topology(s.topology, ids, s.neighbours or None)(v) for v in ids}
+        for s in [coordination.settings]
+    ] + [
+        {v: make_topology(w.topology, ids, w.neighbours or None)(v) for v in ids}
+        for w in coordination.topology_windows
+    ]
+    coordination = finish_coordination(
+        coordination, tuple(vehicles), paths, schedule, network, guidance_rate_hz, topologies, source
+    )
     return Mission(
         name=name,
         description=description,
@@ -450,6 +424,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
         allow_small_arcs=allow_small_arcs,
         min_turn_diameter_m=types.MappingProxyType(limits),
         _paths=types.MappingProxyType(paths),
+        _schedule=schedule,
     )
 
 

@@ -10,6 +10,12 @@ from groundstation.mission.schema import MissionError
 
 # The default of a key that must be given.
 REQUIRED: Any = object()
+# No number in a mission is meaningful beyond this (a typo like 1e308 would overflow the arithmetic
+# downstream); fields with a physical range check a tighter one.
+NUMBER_LIMIT = 1e9
+INTEGER_LIMIT = 2**63 - 1
+# Distances in the mission plane: the local tangent plane about [home] is good to a few cm over 100 km.
+MAX_EXTENT_M = 1e5
 
 
 def toml_type(value: Any) -> str:
@@ -78,6 +84,12 @@ class Table:
         value = float(value)
         if not math.isfinite(value) and not (allow_inf and value == math.inf):
             raise self.error(key, f"{value!r} is not finite; give a finite number such as {example}")
+        if math.isfinite(value) and abs(value) > NUMBER_LIMIT and max_value is None:
+            raise self.error(
+                key,
+                f"{value:g} is beyond +-{NUMBER_LIMIT:g}, outside any mission; give a value such as "
+                f"{example}",
+            )
         if min_value is not None and value < min_value:
             raise self.error(key, f"{value:g} is below {min_value:g}; use a value >= {min_value:g}")
         if above is not None and value <= above:
@@ -87,7 +99,13 @@ class Table:
         return value
 
     def integer(
-        self, key: str, default: Any = REQUIRED, *, example: str = "1", min_value: int | None = None
+        self,
+        key: str,
+        default: Any = REQUIRED,
+        *,
+        example: str = "1",
+        min_value: int | None = None,
+        max_value: int = INTEGER_LIMIT,
     ) -> int:
         value = self.get(key, default, example)
         if self._absent(key, default):
@@ -98,6 +116,8 @@ class Table:
             )
         if min_value is not None and value < min_value:
             raise self.error(key, f"{value} is below {min_value}; use an integer >= {min_value}")
+        if value > max_value:
+            raise self.error(key, f"{value} is above {max_value}; use an integer <= {max_value}")
         return value
 
     def string(
@@ -141,7 +161,58 @@ class Table:
             or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
         ):
             raise self.error(key, f"expected [north_m, east_m], two numbers, got {value!r}")
+        if not all(math.isfinite(v) and abs(v) <= MAX_EXTENT_M for v in value):
+            raise self.error(
+                key,
+                f"{value!r}: each coordinate must be finite and within +-{MAX_EXTENT_M:g} m of home "
+                "(the local tangent plane); move [home] nearer the path",
+            )
         return (float(value[0]), float(value[1]))
+
+    def numbers(
+        self,
+        key: str,
+        default: Any = REQUIRED,
+        *,
+        count: int | None = None,
+        example: str = "[0.0, 0.0]",
+        above: float | None = None,
+        max_value: float | None = None,
+    ) -> tuple[float, ...]:
+        """An array of numbers (``count`` of them if given), each finite, > ``above``, <= ``max_value``."""
+        value = self.get(key, default, example)
+        if self._absent(key, default):
+            return value
+        if (
+            not isinstance(value, list)
+            or not value
+            or (count is not None and len(value) != count)
+            or any(
+                isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in value
+            )
+        ):
+            n = f"{count} " if count is not None else ""
+            raise self.error(
+                key, f"expected an array of {n}finite numbers, got {value!r}; e.g. {key} = {example}"
+            )
+        for v in value:
+            if above is not None and v <= above:
+                raise self.error(key, f"{v:g} in {value!r} must be > {above:g}")
+            if max_value is not None and v > max_value:
+                raise self.error(
+                    key, f"{v:g} in {value!r} is above {max_value:g}; use values <= {max_value:g}"
+                )
+        return tuple(float(v) for v in value)
+
+    def tables(self, key: str) -> list[Table]:
+        """An array of tables (``[[key]]``), each as a :class:`Table`; [] if absent."""
+        self.used.add(key)
+        raw = self.data.get(key, [])
+        if not isinstance(raw, list):
+            raise self.error(
+                key, f"expected an array of tables ([[{self._child(key)}]]), got {toml_type(raw)}"
+            )
+        return [Table(item, f"{self._child(key)}[{k}]", self.source) for k, item in enumerate(raw)]
 
     def table(self, key: str, required: bool = False) -> Table | None:
         self.used.add(key)

@@ -4,10 +4,12 @@ The mission loop, one guidance period ("frame", 1/guidance_rate_hz) at a time:
 
 1. read every live vehicle's telemetry of this frame (lockstep: wait for its LOCAL_POSITION_NED stamped
    with the frame's sim time);
-2. each agent tracks its path and publishes its coordination state (seq = frame number) on the bus;
+2. each agent tracks its path and publishes its coordination state (seq = frame number) on the bus
+   (event-triggered broadcasting: only when its neighbours' prediction of it would be off, plus a frame
+   marker); the ground station takes every vehicle's true progress from the same telemetry;
 3. lockstep: wait until every neighbour state of this frame that the network model delivers has arrived;
 4. each agent computes v_corr, guidance, and sends its setpoint (in lockstep, that setpoint advances its
-   SITL one frame).
+   SITL one frame); the frame's rows record belief and truth side by side.
 
 Lockstep is deterministic: the SITLs advance only on setpoints, the bus decides drops from (seed, link,
 seq) alone and the loop waits for what it delivers, so the same mission and seed give the same numbers.
@@ -20,6 +22,7 @@ lost vehicles) in :mod:`groundstation.run.frames`, rows, events, summary and fil
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
@@ -30,13 +33,16 @@ from pathlib import Path
 from groundstation.coordination.bus import Agent, BusConfig, CoordinationBus
 from groundstation.coordination.netmodel import LinkModel, parse_loss
 from groundstation.coordination.state import CoordState
+from groundstation.coordination.trigger import EventTrigger
 from groundstation.guidance import make_guidance
 from groundstation.mission import Mission
+from groundstation.outputs import metrics
 from groundstation.outputs.contract import LOGS_DIR, Summary
 from groundstation.outputs.writer import ResultsWriter, path_polylines
 from groundstation.run.agent import Command, HoldCommand, Observation, VehicleAgent
 from groundstation.run.bringup import BringUp
 from groundstation.run.frames import FrameClock, RunVehicle
+from groundstation.run.interrupts import Interrupts, RunInterrupted
 from groundstation.run.options import RunError, RunOptions
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, mavlink
@@ -59,7 +65,15 @@ class MissionRun:
         self.t_s = 0.0
         self._progress_shown = False
         paths = mission.paths()
-        self.neighbours = mission.neighbours()
+        # Every vehicle a vehicle coordinates with at some time: its bus agent hears and waits for all of
+        # them every frame (so which states arrived never depends on timing when the topology changes).
+        self.neighbours = mission.heard()
+        self.windows = mission.window_neighbours()
+        self.static_neighbours = mission.neighbours()
+        settings = mission.coordination.settings
+        self.event_triggered = settings.event_triggered
+        self.triggers: dict[str, EventTrigger] = {}
+        self.last_sent: dict[str, int | None] = {}
         self.vehicles: dict[str, RunVehicle] = {}
         for vid in options.only or mission.ids:
             spec = mission.vehicle(vid)
@@ -76,10 +90,21 @@ class MissionRun:
                 coordinator,
                 spec.nominal_speed_mps,
                 altitude_m=spec.altitude_m,
+                **mission.agent_options(vid),
             )
             self.vehicles[vid] = RunVehicle(spec, agent)
+            if self.event_triggered:
+                self.triggers[vid] = EventTrigger(
+                    settings.event_threshold_s,
+                    settings.event_max_silence_s,
+                    settings.prediction_horizon_s,
+                    mission.schedule.total_s,
+                )
+            self.last_sent[vid] = None
         self.polylines = path_polylines(self.vehicles.values())  # for the recording and paths.json
         self.writer = ResultsWriter(self.out_dir)
+        self.interrupts = Interrupts()
+        self.interrupted_by: str | None = None  # the signal's name once one has stopped the run
         self.clock = FrameClock(
             self.vehicles,
             dt_s=self.dt_s,
@@ -89,6 +114,7 @@ class MissionRun:
             fleet=self.fleet,
             attach=options.attach,
             lose=self._lose,
+            interrupts=self.interrupts,
         )
         self.bring_up = BringUp(mission, options, self.vehicles, self.fleet, self.clock, self.event)
         # Set when run() opens them.
@@ -96,6 +122,8 @@ class MissionRun:
         self.bus: CoordinationBus | None = None
         self.bus_agents: dict[str, Agent] = {}
         self._remote_lost: set[str] = set()  # vehicles of other processes that stopped publishing
+        self._rejections_seen: set[tuple[str, str]] = set()
+        self._unknown_seen: set[str] = set()
 
     # ----------------------------------------------------------------- events
     def event(self, vehicle: str | None, kind: str, text: str) -> None:
@@ -152,11 +180,87 @@ class MissionRun:
                 self.event(vid, "kill", f"SITL killed (test hook --kill {vid}@{at:g})")
                 del self.opt.kills[vid]
 
+    def _publish(self, v: RunVehicle, obs: Observation, k: int) -> None:
+        """This frame's coordination state of ``v`` (if due: event-triggered sending) and frame marker."""
+        agent = v.agent
+        ns = agent.neighbour_state()
+        trigger = self.triggers.get(v.id)
+        if trigger is None or trigger.due(self.t_s, ns.theta_s):
+            state = CoordState(
+                v.id,
+                ns.segment,
+                ns.gamma,
+                ns.gamma_rate,
+                self.t_s,
+                k,
+                north_m=obs.north_m,
+                east_m=obs.east_m,
+                speed_mps=obs.speed_mps,
+                theta_s=ns.theta_s,
+                theta_rate=ns.theta_rate,
+                z=ns.z,
+                vn_mps=obs.vn_mps,
+                ve_mps=obs.ve_mps,
+            )
+            self.bus_agents[v.id].publish(state)
+            self.last_sent[v.id] = k
+            if trigger is not None:
+                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate)
+        if self.event_triggered:
+            self.bus_agents[v.id].publish_frame(k, self.last_sent[v.id])
+
+    def _report_rejections(self) -> None:
+        """What the bus refused since the last look, once per sender and reason, as events: a forged or
+        stray publisher is seen, never believed."""
+        assert self.bus is not None
+        rejected, unknown = self.bus.rejections()
+        for (sender, reason), count in sorted(rejected.items()):
+            if (sender, reason) not in self._rejections_seen:
+                self._rejections_seen.add((sender, reason))
+                who = sender if sender in self.vehicles else None
+                self.event(
+                    who,
+                    "rejected",
+                    f"coordination state from {sender!r} rejected ({count}x so far): {reason}",
+                )
+        for vid in unknown:
+            if vid not in self._unknown_seen:
+                self._unknown_seen.add(vid)
+                self.event(
+                    None,
+                    "unknown",
+                    f"a liveliness token for {vid!r}, which is not a vehicle of mission "
+                    f"{self.mission.name!r}: ignored (another mission or a stray process on the same bus?)",
+                )
+
+    def _neighbours_now(self) -> dict[str, tuple[str, ...]]:
+        for start, end, table in self.windows:
+            if start <= self.t_s < end:
+                return table
+        return self.static_neighbours
+
+    def _record_truth(self, live: list[RunVehicle]) -> tuple[dict[str, float], float]:
+        """Every live vehicle's true eps [s] and the fleet's true spread, from their own telemetry."""
+        thetas = {v.id: v.agent.theta_s for v in live}
+        eps, spread = metrics.true_progress(
+            thetas, self._neighbours_now(), self.mission.coordination.settings.include_self
+        )
+        following = any(not v.agent.finished for v in live)
+        captured = all(
+            v.agent.finished
+            or (v.agent.track is not None and abs(v.agent.track.cross_track_error_m) <= metrics.CAPTURE_M)
+            for v in live
+        )
+        self.writer.record_frame(self.t_s, spread, following, captured)
+        return eps, spread
+
     def fly(self) -> None:
         n_frames = int(round(self.duration_s / self.dt_s))
         lockstep = self.opt.clock == "lockstep"
         last_progress = -1.0
         bus_agents = self.bus_agents
+        frames = self.event_triggered
+        self.event(None, "start", "path following")
         for k in range(n_frames + 1):
             self.t_s = k * self.dt_s
             self._kill_due()
@@ -167,17 +271,16 @@ class MissionRun:
             for v in live:
                 obs = self._observation(v)
                 observations[v.id] = obs
-                track = v.agent.observe(obs)
-                bus_agents[v.id].publish(
-                    CoordState(v.id, track.segment_index, track.gamma, v.agent.gamma_rate, self.t_s, k)
-                )
+                v.agent.observe(obs)
+                self._publish(v, obs, k)
+            eps_true, spread = self._record_truth(live)
             if lockstep:
                 for v in live:
                     others = [n for n in self.neighbours[v.id] if self._peer_alive(n)]
                     # Frame 0 also waits for agents in other processes to finish their bring-up.
                     bound = BUS_WAIT_S if k else BRING_UP_WAIT_S
-                    if not bus_agents[v.id].wait_for(others, seq=k, timeout_s=bound):
-                        late = bus_agents[v.id].missing(others, seq=k)
+                    if not bus_agents[v.id].wait_for(others, seq=k, timeout_s=bound, frames=frames):
+                        late = bus_agents[v.id].missing(others, seq=k, frames=frames)
                         for n in late:
                             if n in self.vehicles:
                                 continue
@@ -190,12 +293,14 @@ class MissionRun:
                 # others wait for a vehicle that is not coming.
                 states = [s for vid, (s, _vis) in heard.items() if self._peer_alive(vid)]
                 cmd = v.agent.command(states, self.dt_s)
-                kind = self.writer.record(self.t_s, v, observations[v.id], cmd)
+                kind = self.writer.record(self.t_s, v, observations[v.id], cmd, eps_true[v.id], spread)
                 if v.agent.track is not None and v.agent.track.switched:
                     self.event(v.id, "segment", f"segment {v.agent.track.segment_index} ({kind})")
                 senders[v.id] = self._command_sender(v, cmd)
             if k == n_frames:
                 break
+            if k % 10 == 0:
+                self._report_rejections()
             self.clock.frame(senders)
             every = 5.0 if sys.stdout.isatty() else 60.0
             if self.t_s - last_progress >= every:
@@ -231,12 +336,29 @@ class MissionRun:
     def _bus_config(self) -> BusConfig:
         net = self.mission.network
         link = LinkModel(parse_loss(net.loss_table()), net.delay_ms / 1000.0, net.jitter_ms / 1000.0)
+        links = {
+            (ls.sender, ls.receiver): LinkModel(
+                parse_loss(dict(ls.loss)), ls.delay_ms / 1000.0, ls.jitter_ms / 1000.0
+            )
+            for ls in net.links
+        }
+        # Outage windows in sim time -> the frames (seq) whose states are lost.
+        rate = self.mission.guidance_rate_hz
+        outages: dict[tuple[str, str], list[tuple[int, int]]] = {}
+        for o in net.outages:
+            first = max(0, math.ceil(o.start_s * rate - 1e-6))
+            last = min(2**31, math.ceil(o.end_s * rate - 1e-6) - 1) if math.isfinite(o.end_s) else 2**31
+            for pair in o.pairs:
+                outages.setdefault(pair, []).append((first, last))
         return BusConfig(
             mission=self.mission.name,
             seed=self.seed,
             link=link,
+            links=links,
+            outages={pair: tuple(r) for pair, r in outages.items()},
             listen=self.opt.bus_listen,
             connect=self.opt.bus_connect,
+            vehicles=tuple(self.mission.ids),
         )
 
     def run(self) -> Summary:
@@ -255,23 +377,29 @@ class MissionRun:
             self.writer.recorder = self.recorder
         wall0 = time.monotonic()
         try:
-            with CoordinationBus(config, agents=()) as bus:
+            with self.interrupts, CoordinationBus(config, agents=()) as bus:
                 self.bus = bus
                 self.bus_agents = {vid: bus.agent(vid, self.neighbours[vid]) for vid in self.vehicles}
-                if self.opt.only is not None:
-                    others = [vid for vid in self.mission.ids if vid not in self.vehicles]
-                    if not bus.wait_alive(others, timeout_s=AGENTS_APPEAR_S):
-                        raise RunError(
-                            f"agents for {others} did not appear on the bus within {AGENTS_APPEAR_S:.0f} s"
-                        )
                 try:
+                    if self.opt.only is not None:
+                        others = [vid for vid in self.mission.ids if vid not in self.vehicles]
+                        if not bus.wait_alive(others, timeout_s=AGENTS_APPEAR_S):
+                            raise RunError(
+                                f"agents for {others} did not appear on the bus within "
+                                f"{AGENTS_APPEAR_S:.0f} s"
+                            )
+                        self.interrupts.check()
                     self.bring_up.run()
                     self.fly()
                     self.finish()
-                except KeyboardInterrupt:
-                    self.event(None, "interrupt", "Ctrl-C: holding vehicles and stopping")
+                except (RunInterrupted, KeyboardInterrupt) as exc:
+                    # KeyboardInterrupt: a second signal, or a run outside the main thread.
+                    name = exc.args[0] if isinstance(exc, RunInterrupted) else "SIGINT"
+                    self.interrupted_by = name
+                    self.event(
+                        None, "interrupt", f"{name} at t = {self.t_s:.1f} s: vehicles to their safe mode"
+                    )
                     self._safe_hold()
-                    raise
                 summary = self.writer.summary(
                     self.mission,
                     seed=self.seed,
@@ -279,6 +407,10 @@ class MissionRun:
                     duration_s=self.duration_s,
                     vehicles=self.vehicles.values(),
                     link_counters=bus.counters().links,
+                    published={vid: a.published for vid, a in self.bus_agents.items()},
+                    interrupted_by=self.interrupted_by,
+                    bus_counters=bus.counters(),
+                    sim_time_reached_s=self.t_s if self.interrupted_by else None,
                 )
                 self.writer.write(summary, self.polylines)
         finally:
@@ -288,13 +420,21 @@ class MissionRun:
             self.fleet.stop()
             if self.recorder is not None:
                 self.recorder.close()
-        self.writer.write_runinfo(time.monotonic() - wall0, self.duration_s)
+        reached_s = self.t_s if self.interrupted_by else self.duration_s
+        self.writer.write_runinfo(time.monotonic() - wall0, reached_s)
         return summary
 
     def _safe_hold(self) -> None:
+        """Every live vehicle to its class's safe mode (groundstation.profiles), or LAND for a flying one
+        when the mission ends by landing."""
         for v in self.vehicles.values():
-            if v.live:
-                try:
-                    v.mav.set_mode("LOITER")
-                except LinkError:
-                    pass
+            if not v.live:
+                continue
+            mode = v.spec.profile.safe_mode
+            if v.spec.profile.flies and self.mission.end_behaviour == "land":
+                mode = "LAND"
+            try:
+                v.mav.set_mode(mode)
+                self.event(v.id, "mode", f"{mode} (interrupted)")
+            except LinkError as exc:
+                self.event(v.id, "error", f"could not switch to {mode}: {exc}")
