@@ -233,6 +233,9 @@ class RunRecorder:
         self._colours = vehicle_colours(list(self.vehicles))
         self._buffers = {vid: _Buffer() for vid in self.vehicles}
         self._spread_t: list[float] = []  # the fleet's true spread, one value per frame
+        # Safety: each pair's true separation and each vehicle's filter deviation, since the last flush.
+        self._separation: dict[str, tuple[list[float], list[float]]] = {}
+        self._safety_dev: dict[str, tuple[list[float], list[float]]] = {}
         self._spread: list[float] = []
         self._pose_index: dict[str, int] = {}
         self._t0: dict[str, float] = {}
@@ -355,6 +358,8 @@ class RunRecorder:
             plot("True progress spread [s]", "/metrics/spread_true_s"),
             plot("Correction speed v_corr [m/s]", "/metrics/v_corr_mps"),
             plot("Speed: reference vs measured [m/s]", "/metrics/speed_mps"),
+            plot("True separation per pair [m]", "/metrics/separation_m"),
+            plot("Safety filter: change of the velocity [m/s]", "/metrics/safety_dev_mps"),
         ]
         flying = [vclass for vid, vclass in self.vehicles.items() if self._flying[vid]]
         if flying:
@@ -486,6 +491,14 @@ class RunRecorder:
         self._spread_t.append(float(t_s))
         self._spread.append(float(spread_true_s))
 
+    def log_separation(self, t_s: float, separations_m: dict[str, float]) -> None:
+        """The true separation of every pair in scope this frame (``"a-b"`` -> m; buffered)."""
+        t = float(t_s)
+        for pair, d in separations_m.items():
+            ts, ds = self._separation.setdefault(pair, ([], []))
+            ts.append(t)
+            ds.append(float(d))
+
     def log_paths(self, paths: dict[str, list[tuple[float, float, float]]]) -> None:
         """Planned path polyline per vehicle, NED points ``(north_m, east_m, down_m)`` (static)."""
         strips: dict[str, list[tuple[float, float, float]]] = {}
@@ -558,6 +571,10 @@ class RunRecorder:
             pose = (xyz, q)
 
         self._t0.setdefault(vehicle, t)
+        if "safety_dev_mps" in row:
+            ts, ds = self._safety_dev.setdefault(vehicle, ([], []))
+            ts.append(t)
+            ds.append(_float(row, "safety_dev_mps", vehicle))
         buf.t.append(t)
         buf.cross_track.append(values[0])
         buf.gamma.append(values[1])
@@ -598,6 +615,10 @@ class RunRecorder:
             self._buffers[vid] = _Buffer()
         spread = (self._spread_t, self._spread)
         self._spread_t, self._spread = [], []
+        safety = [("separation_m", self._separation), ("safety_dev_mps", self._safety_dev)]
+        self._separation, self._safety_dev = {}, {}
+        if any(series for _name, series in safety):
+            self._submit(lambda: self._send_safety(safety))
         if batches or to_file or spread[0]:
             self._submit(lambda: self._send_batches(batches, to_file, spread))
 
@@ -615,6 +636,17 @@ class RunRecorder:
             self._file_batch = {vid: _Buffer() for vid in self.vehicles}
             file_spread, self._file_spread = self._file_spread, ([], [])
             self._send(self.rec, pending, file_spread)
+
+    def _send_safety(self, safety: list[tuple[str, dict[str, tuple[list[float], list[float]]]]]) -> None:
+        for rec in self._streams:
+            for name, series in safety:
+                for key, (ts, values) in series.items():
+                    rec.send_columns(
+                        f"metrics/{name}/{key}",
+                        indexes=[rr.TimeColumn(TIMELINE, duration=_sim_time_ns(ts))],
+                        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
+                        strict=True,
+                    )
 
     def _send(
         self,
