@@ -223,11 +223,11 @@ QUAD = register_profile(
         speed_time_constant_s=0.1,
         speed_dead_time_s=0.1,
         environment=("wind",),
-        # Safety: 0.5 m between rotor discs at the minimum; 3 m/s^2 is a bound we take well inside what the
-        # 45 deg tilt limit allows (g tan 45 deg), as the velocity loop's gains use it; a multirotor can
-        # move in any direction at once.
+        # Safety: 0.5 m between rotor discs at the minimum; the firmware slews a velocity target at
+        # WP_ACCEL = 1.5 m/s^2 (autopilot/firmware/copter/__init__.py, as ArduPilot's guided velocity
+        # shaping); a multirotor can move in any direction at once.
         separation_margin_m=0.5,
-        max_accel_mps2=3.0,
+        max_accel_mps2=1.5,
         reverses=True,
     )
 )

@@ -5,7 +5,7 @@ and the minimum separation per class pair. Part of :mod:`groundstation.mission.r
     enabled = true              # default; false only for deliberate collision tests
     alpha_1ps = 0.5             # barrier gain (docs/safety.md, S2)
     share = 0.5                 # the share of each pair's barrier this vehicle takes (S3)
-    starboard_bias_deg = 30.0   # give way to starboard in a head-on conflict (S6)
+    starboard_bias_deg = 50.0   # give way to starboard in a head-on conflict (S6)
     surface_clearance_m = 3.0   # a flying vehicle above this cannot hit a surface one
     horizon_m = 15.0            # neighbours farther than their distance + this are left out
 
@@ -33,7 +33,7 @@ def read_safety(t: Table | None) -> SafetySettings:
     alpha = t.number("alpha_1ps", base.alpha_1ps, example="0.5", above=0.0, max_value=5.0)
     share = t.number("share", base.share, example="0.5", above=0.0, max_value=1.0)
     bias = t.number(
-        "starboard_bias_deg", base.starboard_bias_deg, example="30.0", min_value=0.0, max_value=80.0
+        "starboard_bias_deg", base.starboard_bias_deg, example="50.0", min_value=0.0, max_value=80.0
     )
     clearance = t.number("surface_clearance_m", base.surface_clearance_m, example="3.0", min_value=0.0)
     horizon = t.number("horizon_m", base.horizon_m, example="15.0", min_value=0.0)

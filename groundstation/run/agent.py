@@ -307,6 +307,7 @@ class VehicleAgent:
                 (vn, ve),
                 vd,
                 self.safety.neighbours(neighbour_states, obs.t_s),
+                dt_s,
             )
             if res.active:
                 vn, ve, dev = res.vn_mps, res.ve_mps, res.deviation_mps

@@ -21,8 +21,9 @@ D_ij and the neighbour's position:
 - the neighbour's state is ``age`` old: its position is predicted at its reported velocity, and the
   prediction may be off by rho(age) = min(a_max age^2 / 2, (v_max + |v_j|) age) (S4), with a_max and
   v_max of the neighbour's class: loss makes the filter more cautious, never blind;
-- the vehicles respond to a velocity command with their speed loop's lag T (profile): a closing pair
-  needs T x closing speed more room (S5);
+- the vehicles respond to a velocity command with their speed loop's lag T, and the filter changes
+  the command at most at the class's speed ramp a_r (S8): a closing pair needs T c + c^2 / (4 a_r)
+  more room for a closing speed c (S5: the lag, then each vehicle braking its half of c);
 - D0 = d_min + T x closing (S5) and Du = D0 + rho (S4) give two barriers, h0 and hu, and (S2) uses
   rhs = -alpha max(hu, min(h0, 0)): with slack on both it is the usual condition on hu; inside the
   uncertainty margin only (hu < 0 <= h0) the pair may not close (h' >= 0) but is not pushed apart for a
@@ -45,6 +46,12 @@ is within every class's limits and meets every (S3) while h >= 0, so the problem
 the pair is outside its distance. When it is not (a pair inside its minimum whose escape the limits
 forbid), the filter returns the command within the limits that violates the constraints least and says
 so (``feasible`` False).
+
+Rate (S8): in a conflict the velocity sent changes by at most a_r dt per period (the profile's speed
+ramp, the rate guidance's own speed reference obeys; the S5 braking term allows for it): a
+quadcopter's velocity loop overshoots a faster change. After it, the filter's offset from the nominal
+command (u - u_nom) dies away at a_r dt per period while guidance's own changes pass unslowed (a lag in
+them would destabilise path following).
 """
 
 from __future__ import annotations
@@ -69,10 +76,17 @@ class Limits:
     reverses: bool
     max_turn_rate_radps: float
     lag_s: float
+    ramp_mps2: float = math.inf  # how fast the filter may change the command (the profile's speed ramp)
 
     @classmethod
     def of(cls, profile: VehicleProfile) -> Limits:
-        return cls(profile.max_speed_mps, profile.reverses, profile.max_turn_rate_radps, profile.speed_lag_s)
+        return cls(
+            profile.max_speed_mps,
+            profile.reverses,
+            profile.max_turn_rate_radps,
+            profile.speed_lag_s,
+            profile.speed_ramp_mps2,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,7 +162,10 @@ def constraints(
         closing = 0.0
         if d > 1e-9:
             closing = max(0.0, -(dn * (own_vel_ne[0] - nb.vn_mps) + de * (own_vel_ne[1] - nb.ve_mps)) / d)
-        d0 = rule.min_separation_m + limits.lag_s * closing  # (S5)
+        # (S5): the speed loop's lag, then braking this vehicle's half of the closing speed.
+        d0 = (
+            rule.min_separation_m + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
+        )
         du = d0 + rho  # (S4)
         h0, hu = d2 - d0 * d0, d2 - du * du  # (S1)
         rhs = -alpha * max(hu, min(h0, 0.0))  # (S2), see the module's docstring
@@ -203,19 +220,25 @@ def _cone(axis_rad: float, half_rad: float):
     return project
 
 
-def _give_way(nominal: tuple[float, float], c: Constraint, bias_rad: float) -> tuple[float, float]:
+GIVE_WAY_HYSTERESIS_RAD = math.radians(20.0)  # giving way goes on until the command is this much wider
+
+
+def _give_way(
+    nominal: tuple[float, float], c: Constraint, bias_rad: float, giving_way: bool
+) -> tuple[tuple[float, float], bool]:
     """(S6): a nominal command within ``bias_rad`` of the line of sight to the neighbour (against its
-    constraint's normal) is turned to ``bias_rad`` starboard of that line (the heading increases:
-    clockwise seen from above in NED), at its speed; any other is left as it is."""
+    constraint's normal; once giving way, within bias + GIVE_WAY_HYSTERESIS_RAD, so the side chosen
+    does not flicker) is turned to ``bias_rad`` starboard of that line (the heading increases: clockwise
+    seen from above in NED), at its speed; any other is left as it is. Returns it and whether it gave way."""
     speed = math.hypot(nominal[0], nominal[1])
     if speed < 1e-9 or bias_rad <= 0.0:
-        return nominal
+        return nominal, False
     los = math.atan2(-c.a_e, -c.a_n)
     off = math.atan2(nominal[1], nominal[0]) - los
     off = (off + math.pi) % (2.0 * math.pi) - math.pi
-    if abs(off) >= bias_rad:
-        return nominal
-    return (speed * math.cos(los + bias_rad), speed * math.sin(los + bias_rad))
+    if abs(off) >= bias_rad + (GIVE_WAY_HYSTERESIS_RAD if giving_way else 0.0):
+        return nominal, False
+    return (speed * math.cos(los + bias_rad), speed * math.sin(los + bias_rad)), True
 
 
 def _violation(cs: Sequence[Constraint], u: tuple[float, float]) -> float:
@@ -269,6 +292,9 @@ class SafetyFilter:
         profiles = {v: vehicle_profile(c) for v, c in classes.items()}
         self._bounds = {v: (p.max_accel_mps2, p.max_speed_mps) for v, p in profiles.items()}
         self.last: FilterResult | None = None
+        self._giving_way: set[str] = set()  # neighbours this vehicle is giving way to (S6)
+        self._offset = (0.0, 0.0)  # the last change made to the nominal command (rate limit, S8)
+        self._out: tuple[float, float] | None = None  # the last velocity sent
 
     def neighbours(self, states: Iterable[object], t_s: float) -> list[Neighbour]:
         """The neighbours known from bus states (``CoordState``: those carrying position, velocity and
@@ -307,13 +333,24 @@ class SafetyFilter:
         nominal_ne: tuple[float, float],
         vd_mps: float,
         neighbours: Iterable[Neighbour],
+        dt_s: float = 0.1,
     ) -> FilterResult:
         cs = constraints(own_ned, own_vel_ne, vd_mps, neighbours, self.limits, self.settings)
         worst = max(cs, key=lambda c: c.b - (c.a_n * nominal_ne[0] + c.a_e * nominal_ne[1]), default=None)
         if worst is None or _violation(cs, nominal_ne) <= 0.0:
-            result = FilterResult(nominal_ne[0], nominal_ne[1], None, 0.0, False, True, None)
+            self._giving_way.clear()
+            u = self._decayed(nominal_ne, dt_s)
+            dev = math.hypot(u[0] - nominal_ne[0], u[1] - nominal_ne[1])
+            # Still catching up with the nominal command after a conflict: active, but nothing binds.
+            result = FilterResult(u[0], u[1], None, dev, dev > 1e-9, True, None)
         else:
-            target = _give_way(nominal_ne, worst, math.radians(self.settings.starboard_bias_deg))
+            target, gave = _give_way(
+                nominal_ne,
+                worst,
+                math.radians(self.settings.starboard_bias_deg),
+                worst.vehicle_id in self._giving_way,
+            )
+            self._giving_way = {worst.vehicle_id} if gave else set()
             disc = _disc(self.limits.max_speed_mps)
             u, ok = solve(target, cs, [disc])
             heading = None
@@ -325,7 +362,30 @@ class SafetyFilter:
                     heading = math.atan2(u[1], u[0])
                 psi = min(math.pi / 2.0, self.limits.max_turn_rate_radps * self.limits.lag_s)
                 u, ok = solve(target, cs, [_cone(yaw_rad, psi), disc])
+            u = self._rate_limited(u, dt_s)
+            self._offset = (u[0] - nominal_ne[0], u[1] - nominal_ne[1])
             dev = math.hypot(u[0] - nominal_ne[0], u[1] - nominal_ne[1])
             result = FilterResult(u[0], u[1], heading, dev, True, ok, worst.vehicle_id)
         self.last = result
+        self._out = (result.vn_mps, result.ve_mps)
         return result
+
+    def _rate_limited(self, u: tuple[float, float], dt_s: float) -> tuple[float, float]:
+        """(S8), in a conflict: the velocity sent changes by at most a_r dt per period."""
+        if self._out is None:
+            return u
+        dn, de = u[0] - self._out[0], u[1] - self._out[1]
+        step = math.hypot(dn, de)
+        limit = self.limits.ramp_mps2 * dt_s
+        if step <= limit:
+            return u
+        return (self._out[0] + dn * limit / step, self._out[1] + de * limit / step)
+
+    def _decayed(self, nominal: tuple[float, float], dt_s: float) -> tuple[float, float]:
+        """(S8), after a conflict: the filter's offset from the nominal command dies away at a_r dt per
+        period; guidance's own changes pass unslowed (a lag in them would destabilise path following)."""
+        size = math.hypot(*self._offset)
+        limit = self.limits.ramp_mps2 * dt_s
+        k = max(0.0, size - limit) / size if size > 0.0 else 0.0
+        self._offset = (self._offset[0] * k, self._offset[1] * k)
+        return (nominal[0] + self._offset[0], nominal[1] + self._offset[1])

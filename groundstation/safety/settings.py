@@ -25,7 +25,7 @@ class SafetySettings:
     # The deadlock breaker (S6): a nominal command heading within this angle of a conflicting neighbour
     # is solved for as if it pointed this far to starboard of it, so two vehicles met head-on pass port
     # to port (as COLREGs rule 14) instead of stopping nose to nose.
-    starboard_bias_deg: float = 30.0
+    starboard_bias_deg: float = 50.0
     # A flying vehicle higher than this above a surface vehicle cannot hit it (the pair is out of scope).
     surface_clearance_m: float = 3.0
     # Neighbours farther than (their required distance + this) are left out of the filter's problem.
