@@ -11,7 +11,8 @@ vclass, seed, loss=..., safety=...)`` returns the parsed-TOML dict of one missio
 - ``overtaking``: one shared lane; the second vehicle's path starts 8-12 m behind the first's and is
   as much longer, so on the common schedule it runs faster and passes the first halfway.
 - ``on_lane``: two parallel lanes 4-6 m apart; the second vehicle starts on the first's lane, 3-4 m
-  ahead of the first, and must cross it to reach its own.
+  (ASV) or 1.6-2.2 m (quadcopter, which climbs away faster) ahead of the first, and must cross it to
+  reach its own.
 
 Draws: lane lengths 40-60 m (the conflict in the middle, time to rejoin after it), nominal speeds 0.4-0.5
 m/s (ASV) and 0.6-1.0 m/s (quadcopter), quadcopters at one altitude 6-10 m (a 3-D conflict on one
@@ -26,6 +27,9 @@ from typing import Any
 
 KINDS = ("crossing", "head_on", "overtaking", "on_lane")
 SPEEDS_MPS = {"asv": (0.4, 0.5), "quad": (0.6, 1.0)}
+# on_lane: how far ahead on the first's lane the second starts (outside the pair's minimum separation,
+# near enough that without safety the pair comes closer than it: 1.65 m ASVs, 1.21 m quadcopters).
+AHEAD_M = {"asv": (3.0, 4.0), "quad": (1.6, 2.2)}
 
 
 def _rot(heading: float, along: float, across: float) -> list[float]:
@@ -69,7 +73,7 @@ def conflict(
         speeds[1] = round(speed * (2 * half + 2 * behind) / (2 * half), 3)
     else:  # on_lane
         gap = rng.uniform(4.0, 6.0)
-        ahead = rng.uniform(3.0, 4.0)
+        ahead = rng.uniform(*AHEAD_M[vclass])
         lanes.append((_rot(heading, -half, 0.0), _rot(heading, half, 0.0)))
         lanes.append((_rot(heading, -half, gap), _rot(heading, half, gap)))
         p = _rot(heading, -half + ahead, 0.0)
