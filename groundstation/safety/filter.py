@@ -163,9 +163,7 @@ def constraints(
         if d > 1e-9:
             closing = max(0.0, -(dn * (own_vel_ne[0] - nb.vn_mps) + de * (own_vel_ne[1] - nb.ve_mps)) / d)
         # (S5): the speed loop's lag, then braking this vehicle's half of the closing speed.
-        d0 = (
-            rule.min_separation_m + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
-        )
+        d0 = rule.min_separation_m + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
         du = d0 + rho  # (S4)
         h0, hu = d2 - d0 * d0, d2 - du * du  # (S1)
         rhs = -alpha * max(hu, min(h0, 0.0))  # (S2), see the module's docstring

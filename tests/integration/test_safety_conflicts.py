@@ -89,9 +89,7 @@ def test_safety_keeps_the_pair_apart_and_the_fleet_coordinated(runs, kind, vclas
     acting = [float(r["t_s"]) for r in rows if float(r["safety_dev_mps"]) >= ACTIVE_MPS]
     assert acting, f"{where}: the filter never acted: no conflict to test"
     finish = min(v["segment_completion_s"][-1] for v in summary["vehicles"].values())
-    after = [
-        float(r["spread_true_s"]) for r in rows if max(acting) + SETTLE_S <= float(r["t_s"]) < finish
-    ]
+    after = [float(r["spread_true_s"]) for r in rows if max(acting) + SETTLE_S <= float(r["t_s"]) < finish]
     if after:  # a filter still acting near the end (bursts on parallel lanes) leaves nothing to check
         assert max(after) <= SPREAD_TARGET_S, (where, max(after))
     # The separation file holds the same truth, frame by frame.
