@@ -236,6 +236,7 @@ class RunRecorder:
         # Safety: each pair's true separation and each vehicle's filter deviation, since the last flush.
         self._separation: dict[str, tuple[list[float], list[float]]] = {}
         self._safety_dev: dict[str, tuple[list[float], list[float]]] = {}
+        self._file_safety: dict[str, dict[str, tuple[list[float], list[float]]]] = {}  # worker's, to the file
         self._spread: list[float] = []
         self._pose_index: dict[str, int] = {}
         self._t0: dict[str, float] = {}
@@ -615,10 +616,10 @@ class RunRecorder:
             self._buffers[vid] = _Buffer()
         spread = (self._spread_t, self._spread)
         self._spread_t, self._spread = [], []
-        safety = [("separation_m", self._separation), ("safety_dev_mps", self._safety_dev)]
+        safety = {"separation_m": self._separation, "safety_dev_mps": self._safety_dev}
         self._separation, self._safety_dev = {}, {}
-        if any(series for _name, series in safety):
-            self._submit(lambda: self._send_safety(safety))
+        if any(safety.values()) or to_file:
+            self._submit(lambda: self._send_safety(safety, to_file))
         if batches or to_file or spread[0]:
             self._submit(lambda: self._send_batches(batches, to_file, spread))
 
@@ -637,10 +638,29 @@ class RunRecorder:
             file_spread, self._file_spread = self._file_spread, ([], [])
             self._send(self.rec, pending, file_spread)
 
-    def _send_safety(self, safety: list[tuple[str, dict[str, tuple[list[float], list[float]]]]]) -> None:
-        for rec in self._streams:
-            for name, series in safety:
-                for key, (ts, values) in series.items():
+    def _send_safety(
+        self, safety: dict[str, dict[str, tuple[list[float], list[float]]]], to_file: bool
+    ) -> None:
+        """The safety series: to the live stream at once, to the file gathered up to each sim-time flush
+        (as the samples: the same chunks in run.rrd whatever the viewer)."""
+        if self.live is not None:
+            self._send_series(self.live, safety)
+        for name, series in safety.items():
+            for key, (ts, values) in series.items():
+                t0, v0 = self._file_safety.setdefault(name, {}).setdefault(key, ([], []))
+                t0.extend(ts)
+                v0.extend(values)
+        if to_file:
+            pending, self._file_safety = self._file_safety, {}
+            self._send_series(self.rec, pending)
+
+    @staticmethod
+    def _send_series(
+        rec: rr.RecordingStream, safety: dict[str, dict[str, tuple[list[float], list[float]]]]
+    ) -> None:
+        for name, series in safety.items():
+            for key, (ts, values) in series.items():
+                if ts:
                     rec.send_columns(
                         f"metrics/{name}/{key}",
                         indexes=[rr.TimeColumn(TIMELINE, duration=_sim_time_ns(ts))],
@@ -709,9 +729,9 @@ class RunRecorder:
         lowered = kind.lower()
         level = (
             "ERROR"
-            if any(w in lowered for w in ("error", "fail", "crash"))
+            if any(w in lowered for w in ("error", "fail", "crash", "collision"))
             else "WARN"
-            if any(w in lowered for w in ("lost", "drop", "timeout", "warn", "abort"))
+            if any(w in lowered for w in ("lost", "drop", "timeout", "warn", "abort", "separation"))
             else "INFO"
         )
         who = f"[{vehicle}] " if vehicle else ""
