@@ -20,7 +20,8 @@ nominal command untouched when it already meets them.
 D_ij and the neighbour's position:
 - the neighbour's state is ``age`` old: its position is predicted at its reported velocity, and the
   prediction may be off by rho(age) = min(a_max age^2 / 2, (v_max + |v_j|) age) (S4), with a_max and
-  v_max of the neighbour's class: loss makes the filter more cautious, never blind;
+  v_max of the neighbour's class, counted while the pair closes (c > 0): loss makes the filter more
+  cautious, never blind, without holding vehicles on parallel or parting tracks off their paths;
 - the vehicles respond to a velocity command with their speed loop's lag T, and the filter changes
   the command at most at the class's speed ramp a_r (S8): a closing pair needs T c + c^2 / (4 a_r)
   more room for a closing speed c (S5: the lag, then each vehicle braking its half of c);
@@ -164,7 +165,9 @@ def constraints(
             closing = max(0.0, -(dn * (own_vel_ne[0] - nb.vn_mps) + de * (own_vel_ne[1] - nb.ve_mps)) / d)
         # (S5): the speed loop's lag, then braking this vehicle's half of the closing speed.
         d0 = rule.min_separation_m + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
-        du = d0 + rho  # (S4)
+        # (S4): the uncertainty counts for a pair that closes; parallel or parting neighbours (adjacent
+        # lanes in a burst of loss) are not held off their paths by what they might do.
+        du = d0 + (rho if closing > 0.0 else 0.0)
         h0, hu = d2 - d0 * d0, d2 - du * du  # (S1)
         rhs = -alpha * max(hu, min(h0, 0.0))  # (S2), see the module's docstring
         a_n, a_e = 2.0 * dn, 2.0 * de
@@ -269,7 +272,7 @@ def solve(
         return x, True
     stop = (0.0, 0.0)
     best = min((x, stop), key=lambda u: _violation(cs, u))
-    return best, False
+    return best, _violation(cs, best) <= TOL_MPS
 
 
 class SafetyFilter:

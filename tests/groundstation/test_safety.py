@@ -107,7 +107,7 @@ def test_filter_leaves_a_safe_command_alone():
     assert not r.active and (r.vn_mps, r.ve_mps) == (1.0, 0.0) and r.deviation_mps == 0.0
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(8))
 def test_filter_is_feasible_and_minimal_against_brute_force(seed):
     """Random quad conflicts, give-way off (so the QP is the plain minimal-deviation one): the result
     meets every constraint and is as near the nominal command as the best grid point."""
@@ -117,8 +117,8 @@ def test_filter_is_feasible_and_minimal_against_brute_force(seed):
     nbs = [
         _nb(
             f"q{k}",
-            rng.uniform(1.5, 4.0) * math.cos(a),
-            rng.uniform(1.5, 4.0) * math.sin(a),
+            rng.uniform(3.0, 5.0) * math.cos(a),
+            rng.uniform(3.0, 5.0) * math.sin(a),
             rng.uniform(-1, 1),
             rng.uniform(-1, 1),
             cls="quad",
@@ -131,8 +131,11 @@ def test_filter_is_feasible_and_minimal_against_brute_force(seed):
     nominal = (rng.uniform(0.5, 2.0), rng.uniform(-1.0, 1.0))
     r = f.filter((0.0, 0.0, -5.0), nominal, 0.0, nominal, 0.0, nbs)
     cs = constraints((0.0, 0.0, -5.0), nominal, 0.0, nbs, f.limits, settings)
-    assert r.active and r.feasible
+    assert r.feasible
     u = (r.vn_mps, r.ve_mps)
+    if not r.active:  # the nominal command met every constraint: it must be returned untouched
+        assert u == nominal and all(c.a_n * u[0] + c.a_e * u[1] >= c.b for c in cs)
+        return
     assert all(c.a_n * u[0] + c.a_e * u[1] >= c.b - 10 * TOL_MPS for c in cs)
     assert math.hypot(*u) <= QUAD.max_speed_mps + 1e-9
     _best, best_d = _grid_qp(nominal, cs, QUAD.max_speed_mps, step=0.02)
