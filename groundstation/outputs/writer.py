@@ -53,6 +53,10 @@ class ResultsWriter:
     def event(self, t_s: float, vehicle: str | None, kind: str, text: str) -> None:
         self.events.append((t_s, vehicle or "", kind, text))
         if self.recorder is not None:
+            if vehicle and vehicle not in self.recorder.vehicles:
+                # A vehicle of another process (split agents): the recording draws only this process's
+                # vehicles, so the event is run-wide there, the vehicle named in its text.
+                vehicle, text = None, f"[{vehicle}] {text}"
             self.recorder.log_event(t_s, vehicle, kind, text)
 
     def record_frame(self, t_s: float, spread_s: float, following: bool, captured: bool) -> None:

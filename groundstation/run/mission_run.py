@@ -307,7 +307,13 @@ class MissionRun:
                         for n in late:
                             if n in self.vehicles:
                                 continue
-                            self.event(n, "lost", f"no coordination state for {BUS_WAIT_S:.0f} s")
+                            why = f"no coordination state for {bound:.0f} s"
+                            if k == 0:
+                                why += (
+                                    " since the start, though its liveliness token is up: an agent that"
+                                    " never started (a stale or phantom token?); going on without it"
+                                )
+                            self.event(n, "lost", why)
                             self._remote_lost.add(n)
             senders = {}
             for v in live:

@@ -1,6 +1,7 @@
 """A stray publisher for tests/integration/test_bus_strangers.py: joins a mission's bus as a Zenoh peer
 and, until SIGTERM, declares a liveliness token for a vehicle the mission does not have, publishes
-well-formed states under that id, garbage on a real vehicle's state key and a truncated frame marker.
+well-formed states under that id, garbage on a real vehicle's state key and a truncated frame marker;
+or (``--phantom``) only a liveliness token for a real vehicle whose agent never starts.
 """
 
 from __future__ import annotations
@@ -21,6 +22,11 @@ def main() -> int:
     ap.add_argument("--mission", required=True)
     ap.add_argument("--connect", required=True)
     ap.add_argument("--victim", required=True, help="a real vehicle id whose key gets garbage")
+    ap.add_argument(
+        "--phantom",
+        action="store_true",
+        help="only a liveliness token for --victim: an agent that never starts",
+    )
     args = ap.parse_args()
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
@@ -34,6 +40,15 @@ def main() -> int:
         c.insert_json5(key, json.dumps(value))
     session = zenoh.open(c)
     m = args.mission
+    if args.phantom:
+        token = session.liveliness().declare_token(f"coopsim/{m}/{args.victim}/alive")
+        print("joined", flush=True)
+        deadline = time.monotonic() + 300.0
+        while not stop and time.monotonic() < deadline:
+            time.sleep(0.05)
+        token.undeclare()
+        session.close()
+        return 0
     token = session.liveliness().declare_token(f"coopsim/{m}/ghost/alive")
     print("joined", flush=True)
     k = 0

@@ -52,3 +52,35 @@ def test_strangers_on_the_bus_are_refused_and_reported(processes, tmp_path):
     assert "unknown" in events and "ghost" in events and "rejected" in events
     assert "NaN" not in (tmp_path / "with-rogue" / "summary.json").read_text()
     json.loads((tmp_path / "with-rogue" / "summary.json").read_text())
+
+
+def test_a_phantom_agent_is_an_event_and_the_run_goes_on(processes, tmp_path, monkeypatch):
+    """A liveliness token for the mission's other vehicle whose agent never starts (issue 11: the agent
+    used to die after 60 s with a traceback from the recorder and no summary): the agent notes it as lost
+    at frame 0, flies its own vehicle to the end and writes every file, the recording included."""
+    import groundstation.run.mission_run as mission_run
+
+    monkeypatch.setattr(mission_run, "BRING_UP_WAIT_S", 3.0)  # the frame-0 wait, 60 s in a real run
+    data = tomllib.loads(MISSION.read_text())
+    data["duration_s"] = 20.0
+    ids = [v["id"] for v in data["vehicles"]]
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    phantom = processes.python(
+        "-m", "tests.integration.rogue_peer", "--mission", data["name"], "--connect", endpoint,
+        "--victim", ids[1], "--phantom",
+    )  # fmt: skip
+    assert read_line(phantom, 30.0) == "joined"
+    mission = parse_mission(data, source="test")
+    out = tmp_path / "agent"
+    opts = RunOptions(
+        clock="lockstep", port_base=None, out_dir=out, quiet=True, record=True, only=(ids[0],),
+        bus_listen=(endpoint,),
+    )  # fmt: skip
+    s = MissionRun(mission, opts).run()
+    processes.stop(phantom)
+    assert list(s["vehicles"]) == [ids[0]]
+    assert s["vehicles"][ids[0]]["lost_at_s"] is None
+    events = (out / "events.csv").read_text()
+    assert f"{ids[1]},lost" in events and "phantom" in events, events
+    assert (out / "run.rrd").stat().st_size > 1000
