@@ -23,6 +23,9 @@ from tests.integration import sitl_helpers as h
 
 KEY = hashlib.sha256(b"coopsim replay test").digest()
 REFUSAL_WAIT_S = 1.5
+# A frame that must be taken: waiting longer costs nothing when the ACK comes (the wait ends with it), and
+# on a loaded machine a 5x speed-up vehicle's ACK can take more than the refusal wait.
+ACCEPT_WAIT_S = 5.0
 CMD = mavlink.MAV_CMD_REQUEST_MESSAGE  # answered with an ACK, changes nothing
 VERSION = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 
@@ -32,6 +35,8 @@ class UdpPeer:
 
     def __init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # Room for a few seconds of every stream while this process waits its turn on a busy machine.
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 * 1024 * 1024)
         self.sock.bind(("127.0.0.1", 0))
         self.port = self.sock.getsockname()[1]
         self.vehicle: tuple[str, int] | None = None
@@ -99,8 +104,16 @@ def _vehicle_timestamp(peer: UdpPeer) -> int:
 
 
 def _start(processes, peers, key_file, *args):
-    return h.start_sitl(processes, "asv", "--speedup", "5", "--signing-key-file", str(key_file), *args,
-                        udp_out=[p.port for p in peers])
+    return h.start_sitl(
+        processes,
+        "asv",
+        "--speedup",
+        "5",
+        "--signing-key-file",
+        str(key_file),
+        *args,
+        udp_out=[p.port for p in peers],
+    )
 
 
 def test_replays_across_links_and_stale_streams_are_refused(processes, tmp_path):
@@ -113,10 +126,12 @@ def test_replays_across_links_and_stale_streams_are_refused(processes, tmp_path)
     api.wait_vehicle()
     # A frame accepted on the GCS link is a replay on the API link: one replay table per vehicle.
     frame = signed(signing_timestamp_now())
-    assert gcs.answered(frame)
+    assert gcs.answered(frame, timeout_s=ACCEPT_WAIT_S)
     assert not api.answered(frame), "a signed frame accepted on one link was accepted again on another"
     assert not gcs.answered(frame)  # and on its own link, of course
-    assert api.answered(signed(signing_timestamp_now() + 1))  # control: the API link takes fresh frames
+    assert api.answered(
+        signed(signing_timestamp_now() + 1), timeout_s=ACCEPT_WAIT_S
+    )  # control: the API link takes fresh frames
 
     # The vehicle's timestamp follows the wall clock (it used to stay near boot time).
     wait_s = 12.0  # the old rule accepted a stream 70 s old once the vehicle was up 10 s
@@ -126,7 +141,7 @@ def test_replays_across_links_and_stale_streams_are_refused(processes, tmp_path)
     limit_s = NEW_STREAM_LIMIT_TICKS // TICKS_PER_S  # 60 s, MAVLINK_SIGNING_TIMESTAMP_LIMIT
     # New streams (another link id each) judged against now: 70 s in the past is refused, 50 s is not.
     assert not gcs.answered(signed(now - (limit_s + 10) * TICKS_PER_S, link_id=7))
-    assert gcs.answered(signed(now - (limit_s - 10) * TICKS_PER_S, link_id=8))
+    assert gcs.answered(signed(now - (limit_s - 10) * TICKS_PER_S, link_id=8), timeout_s=ACCEPT_WAIT_S)
     assert processes.stop(sitl.proc) == 0
     gcs.close()
     api.close()
@@ -140,7 +155,7 @@ def test_the_timestamp_survives_a_restart_with_the_same_state_dir(processes, tmp
     sitl = _start(processes, [peer], key_file, "--state-dir", str(state))
     peer.wait_vehicle()
     recorded = signed(signing_timestamp_now())  # what an eavesdropper records
-    assert peer.answered(recorded)
+    assert peer.answered(recorded, timeout_s=ACCEPT_WAIT_S)
     assert processes.stop(sitl.proc) == 0  # SIGTERM: the timestamp is saved on the way out
 
     # Restarted with the same state: it resumes a minute past what it saved, so the recording is old.
@@ -149,12 +164,14 @@ def test_the_timestamp_survives_a_restart_with_the_same_state_dir(processes, tmp
     recorded_ts = int.from_bytes(recorded[-12:-6], "little")
     assert _vehicle_timestamp(peer) > recorded_ts + NEW_STREAM_LIMIT_TICKS
     assert not peer.answered(recorded), "a frame recorded before the restart was accepted after it"
-    assert peer.answered(signed(signing_timestamp_now() + 2 * NEW_STREAM_LIMIT_TICKS, link_id=1))  # control
+    assert peer.answered(
+        signed(signing_timestamp_now() + 2 * NEW_STREAM_LIMIT_TICKS, link_id=1), timeout_s=ACCEPT_WAIT_S
+    )  # control
     assert processes.stop(sitl.proc) == 0
 
     # Control: the same restart without the saved state (--wipe) takes the recording (60 s rule only).
     sitl = _start(processes, [peer], key_file, "--state-dir", str(state), "--wipe")
     peer.wait_vehicle()
-    assert peer.answered(recorded)
+    assert peer.answered(recorded, timeout_s=ACCEPT_WAIT_S)
     assert processes.stop(sitl.proc) == 0
     peer.close()
