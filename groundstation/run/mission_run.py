@@ -308,16 +308,22 @@ class MissionRun:
             if k % 10 == 0:
                 self._report_rejections()
             self.clock.frame(senders)
-            every = 5.0 if sys.stdout.isatty() else 60.0
-            if self.t_s - last_progress >= every:
-                last_progress = self.t_s
-                segs = " ".join(
-                    f"{v.id}:{v.agent.track.segment_index + 1}/{len(v.agent.path)}"
-                    for v in live
-                    if v.agent.track is not None
-                )
-                self.progress(f"  t={self.t_s:7.1f}/{self.duration_s:.0f} s  segment {segs}")
+            last_progress = self.show_progress(live, last_progress)
         self._clear_progress()
+
+    def show_progress(self, live: list[RunVehicle], last_s: float, label: str = "") -> float:
+        """The progress line (every 5 s of sim time on a terminal, 60 s in a log); returns when it was
+        last shown."""
+        every = 5.0 if sys.stdout.isatty() else 60.0
+        if self.t_s - last_s < every:
+            return last_s
+        segs = " ".join(
+            f"{v.id}:{v.agent.track.segment_index + 1}/{len(v.agent.path)}"
+            for v in live
+            if v.agent.track is not None
+        )
+        self.progress(f"  t={self.t_s:7.1f}/{self.duration_s:.0f} s  {label}segment {segs}")
+        return self.t_s
 
     def _peer_alive(self, vehicle_id: str) -> bool:
         local = self.vehicles.get(vehicle_id)

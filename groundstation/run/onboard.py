@@ -17,7 +17,6 @@ own), ``speed_ref_mps`` is the nominal speed uploaded, and the summary's coordin
 from __future__ import annotations
 
 import math
-import sys
 
 from groundstation.mission import Mission
 from groundstation.mission.export import DEFAULT_CHORD_ERROR_M, vehicle_items
@@ -85,13 +84,5 @@ class OnboardRun(MissionRun):
             if k == n_frames:
                 break
             self.clock.frame(senders)
-            every = 5.0 if sys.stdout.isatty() else 60.0
-            if self.t_s - last_progress >= every:
-                last_progress = self.t_s
-                segs = " ".join(
-                    f"{v.id}:{v.agent.track.segment_index + 1}/{len(v.agent.path)}"
-                    for v in live
-                    if v.agent.track is not None
-                )
-                self.progress(f"  t={self.t_s:7.1f}/{self.duration_s:.0f} s  onboard  segment {segs}")
+            last_progress = self.show_progress(live, last_progress, "onboard  ")
         self._clear_progress()
