@@ -79,8 +79,9 @@ def test_mavproxy_loads_params_by_ftp_round_trips_a_param_file_and_drives_the_bo
     assert rc.chan1_raw == 0  # "rc 3" releases the others: no value ever came for them
     # Rover MANUAL: throttle (1600 - 1530) / (1900 - 1530) = 18.9 % on both thrusters (1500 + 5 us / %),
     # as delivered by the simulated thrusters (whole percent, lagged): within 2 % of it.
-    out = h.wait_msg(ours, "SERVO_OUTPUT_RAW", lambda m: m.servo1_raw > 1580, timeout_s=20.0, clock=clock,
-                     sim_timeout_s=10.0, what="thrusters ahead")
+    # Waited for until settled there (the lagged thrusters pass 1580 on the way up: seen at 1581).
+    out = h.wait_msg(ours, "SERVO_OUTPUT_RAW", lambda m: abs(m.servo1_raw - (1500 + 5 * 18.9)) <= 10,
+                     timeout_s=20.0, clock=clock, sim_timeout_s=10.0, what="thrusters settled ahead")
     assert abs(out.servo1_raw - (1500 + 5 * 18.9)) <= 10 and abs(out.servo2_raw - out.servo1_raw) <= 5
     moving = h.wait_msg(ours, "LOCAL_POSITION_NED", lambda m: m.vx > 0.1, timeout_s=30.0, clock=clock,
                         sim_timeout_s=30.0, what="the boat under way, ahead (north)")
