@@ -26,12 +26,15 @@ import math
 import multiprocessing
 import os
 import sys
+import threading
 import time
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+_PARENT_POLL_S = 0.5  # how often a worker checks that the sweep that started it is still there
 
 
 class SweepError(ValueError):
@@ -285,7 +288,7 @@ def run_many(
     summaries: list[dict] = [{}] * len(work)
     t0 = time.monotonic()
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(n_jobs) as pool:
+    with ctx.Pool(n_jobs, initializer=_follow_parent, initargs=(os.getpid(),)) as pool:
         for done, (k, summary) in enumerate(_imap_indexed(pool, work), start=1):
             summaries[k] = summary
             if progress:
@@ -293,6 +296,18 @@ def run_many(
     if progress:
         print(file=sys.stderr)
     return summaries
+
+
+def _follow_parent(parent_pid: int) -> None:
+    """Worker start-up: end this worker once the sweep that started it has gone, however it went (a
+    SIGKILL gives the pool no chance to stop its workers); the worker's SITLs follow by their lifeline."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(_PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="follow-parent", daemon=True).start()
 
 
 def _imap_indexed(pool, work: list) -> Iterable[tuple[int, dict]]:

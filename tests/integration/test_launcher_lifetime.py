@@ -172,3 +172,55 @@ def test_a_sitl_that_cannot_start_shows_its_own_reason(processes, tmp_path):
     assert proc.returncode == 2, out
     assert "Traceback" not in out
     assert "did not start" in out and "no-such-set" in out, out
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            if ppid == pid:
+                out.append(int(entry.name))
+    return out
+
+
+SWEEP_BOUND_S = 2.0  # a worker notices its parent has gone within 0.5 s, then its SITLs' lifeline: 1 s
+
+
+def test_sigkill_of_a_sweep_stops_its_workers_and_their_sitls(processes, tmp_path):
+    """`groundstation sweep` SIGKILLed mid-grid: its spawned workers (which run the missions and hold
+    the SITLs' lifelines) and every SITL they started are gone within 2 s."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        f'name = "orphans"\nbase = "{MISSION}"\njobs = 2\n[set]\nduration_s = 3000.0\n'
+        '[grid]\n"network.seed" = [1, 2]\n'
+    )
+    out_dir = tmp_path / "sweep"
+    proc = processes.python("-m", "groundstation.cli", "sweep", str(spec), "--out", str(out_dir))
+    pids: list[int] = []
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and len(pids) < 4:
+            # Each SITL's own ready line in its run's log (events.csv is written as the run ends).
+            text = "".join(p.read_text(errors="replace") for p in out_dir.glob("run*/logs/sitl-*.log"))
+            pids = [int(p) for p in re.findall(r"^ready .* pid=(\d+) ", text, re.MULTILINE)]
+            time.sleep(0.1)
+        assert len(pids) == 4, f"the sweep's two runs did not start their SITLs: {pids}"
+        workers = [p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
+        assert len(workers) == 2, workers
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+        t0 = time.monotonic()
+        while any(_state(p) is not None for p in pids + workers) and time.monotonic() - t0 < 10.0:
+            time.sleep(0.02)
+        gone_after_s = time.monotonic() - t0
+        left = [p for p in pids + workers if _state(p) is not None]
+        assert not left, f"still running 10 s after SIGKILL of the sweep: {left}"
+        print(f"sweep workers and SITLs gone {gone_after_s:.3f} s after SIGKILL")
+        assert gone_after_s <= SWEEP_BOUND_S
+    finally:
+        _kill_leftovers(pids + workers)
