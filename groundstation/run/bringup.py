@@ -19,7 +19,7 @@ from groundstation.mission import Mission
 from groundstation.profiles import nouns
 from groundstation.run.frames import FrameClock, RunVehicle
 from groundstation.run.options import RunError, RunOptions
-from groundstation.vehicles.fleet import Fleet, SitlSpec, free_port, home_of
+from groundstation.vehicles.fleet import Fleet, SitlSpec, home_of
 from groundstation.vehicles.link import LinkError, VehicleLink, ground_station_streams
 
 ARM_WITHIN_S = 60.0  # sim time
@@ -65,7 +65,9 @@ class BringUp:
         if not self.opt.attach and v.spec.connection == "launch":
             h = self.mission.home
             lat, lon = home_of(h.lat_deg, h.lon_deg, v.spec.start.north_m, v.spec.start.east_m)
-            port = free_port() if self.opt.port_base is None else self.opt.port_base + 10 * v.spec.instance
+            # Without a port base the SITL binds any free port and names it in its ready line: no window
+            # between choosing a port here and binding it there for another run to take it in.
+            port = 0 if self.opt.port_base is None else self.opt.port_base + 10 * v.spec.instance
             spec = SitlSpec(
                 v.id,
                 v.spec.vehicle_class,

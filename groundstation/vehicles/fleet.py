@@ -11,8 +11,10 @@ The launcher's side of the SITL's contract (docs/sitl.md, "Launching"):
   SITL sees end-of-file and stops within a second. Why a pipe and not ``PR_SET_PDEATHSIG``: sitl/lifeline.py.
 - **Readiness** is the child's own ready line (``ready ... pid=<its pid> ...``, its first line on
   stdout), never "the port accepts a connection": a port that accepts may belong to some other process.
-- **Ports.** Before a launch the TCP port is checked free (a bind on 127.0.0.1); a port already held is
-  an error naming the port and, where the OS tells (Linux /proc), the holder's PID and command.
+- **Ports.** A fixed port (``--port-base``) is checked free before a launch (a bind on 127.0.0.1); a port
+  already held is an error naming the port and, where the OS tells (Linux /proc), the holder's PID and
+  command. Without one (port 0) the SITL binds any free port itself and its ready line names it: choosing a
+  free port here and binding it there would leave a window in which a run beside this one takes it.
 - **Start-up failures** report the child's own ``coopsim-sitl: error: ...`` line.
 """
 
@@ -115,7 +117,7 @@ class SitlSpec:
     params: str | None
     instance: int
     home: tuple[float, float, float, float]  # lat_deg, lon_deg, alt_m, heading_deg
-    tcp_port: int
+    tcp_port: int  # 0: the SITL binds any free port and its ready line names it (launch fills it in)
     clock_args: list[str]
     tlog: Path | None = None
     extra_args: list[str] = field(default_factory=list)
@@ -173,6 +175,16 @@ def sitl_error_line(log_text: str) -> str | None:
     return None
 
 
+def _ready_tcp_port(line: str, who: str, log: Path) -> int:
+    """The TCP port a SITL's ready line names (``tcp=HOST:PORT``)."""
+    for word in line.split():
+        if word.startswith("tcp="):
+            _, _, port = word[4:].rpartition(":")
+            if port.isdigit():
+                return int(port)
+    raise LaunchError(f"{who}: its ready line names no TCP port: {line!r} (log: {log})")
+
+
 class Fleet:
     """The SITL processes of one run; every one is stopped by PID on ``stop()``, and by the lifeline
     if this process dies first."""
@@ -202,7 +214,7 @@ class Fleet:
     def launch(self, spec: SitlSpec, *, ready_timeout_s: float = 20.0) -> str:
         """Start one SITL and wait for its ready line; returns its connection string."""
         who = f"SITL for vehicle {spec.vehicle_id!r}"
-        if not tcp_port_free(spec.tcp_port):
+        if spec.tcp_port and not tcp_port_free(spec.tcp_port):
             holder = port_holder(spec.tcp_port) or "a process the OS does not name"
             raise LaunchError(
                 f"{who}: TCP port {spec.tcp_port} (instance {spec.instance}) is already in use by {holder}; "
@@ -232,7 +244,10 @@ class Fleet:
             # Its ready line, complete (ends in a newline) and naming the PID this process started;
             # a warning on stderr may come before it in the shared log.
             lines = _read_text(log).split("\n")[:-1]
-            if any(line.startswith("ready ") and expect in line + " " for line in lines):
+            ready = [line for line in lines if line.startswith("ready ") and expect in line + " "]
+            if ready:
+                if not spec.tcp_port:
+                    spec.tcp_port = _ready_tcp_port(ready[0], who, log)
                 return spec.connection
             if proc.poll() is not None:
                 reason = sitl_error_line(_read_text(log)) or f"exited with code {proc.returncode}"
