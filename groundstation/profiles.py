@@ -163,7 +163,7 @@ ASV = register_profile(
         flight=None,
         latches_yaw=False,
         # The firmware filters the reference (1.5 s); the limit only keeps a chattering v_corr out of it
-        # (and lets the speed profile's transitions through, groundstation.run.transitions).
+        # (and lets the speed profile's transitions through, groundstation.coordination.transitions).
         speed_ramp_mps2=1.0,
         hull_half_sizes_m=(0.52, 0.25, 0.12),  # MEDUSA is ~1.0 m long
         # bench/speed_step.py, medusa: t63 1.6 s, 10-90 % 1.9-2.4 s, step-response area 1.5 s

@@ -7,8 +7,9 @@ Two progress variables (``progress`` in :class:`CoordinationSettings`):
   (:mod:`groundstation.coordination.schedule`). eps_i = theta_i - mean over N_i of theta_j is in seconds
   whatever the segment; theta is continuous across segment switches, so no same-segment rule is needed
   and a vehicle alone on a segment keeps coordinating with everyone. A neighbour is predicted forward,
-  theta_j + theta_rate_j x age for an age up to ``prediction_horizon_s`` and at the schedule's own rate
-  (1 s/s) beyond it (what the neighbour's law steers it back to), never past the end of the schedule.
+  theta_j + theta_rate_j x age for an age up to ``prediction_horizon_s`` and on the schedule beyond it
+  (what the neighbour's law steers it back to), with the deviations its own planned switch transitions
+  give it (``progress_models``; groundstation.coordination.prediction), never past the end of the schedule.
 - ``"segment"``: the report's machinery (eq. 71-74), gamma per segment with the same-segment rule
   (section 6.2.2: if nobody is on the vehicle's segment, v_corr = 0 and the law's memories hold) or one
   gamma over the whole path (``whole_path``). Prediction gamma_j + gamma_rate_j x age (the ISR
@@ -35,6 +36,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from groundstation.coordination.laws import CoordinationLaw, LawGains
+from groundstation.coordination.prediction import NO_MODEL, ProgressModel, predict_theta
 from groundstation.coordination.settings import CoordinationError, CoordinationSettings
 
 
@@ -65,17 +67,6 @@ def validate_no_reverse(gains: LawGains, nominal_speeds_mps: Mapping[str, float]
             )
 
 
-def predict_theta(
-    theta_s: float, theta_rate: float, age_s: float, horizon_s: float, theta_max_s: float = math.inf
-) -> float:
-    """A neighbour's theta ``age_s`` after its state: at its own rate for up to ``horizon_s``, at the
-    schedule's 1 s/s beyond (what its law steers it back to), never past the schedule's end."""
-    if age_s <= 0.0:
-        return theta_s
-    on_rate = min(age_s, horizon_s)
-    return min(theta_s + theta_rate * on_rate + (age_s - on_rate), theta_max_s)
-
-
 def coordination_error(own: float, neighbours: Sequence[float]) -> float:
     """eq. 73: eps_i = own progress - mean of the neighbours' (0 with no neighbours)."""
     if not neighbours:
@@ -97,7 +88,9 @@ class Coordinator:
 
     ``progress_tables`` (segment progress with ``whole_path`` only): per vehicle id, that vehicle's
     whole-path progress at each segment boundary (:meth:`groundstation.mission.path.Path.progress_table`).
-    ``theta_max_s``: the end of the schedule (a prediction never goes past it).
+    ``theta_max_s``: the end of the schedule (a prediction never goes past it). ``progress_models``: per
+    vehicle id, its speed profile's deviations from the schedule through its switches (a neighbour
+    without one is predicted at 1 s/s beyond the horizon).
     """
 
     def __init__(
@@ -113,6 +106,7 @@ class Coordinator:
         theta_max_s: float = math.inf,
         windows: Sequence[NeighbourWindow] = (),
         reference_speed_mps: float | None = None,
+        progress_models: Mapping[str, ProgressModel] | None = None,
     ) -> None:
         settings = CoordinationSettings() if settings is None else settings
         validate_no_reverse(law.gains, {vehicle_id: nominal_speed_mps})
@@ -135,6 +129,7 @@ class Coordinator:
         self.progress_tables = progress_tables
         self.max_speed_up_mps = max_speed_up_mps
         self.theta_max_s = theta_max_s
+        self.progress_models = dict(progress_models or {})
         # Read once here: update() runs every frame for every vehicle.
         self._whole = not self._schedule and settings.whole_path != "off"
         self._predicts = settings.predicts(law)
@@ -169,7 +164,8 @@ class Coordinator:
     def _predicted_theta(self, n: NeighbourState, age_s: float) -> float:
         if not self._predicts:
             return n.theta_s
-        return predict_theta(n.theta_s, n.theta_rate, age_s, self._horizon_s, self.theta_max_s)
+        model = self.progress_models.get(n.vehicle_id, NO_MODEL)
+        return predict_theta(n.theta_s, n.theta_rate, age_s, self._horizon_s, self.theta_max_s, model)
 
     def update(
         self,

@@ -1,5 +1,6 @@
 """Speed-profile transitions at segment boundaries: when and how a vehicle changes its feed-forward speed so
-that its progress theta stays on the schedule through the switch (pure; used by the agent).
+that its progress theta stays on the schedule through the switch (pure; used by the agent, and through
+:func:`plan_profile`'s progress model by its neighbours' predictors).
 
 The schedule asks for a speed step at each boundary (u_k on segment k, u_n on the next). A speed loop
 with lag cannot step, and theta weighs a metre by 1 / u_k before the boundary and by 1 / u_n after it,
@@ -17,7 +18,11 @@ early) to 0.3-0.4 s, and that of ordinary steps (+-30 %) to a few hundredths of 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
+
+from groundstation.coordination.prediction import ProgressModel, SwitchCurve
+from groundstation.coordination.schedule import Timetable
 
 _DT_S = 0.05  # model step [s]
 _SETTLE_S = 12.0  # model run after the boundary [s]
@@ -43,8 +48,8 @@ class SpeedLoop:
     max_speed_mps: float
 
 
-def _peak_error(loop: SpeedLoop, u_k: float, u_n: float, t: Transition) -> float:
-    """Largest |theta - schedule| [s] through the boundary (at t = 0) on the model."""
+def _simulate(loop: SpeedLoop, u_k: float, u_n: float, t: Transition) -> Iterator[tuple[float, float]]:
+    """(time, theta - schedule) [s] through the boundary (at t = 0) on the model, every model step."""
     dt = _DT_S
     tau = max(loop.time_constant_s, 1e-6)
     delay = [u_k] * max(0, int(round(loop.dead_time_s / dt)))
@@ -52,7 +57,6 @@ def _peak_error(loop: SpeedLoop, u_k: float, u_n: float, t: Transition) -> float
     time = -t.lead_s - 1.0
     x = u_k * time  # on schedule before the transition: at the boundary (x = 0) at time 0
     v = ref = u_k
-    worst = 0.0
     while time < _SETTLE_S:
         if time < -t.lead_s:
             target = u_k
@@ -67,8 +71,48 @@ def _peak_error(loop: SpeedLoop, u_k: float, u_n: float, t: Transition) -> float
         x += v * dt
         time += dt
         theta = x / u_k if x < 0.0 else x / u_n
-        worst = max(worst, abs(theta - time))
-    return worst
+        yield time, theta - time
+
+
+def _peak_error(loop: SpeedLoop, u_k: float, u_n: float, t: Transition) -> float:
+    """Largest |theta - schedule| [s] through the boundary (at t = 0) on the model."""
+    return max(abs(e) for _, e in _simulate(loop, u_k, u_n, t))
+
+
+def switch_curve(loop: SpeedLoop, u_k: float, u_n: float, t: Transition, boundary_s: float) -> SwitchCurve:
+    """The model's theta error through the boundary at schedule time ``boundary_s``: what a neighbour's
+    predictor adds to 1 s/s while it does not hear the vehicle (groundstation.coordination.prediction)."""
+    points = list(_simulate(loop, u_k, u_n, t))
+    return SwitchCurve(boundary_s, points[0][0], _DT_S, tuple(e for _, e in points))
+
+
+def matched_loop(
+    dead_time_s: float, time_constant_s: float, ramp_mps2: float, max_speed_mps: float,
+    match_speed_loop: tuple[float, float] | None,
+) -> tuple[SpeedLoop, float, float]:
+    """The speed loop a vehicle's speed profile is planned on, and the (dead time, lag) [s] its
+    feed-forward is shaped by: its own loop, slowed to the fleet's slowest ``match_speed_loop`` (dead
+    time, time constant) so every vehicle follows a change of the profile alike. The rate limit acts on
+    the reference after the shaping lag, whose output it rarely limits: a shaped vehicle's model has none."""
+    slow_dead, slow_tau = match_speed_loop or (dead_time_s, time_constant_s)
+    slow_dead = max(slow_dead, dead_time_s)
+    slow_tau = max(slow_tau, time_constant_s)
+    extra_dead, extra_tau = slow_dead - dead_time_s, slow_tau - time_constant_s
+    shaped = extra_dead > 0.0 or extra_tau > 0.0
+    loop = SpeedLoop(slow_tau, slow_dead, math.inf if shaped else ramp_mps2, max_speed_mps)
+    return loop, extra_dead, extra_tau
+
+
+def plan_profile(loop: SpeedLoop, timetable: Timetable) -> tuple[list[Transition], ProgressModel]:
+    """Every boundary's transition of ``timetable``'s speed profile, and the progress model they give."""
+    speeds = timetable.speeds_mps
+    transitions = [plan(loop, speeds[b - 1], speeds[b]) for b in range(1, len(speeds))]
+    curves = tuple(
+        switch_curve(loop, speeds[b - 1], speeds[b], tr, timetable.starts_s[b])
+        for b, tr in enumerate(transitions, start=1)
+        if abs(speeds[b] - speeds[b - 1]) > 1e-9
+    )
+    return transitions, ProgressModel(curves)
 
 
 def plan(loop: SpeedLoop, u_k: float, u_n: float) -> Transition:

@@ -18,7 +18,9 @@ from groundstation.coordination import (
 )
 from groundstation.coordination.coordinator import NeighbourWindow
 from groundstation.coordination.laws import NoneCoordGains
+from groundstation.coordination.prediction import NO_MODEL, ProgressModel
 from groundstation.coordination.schedule import Schedule
+from groundstation.coordination.transitions import Transition, matched_loop, plan_profile
 from groundstation.guidance import Cole2018Gains, Guidance, IlosGains, LosGains, make_guidance
 from groundstation.mission.builders import lawnmower, multi_lawnmower, racetrack
 from groundstation.mission.path import Arc, Line, Path, Segment
@@ -261,6 +263,11 @@ class Mission:
     )
     _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
     _schedule: Schedule | None = field(default=None, repr=False, compare=False)
+    # Filled on first use: each vehicle's planned speed-profile transitions and the progress model
+    # they give (the agent flies them; every neighbour's coordinator and its event trigger predict with them).
+    _speed_plans: dict[str, tuple[list[Transition], ProgressModel]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
 
     def paths(self) -> dict[str, Path]:
         """{vehicle id: Path}."""
@@ -315,21 +322,51 @@ class Mission:
             return build_schedule(self.vehicles, self._paths)
         return self._schedule
 
-    def agent_options(self, vehicle_id: str) -> dict[str, Any]:
-        """The keyword arguments of ``VehicleAgent`` that come from the mission's coordination set-up."""
-        v = self.vehicle(vehicle_id)
-        feed_forward = self.coordination.settings.feed_forward and self.coordination.law != "none"
+    @property
+    def feed_forward(self) -> bool:
+        """Whether the vehicles fly the schedule's speed profile."""
+        return self.coordination.settings.feed_forward and self.coordination.law != "none"
+
+    def _slowest_speed_loop(self) -> tuple[float, float]:
         # With the speed profile every vehicle's feed-forward is shaped to the fleet's slowest speed loop,
         # so all of them follow the start from rest and each change of the profile alike.
-        slowest = (
+        return (
             max(s.profile.speed_dead_time_s for s in self.vehicles),
             max(s.profile.speed_time_constant_s for s in self.vehicles),
         )
+
+    def speed_plan(self, vehicle_id: str) -> tuple[list[Transition], ProgressModel]:
+        """The vehicle's speed-profile transitions, one per boundary, and its progress model (none
+        without the profile); planned once per mission."""
+        if vehicle_id not in self._speed_plans:
+            if not self.feed_forward:
+                self._speed_plans[vehicle_id] = ([], NO_MODEL)
+            else:
+                p = self.vehicle(vehicle_id).profile
+                loop, _, _ = matched_loop(
+                    p.speed_dead_time_s,
+                    p.speed_time_constant_s,
+                    p.speed_ramp_mps2,
+                    p.max_speed_mps,
+                    self._slowest_speed_loop(),
+                )
+                self._speed_plans[vehicle_id] = plan_profile(loop, self.schedule[vehicle_id])
+        return self._speed_plans[vehicle_id]
+
+    def progress_models(self) -> dict[str, ProgressModel]:
+        """Every vehicle's progress model (groundstation.coordination.prediction)."""
+        return {vid: self.speed_plan(vid)[1] for vid in self.ids}
+
+    def agent_options(self, vehicle_id: str) -> dict[str, Any]:
+        """The keyword arguments of ``VehicleAgent`` that come from the mission's coordination set-up."""
+        v = self.vehicle(vehicle_id)
+        feed_forward = self.feed_forward
         return {
             "timetable": self.schedule[vehicle_id],
             "feed_forward": feed_forward,
             "segment_speeds_mps": v.segment_speeds_mps,
-            "match_speed_loop": slowest if feed_forward else None,
+            "match_speed_loop": self._slowest_speed_loop() if feed_forward else None,
+            "speed_plan": self.speed_plan(vehicle_id),
         }
 
     def make_guidance(self, vehicle_id: str) -> Guidance:
@@ -357,6 +394,7 @@ class Mission:
             theta_max_s=self.schedule.total_s,
             windows=windows,
             reference_speed_mps=min(s.nominal_speed_mps for s in self.vehicles),
+            progress_models=self.progress_models(),
         )
 
     def progress_tables(self, by: str | None = None) -> dict[str, tuple[float, ...]]:

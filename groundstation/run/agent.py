@@ -11,7 +11,7 @@ place on the fleet's schedule, theta [s] and its rate (groundstation.coordinatio
 
 Speed. The reference is the feed-forward speed u_ff plus v_corr: u_ff is the vehicle's speed on the
 schedule (the speed profile), changed at each boundary by a transition planned on the speed loop's
-model (groundstation.run.transitions), so the loop's lag does not show up as a progress error at each
+model (groundstation.coordination.transitions), so the loop's lag does not show up as a progress error at each
 switch, and shaped to the fleet's slowest speed loop, so that every vehicle follows the profile alike;
 with ``feed_forward = false`` it is the nominal speed (the report's form). The reference is rate
 limited both ways (the profile's ``speed_ramp_mps2``).
@@ -25,11 +25,12 @@ from dataclasses import dataclass
 
 from groundstation.angles import wrap_pi
 from groundstation.coordination import Coordinator, NeighbourState
+from groundstation.coordination.prediction import NO_MODEL, ProgressModel
 from groundstation.coordination.schedule import Timetable
+from groundstation.coordination.transitions import Transition, matched_loop, plan_profile
 from groundstation.guidance import Guidance, VehicleKinematics
 from groundstation.mission.path import Path, PathTracker, TrackState
 from groundstation.profiles import VehicleProfile
-from groundstation.run.transitions import SpeedLoop, plan
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,13 +96,15 @@ class VehicleAgent:
         feed_forward: bool = False,
         segment_speeds_mps: tuple[float, ...] | None = None,
         match_speed_loop: tuple[float, float] | None = None,
+        speed_plan: tuple[list[Transition], ProgressModel] | None = None,
     ) -> None:
         """``timetable``: the vehicle's part of the fleet's schedule (None: one built from its own path at
         its nominal speed); ``feed_forward``: fly the schedule's speed profile; ``segment_speeds_mps``:
         the nominal speed per segment without the profile (default: ``nominal_speed_mps`` everywhere);
         ``match_speed_loop``: (dead time, time constant) [s] of the fleet's slowest speed loop; the
         feed-forward is delayed and lagged by what this vehicle's own loop lacks of it, so every vehicle
-        follows a change of the speed profile (and the start from rest) alike."""
+        follows a change of the speed profile (and the start from rest) alike; ``speed_plan``: the
+        profile's transitions and progress model as the mission planned them (default: planned here)."""
         self.vehicle_id = vehicle_id
         self.profile = profile
         self.path = path
@@ -124,23 +127,22 @@ class VehicleAgent:
         self.theta_rate = 0.0  # [s/s]
         self.feed_forward = feed_forward
         self._segment_speeds = segment_speeds_mps
-        slow_dead, slow_tau = match_speed_loop or (profile.speed_dead_time_s, profile.speed_time_constant_s)
-        slow_dead = max(slow_dead, profile.speed_dead_time_s)
-        slow_tau = max(slow_tau, profile.speed_time_constant_s)
-        self._extra_dead_s = slow_dead - profile.speed_dead_time_s
-        self._extra_tau_s = slow_tau - profile.speed_time_constant_s
+        loop, self._extra_dead_s, self._extra_tau_s = matched_loop(
+            profile.speed_dead_time_s,
+            profile.speed_time_constant_s,
+            profile.speed_ramp_mps2,
+            profile.max_speed_mps,
+            match_speed_loop,
+        )
         self._ff_queue: list[float] = []  # the extra dead time, one entry per frame
         self._ff_mps = 0.0  # the extra lag's state (the vehicle starts at rest)
         # Each segment boundary's speed transition, planned on the (matched) speed loop's model.
-        # The rate limit acts on the reference after the shaping lag, whose output it rarely limits: a
-        # shaped vehicle's model has none.
-        shaped = self._extra_dead_s > 0.0 or self._extra_tau_s > 0.0
-        ramp = math.inf if shaped else profile.speed_ramp_mps2
-        loop = SpeedLoop(slow_tau, slow_dead, ramp, profile.max_speed_mps)
+        if not feed_forward:
+            speed_plan = ([], NO_MODEL)
+        elif speed_plan is None:
+            speed_plan = plan_profile(loop, timetable)
+        self._transitions, self.progress_model = speed_plan
         speeds = timetable.speeds_mps
-        self._transitions = (
-            [plan(loop, speeds[b - 1], speeds[b]) for b in range(1, len(speeds))] if feed_forward else []
-        )
         self._next_boundary = 1  # the first boundary whose transition has not started
         self._base_mps = speeds[0]  # the profile's speed the vehicle is going to
         self._pulse_until_s = -math.inf
@@ -200,8 +202,9 @@ class VehicleAgent:
         )
 
     def _profile_command(self) -> float:
-        """The speed profile's command now: each boundary's transition (groundstation.run.transitions)
-        starts when the vehicle's own theta is its lead short of the boundary."""
+        """The speed profile's command now: each boundary's transition
+        (groundstation.coordination.transitions) starts when the vehicle's own theta is its lead short
+        of the boundary."""
         tt = self.timetable
         t = self.obs.t_s if self.obs is not None else 0.0
         while self._next_boundary < len(tt.starts_s):

@@ -99,6 +99,7 @@ class MissionRun:
                     settings.event_max_silence_s,
                     settings.prediction_horizon_s,
                     mission.schedule.total_s,
+                    agent.progress_model,
                 )
             self.last_sent[vid] = None
         self.polylines = path_polylines(self.vehicles.values())  # for the recording and paths.json

@@ -14,8 +14,8 @@ from groundstation.coordination import (
     NeighbourState,
     make_coordination_law,
 )
-from groundstation.coordination.coordinator import predict_theta
 from groundstation.coordination.laws.integral import Integral
+from groundstation.coordination.prediction import predict_theta
 from groundstation.coordination.trigger import EventTrigger
 
 

@@ -1,6 +1,6 @@
 """Truth metrics (groundstation.outputs.metrics): true eps and spread from the actual progress, the summary's
 convergence figures, the completion table naming non-finishers, strict JSON; and the speed transitions
-at segment boundaries (groundstation.run.transitions) on their model."""
+at segment boundaries (groundstation.coordination.transitions) on their model."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import math
 
 import pytest
 
+from groundstation.coordination.transitions import SpeedLoop, Transition, _peak_error, plan
 from groundstation.outputs.metrics import (
     CONVERGED_HOLD_S,
     CONVERGED_S,
@@ -19,7 +20,6 @@ from groundstation.outputs.metrics import (
     strict_json,
     true_progress,
 )
-from groundstation.run.transitions import SpeedLoop, Transition, _peak_error, plan
 
 
 def test_true_eps_and_spread_from_the_actual_progress():
