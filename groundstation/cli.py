@@ -1,5 +1,5 @@
 """`groundstation` command line: run a mission, run one agent, export the paths as vehicle missions,
-render a report, sweep a grid."""
+render a report, sweep a grid, run a bus router."""
 
 # The docstring is the parser's description (--help). Each command imports what it needs when it runs,
 # so a report does not load Zenoh or pymavlink.
@@ -36,6 +36,40 @@ def _clock_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--speedup", type=speedup_arg, metavar="K", help="run at K x real time")
     g.add_argument("--lockstep", action="store_true", help="deterministic, as fast as the CPU allows")
     g.add_argument("--realtime", action="store_true", help="run at real time")
+
+
+def _security_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--bus-credentials",
+        type=Path,
+        metavar="FILE",
+        help="file with one line 'user:password' (the user is the vehicle id) for Zenoh authentication",
+    )
+    p.add_argument("--bus-tls-ca", type=Path, metavar="FILE", help="CA certificate (PEM) for tls/ endpoints")
+    p.add_argument("--bus-tls-cert", type=Path, metavar="FILE", help="this process's certificate (PEM)")
+    p.add_argument("--bus-tls-key", type=Path, metavar="FILE", help="this process's private key (PEM)")
+
+
+def _bus_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--bus-listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7451 (repeatable)",
+    )
+    p.add_argument(
+        "--bus-connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint of another agent or a router (repeatable)",
+    )
+    p.add_argument(
+        "--bus-mode",
+        choices=("peer", "client"),
+        default=None,
+        help="Zenoh session mode (default peer; client: through the --bus-connect router)",
+    )
+    _security_args(p)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -80,6 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="upload each path as a mission and let the vehicles fly it in AUTO (no coordination)",
     )
+    _bus_args(run)
 
     agent = sub.add_parser("agent", help="run one vehicle's agent alone (as on a companion computer)")
     agent.add_argument("mission", type=Path)
@@ -96,18 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="TCP port of instance 0 for a launched SITL (base+10i), or 'auto' (default)",
     )
-    agent.add_argument(
-        "--bus-listen",
-        action="append",
-        metavar="ENDPOINT",
-        help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7451 (repeatable)",
-    )
-    agent.add_argument(
-        "--bus-connect",
-        action="append",
-        metavar="ENDPOINT",
-        help="Zenoh endpoint of another agent or a router (repeatable)",
-    )
+    _bus_args(agent)
 
     export = sub.add_parser(
         "export", help="write each vehicle's path as a QGroundControl / ArduPilot mission"
@@ -125,6 +149,27 @@ def build_parser() -> argparse.ArgumentParser:
 
     report = sub.add_parser("report", help="write PNG figures and a markdown summary for a run directory")
     report.add_argument("run_dir", type=Path)
+
+    router = sub.add_parser("router", help="run a Zenoh router for the coordination bus across hosts")
+    router.add_argument(
+        "--listen", action="append", required=True, metavar="ENDPOINT", help="e.g. tcp/0.0.0.0:7447"
+    )
+    router.add_argument(
+        "--connect", action="append", default=[], metavar="ENDPOINT", help="another router (repeatable)"
+    )
+    router.add_argument(
+        "--mission", type=Path, help="guard this mission's keys: only each vehicle's identity puts on them"
+    )
+    router.add_argument(
+        "--users", type=Path, metavar="FILE", help="Zenoh dictionary file: one 'user:password' per identity"
+    )
+    router.add_argument(
+        "--acl-by",
+        choices=("user", "cert"),
+        default="user",
+        help="identities are user names (--users) or certificate common names (mutual TLS)",
+    )
+    _security_args(router)
 
     sweep = sub.add_parser("sweep", help="run a grid of missions and tabulate the results")
     sweep.add_argument("spec", type=Path)
@@ -215,6 +260,49 @@ def print_summary(summary: Summary, out_dir: Path, *, recorded: bool = True) -> 
         )
 
 
+def _security_from_args(args: argparse.Namespace, users: Path | None = None):
+    """The bus's BusSecurity from the --bus-* flags (None when none is given)."""
+    from groundstation.coordination.security import BusSecurity, SecurityError
+    from groundstation.run.options import RunError
+
+    names = ("bus_credentials", "bus_tls_ca", "bus_tls_cert", "bus_tls_key")
+    if users is None and not any(getattr(args, n, None) for n in names):
+        return None
+    try:
+        return BusSecurity(
+            credentials=getattr(args, "bus_credentials", None),
+            tls_ca=getattr(args, "bus_tls_ca", None),
+            tls_cert=getattr(args, "bus_tls_cert", None),
+            tls_key=getattr(args, "bus_tls_key", None),
+            users=users,
+        )
+    except SecurityError as exc:
+        raise RunError(str(exc)) from None
+
+
+def router_from_args(args: argparse.Namespace) -> int:
+    from groundstation.coordination.bus import BusError
+    from groundstation.coordination.router import RouterConfig, serve
+    from groundstation.mission import MissionError, load_mission
+    from groundstation.run.options import RunError
+
+    try:
+        security = _security_from_args(args, users=args.users)
+        mission = load_mission(args.mission) if args.mission is not None else None
+        config = RouterConfig(
+            listen=tuple(args.listen),
+            connect=tuple(args.connect),
+            security=security,
+            mission=mission.name if mission else None,
+            vehicles=tuple(mission.ids) if mission else (),
+            acl_by="usernames" if args.acl_by == "user" else "cert_common_names",
+        )
+        return serve(config)
+    except (BusError, MissionError, RunError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
 def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions:
     from groundstation.run.options import RunError, RunOptions
 
@@ -241,6 +329,10 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
                     f"{65535 - 10 * v.instance}) or --port-base auto"
                 )
     return RunOptions(
+        bus_listen=tuple(getattr(args, "bus_listen", None) or ()),
+        bus_connect=tuple(getattr(args, "bus_connect", None) or ()),
+        bus_mode=getattr(args, "bus_mode", None) or "peer",
+        bus_security=_security_from_args(args),
         clock=clock,
         speedup=speedup,
         seed=args.seed,
@@ -257,6 +349,7 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
 
 def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
     """Load, run and summarise; every expected failure is one line naming the cause, exit code 2."""
+    from groundstation.coordination.bus import BusError
     from groundstation.mission import MissionError, load_mission
     from groundstation.run.mission_run import MissionRun
     from groundstation.run.options import RunError
@@ -273,8 +366,6 @@ def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
             opts.only = (agent,)
             if args.connect:
                 opts.connect = {agent: args.connect}
-            opts.bus_listen = tuple(args.bus_listen or ())
-            opts.bus_connect = tuple(args.bus_connect or ())
             opts.out_dir = args.out or Path("runs") / f"{mission.name}-{agent}"
         if getattr(args, "onboard", False):
             from groundstation.run.onboard import OnboardRun
@@ -283,7 +374,7 @@ def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
         else:
             run = MissionRun(mission, opts)
         summary = run.run()
-    except (MissionError, RunError, LinkError, LaunchError) as exc:
+    except (MissionError, RunError, LinkError, LaunchError, BusError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print_summary(summary, run.out_dir, recorded=opts.record)
@@ -324,6 +415,8 @@ def _command(args: argparse.Namespace) -> int:
         from groundstation.outputs.report import main as report_main
 
         return report_main([str(args.run_dir)])
+    if args.command == "router":
+        return router_from_args(args)
     if args.command == "sweep":
         from groundstation.outputs.sweep import sweep_from_args
 

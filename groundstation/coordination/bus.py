@@ -50,6 +50,7 @@ from typing import Any
 import zenoh
 
 from groundstation.coordination.netmodel import LinkCounters, LinkModel, NetModel
+from groundstation.coordination.security import BusSecurity
 from groundstation.coordination.state import CoordState, CoordStateError, check_key_chunk, decode, encode
 
 EVENT_SCHEMA = 1
@@ -117,6 +118,8 @@ class BusConfig:
     # The mission's vehicle ids: states, frame markers and liveliness tokens of any other id are
     # rejected (and counted per sender) instead of believed. Empty: every id is accepted.
     vehicles: tuple[str, ...] = ()
+    # TLS, credentials (coordination/security.py); None: plain TCP, no authentication.
+    security: BusSecurity | None = None
 
     def __post_init__(self) -> None:
         check_key_chunk("BusConfig.mission", self.mission)
@@ -136,6 +139,8 @@ class BusConfig:
         kept = self.events_kept
         if isinstance(kept, bool) or not isinstance(kept, int) or kept < 1:
             raise BusError(f"BusConfig.events_kept must be an int >= 1, got {self.events_kept!r}")
+        if self.security is not None and not isinstance(self.security, BusSecurity):
+            raise BusError(f"BusConfig.security must be a BusSecurity, got {type(self.security).__name__}")
         if self.mode == "client" and not self.connect:
             raise BusError("BusConfig.mode 'client' needs at least one connect endpoint (a peer or router)")
 
@@ -151,6 +156,8 @@ class BusConfig:
             ("connect/endpoints", list(self.connect)),
             ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}),
         ]
+        if self.security is not None:
+            settings += self.security.zenoh_settings()
         for key, value in settings:
             c.insert_json5(key, json.dumps(value))
         return c
@@ -401,6 +408,12 @@ class CoordinationBus:
         try:
             self._session = zenoh.open(config.zenoh_config())
         except zenoh.ZError as exc:
+            if config.mode == "client":
+                raise BusError(
+                    f"no router or peer at {', '.join(config.connect)} accepted this session (none is "
+                    "listening there, or it refused these credentials): start one there (groundstation "
+                    "router --listen ...) or check --bus-connect and --bus-credentials"
+                ) from None
             raise BusError(
                 f"cannot open the Zenoh session (listen={config.listen}, connect={config.connect}): {exc}"
             ) from None

@@ -50,6 +50,7 @@ from groundstation.vehicles.link import LinkError, mavlink
 BUS_WAIT_S = 5.0  # wall seconds a frame waits for a neighbour's coordination state
 BRING_UP_WAIT_S = 60.0  # the same at frame 0, when agents in other processes may still be bringing up
 AGENTS_APPEAR_S = 30.0  # agent mode: wall seconds for the other processes' agents to join the bus
+PRESENCE_SLICE_S = 0.1  # wall seconds between looks at who is still on the bus while a frame waits
 
 
 class MissionRun:
@@ -124,6 +125,8 @@ class MissionRun:
         self._remote_lost: set[str] = set()  # vehicles of other processes that stopped publishing
         self._rejections_seen: set[tuple[str, str]] = set()
         self._unknown_seen: set[str] = set()
+        self._presence: dict[str, bool] = {}  # agent mode: remote vehicles' liveliness seen last frame
+        self.bus_outages: list[dict] = []  # agent mode: a remote neighbour off the bus, from and to [s]
 
     # ----------------------------------------------------------------- events
     def event(self, vehicle: str | None, kind: str, text: str) -> None:
@@ -274,12 +277,14 @@ class MissionRun:
                 v.agent.observe(obs)
                 self._publish(v, obs, k)
             eps_true, spread = self._record_truth(live)
+            if self.opt.only is not None:
+                self._watch_presence()
             if lockstep:
                 for v in live:
-                    others = [n for n in self.neighbours[v.id] if self._peer_alive(n)]
                     # Frame 0 also waits for agents in other processes to finish their bring-up.
                     bound = BUS_WAIT_S if k else BRING_UP_WAIT_S
-                    if not bus_agents[v.id].wait_for(others, seq=k, timeout_s=bound, frames=frames):
+                    others = self._wait_neighbours(bus_agents[v.id], v.id, k, bound, frames)
+                    if others is not None:
                         late = bus_agents[v.id].missing(others, seq=k, frames=frames)
                         for n in late:
                             if n in self.vehicles:
@@ -310,6 +315,48 @@ class MissionRun:
             self.clock.frame(senders)
             last_progress = self.show_progress(live, last_progress)
         self._clear_progress()
+
+    def _wait_neighbours(
+        self, agent: Agent, vid: str, k: int, bound_s: float, frames: bool
+    ) -> list[str] | None:
+        """Wait for the neighbour states of frame ``k``; None when all came, else the neighbours waited for.
+
+        In short slices, so a neighbour that leaves the bus meanwhile (its process, or the router between
+        us, went down) stops being waited for at once instead of after ``bound_s``."""
+        deadline = time.monotonic() + bound_s
+        while True:
+            others = [n for n in self.neighbours[vid] if self._peer_alive(n)]
+            remaining = deadline - time.monotonic()
+            if agent.wait_for(
+                others, seq=k, timeout_s=max(0.0, min(PRESENCE_SLICE_S, remaining)), frames=frames
+            ):
+                return None
+            if remaining <= PRESENCE_SLICE_S:
+                return others
+
+    def _watch_presence(self) -> None:
+        """Agent mode: a remote neighbour whose liveliness token went (its process, or a router between,
+        is down) and came back is an outage: an event each way, and a row of the summary's bus_outages."""
+        assert self.bus is not None
+        alive = self.bus.alive()
+        for vid in self.mission.ids:
+            if vid in self.vehicles or vid in self._remote_lost:
+                continue
+            here = vid in alive
+            was = self._presence.get(vid)
+            if was is None:
+                self._presence[vid] = here
+                continue
+            if was and not here:
+                self.bus_outages.append({"vehicle": vid, "left_s": self.t_s, "back_s": None})
+                self.event(vid, "bus", f"left the bus at t = {self.t_s:.1f} s (its agent or a router down)")
+            elif here and not was:
+                for row in reversed(self.bus_outages):
+                    if row["vehicle"] == vid and row["back_s"] is None:
+                        row["back_s"] = self.t_s
+                        break
+                self.event(vid, "bus", f"back on the bus at t = {self.t_s:.1f} s")
+            self._presence[vid] = here
 
     def show_progress(self, live: list[RunVehicle], last_s: float, label: str = "") -> float:
         """The progress line (every 5 s of sim time on a terminal, 60 s in a log); returns when it was
@@ -370,6 +417,8 @@ class MissionRun:
             outages={pair: tuple(r) for pair, r in outages.items()},
             listen=self.opt.bus_listen,
             connect=self.opt.bus_connect,
+            mode=self.opt.bus_mode,
+            security=self.opt.bus_security,
             vehicles=tuple(self.mission.ids),
         )
 
@@ -424,6 +473,13 @@ class MissionRun:
                     bus_counters=bus.counters(),
                     sim_time_reached_s=self.t_s if self.interrupted_by else None,
                 )
+                if self.opt.only is not None:
+                    summary["bus_outages"] = self.bus_outages
+                    end_s = self.t_s
+                    summary["truth"]["neighbour_off_bus_s"] = sum(
+                        (end_s if r["back_s"] is None else r["back_s"]) - r["left_s"]
+                        for r in self.bus_outages
+                    )
                 self.writer.write(summary, self.polylines)
         finally:
             for v in self.vehicles.values():

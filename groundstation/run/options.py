@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 
 class RunError(RuntimeError):
@@ -26,4 +27,6 @@ class RunOptions:
     connect: dict[str, str] = field(default_factory=dict)  # vehicle id -> connection override
     bus_listen: tuple[str, ...] = ()
     bus_connect: tuple[str, ...] = ()
+    bus_mode: str = "peer"  # "peer" | "client" (through a router or a listening peer)
+    bus_security: Any = None  # a coordination.security.BusSecurity (TLS, credentials), None: none
     record: bool = True

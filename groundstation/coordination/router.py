@@ -1,0 +1,117 @@
+"""A Zenoh router for the coordination bus across hosts: ``groundstation router`` (docs/bus.md "Routers").
+
+It is Zenoh's own router (the Python API's ``mode: "router"``, the same routing code as ``zenohd``), not
+a relay of ours: agents, ground stations and recorders on other hosts connect to it as clients or peers,
+and routers connect to each other (``connect``) to join sites. With ``mission`` given, it enforces the
+mission's access control (coordination/security.py): only each vehicle's identity may put on its keys.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from groundstation.coordination.bus import BusError
+from groundstation.coordination.security import BusSecurity, access_control
+
+
+@dataclass(frozen=True)
+class RouterConfig:
+    """listen/connect: Zenoh endpoints (``tcp/10.0.0.2:7447``, ``tls/...``); connect: other routers.
+    mission/vehicles: the mission whose keys are guarded (None: no access control); acl_by: identities
+    are ``usernames`` (user/password) or ``cert_common_names`` (mutual TLS)."""
+
+    listen: tuple[str, ...]
+    connect: tuple[str, ...] = ()
+    security: BusSecurity | None = None
+    mission: str | None = None
+    vehicles: tuple[str, ...] = ()
+    acl_by: str = "usernames"
+    lease_ms: int = 2000
+
+    def __post_init__(self) -> None:
+        for name in ("listen", "connect"):
+            value = getattr(self, name)
+            if isinstance(value, str) or not all(isinstance(e, str) and "/" in e for e in value):
+                raise BusError(
+                    f"router {name} must be Zenoh endpoints like 'tcp/127.0.0.1:7447', got {value!r}"
+                )
+            object.__setattr__(self, name, tuple(value))
+        if not self.listen:
+            raise BusError("a router needs at least one --listen endpoint, e.g. tcp/0.0.0.0:7447")
+        if self.mission is not None:
+            if self.acl_by == "usernames" and (self.security is None or self.security.users is None):
+                raise BusError(
+                    "--mission guards the mission's keys by user name: give --users FILE (one "
+                    "'user:password' line per vehicle id), or --acl-by cert with mutual TLS"
+                )
+            if self.acl_by == "cert_common_names" and (
+                self.security is None or self.security.tls_cert is None
+            ):
+                raise BusError(
+                    "--acl-by cert names identities by certificate: give --bus-tls-ca, --bus-tls-cert and "
+                    "--bus-tls-key and tls/ endpoints"
+                )
+
+    def zenoh_config(self) -> zenoh.Config:
+        c = zenoh.Config()
+        settings: list[tuple[str, Any]] = [
+            ("mode", "router"),
+            ("scouting/multicast/enabled", False),
+            ("scouting/gossip/enabled", False),
+            ("transport/shared_memory/enabled", False),
+            ("transport/link/tx/lease", self.lease_ms),
+            ("listen/endpoints", list(self.listen)),
+            ("connect/endpoints", list(self.connect)),
+            # A linked router that restarts is found again (and this one may start first).
+            ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}),
+        ]
+        if self.security is not None:
+            settings += self.security.zenoh_settings()
+        if self.mission is not None:
+            settings.append(("access_control", access_control(self.mission, self.vehicles, by=self.acl_by)))
+        for key, value in settings:
+            c.insert_json5(key, json.dumps(value))
+        return c
+
+
+class Router:
+    """An open router; ``close()`` (or ``with``) stops it."""
+
+    def __init__(self, config: RouterConfig) -> None:
+        self.config = config
+        try:
+            self._session = zenoh.open(config.zenoh_config())
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot start the router (listen={list(config.listen)}): {exc}") from None
+
+    @property
+    def zid(self) -> str:
+        return str(self._session.info.zid())
+
+    def close(self) -> None:
+        self._session.close()
+
+    def __enter__(self) -> Router:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def serve(config: RouterConfig) -> int:
+    """Run a router until SIGINT or SIGTERM; prints one ready line naming its endpoints."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with Router(config) as router:
+        guarded = f", guarding mission {config.mission!r}" if config.mission else ""
+        print(f"router {router.zid} listening on {', '.join(config.listen)}{guarded}", flush=True)
+        while not stop.wait(0.2):
+            pass
+    return 0
