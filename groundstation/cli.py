@@ -125,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--out", type=Path, default=None)
     agent.add_argument("--duration", type=duration_arg, metavar="S")
     agent.add_argument("--quiet", action="store_true")
+    agent.add_argument("--no-record", action="store_true", help="no Rerun recording")
     agent.add_argument(
         "--port-base",
         type=port_base_arg,

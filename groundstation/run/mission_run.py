@@ -126,6 +126,7 @@ class MissionRun:
         self._rejections_seen: set[tuple[str, str]] = set()
         self._unknown_seen: set[str] = set()
         self._presence: dict[str, bool] = {}  # agent mode: remote vehicles' liveliness seen last frame
+        self._finished: set[str] = set()  # agent mode: remote vehicles whose run ended (their event)
         self.bus_outages: list[dict] = []  # agent mode: a remote neighbour off the bus, from and to [s]
 
     # ----------------------------------------------------------------- events
@@ -315,6 +316,10 @@ class MissionRun:
             self.clock.frame(senders)
             last_progress = self.show_progress(live, last_progress)
         self._clear_progress()
+        if self.opt.only is not None and self.bus is not None:
+            # Leaving the bus at the end of the run is no outage: say so before the tokens go.
+            for vid in self.vehicles:
+                self.bus.publish_event({"kind": "finished", "vehicle": vid, "t_s": self.t_s})
 
     def _wait_neighbours(
         self, agent: Agent, vid: str, k: int, bound_s: float, frames: bool
@@ -338,9 +343,12 @@ class MissionRun:
         """Agent mode: a remote neighbour whose liveliness token went (its process, or a router between,
         is down) and came back is an outage: an event each way, and a row of the summary's bus_outages."""
         assert self.bus is not None
+        for ev in self.bus.events():
+            if ev.get("kind") == "finished" and isinstance(ev.get("vehicle"), str):
+                self._finished.add(ev["vehicle"])
         alive = self.bus.alive()
         for vid in self.mission.ids:
-            if vid in self.vehicles or vid in self._remote_lost:
+            if vid in self.vehicles or vid in self._remote_lost or vid in self._finished:
                 continue
             here = vid in alive
             was = self._presence.get(vid)
