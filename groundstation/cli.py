@@ -166,9 +166,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     router.add_argument(
         "--acl-by",
-        choices=("user", "cert"),
+        choices=("user", "cert", "user+cert"),
         default="user",
-        help="identities are user names (--users) or certificate common names (mutual TLS)",
+        help="identities are user names (--users), certificate common names (mutual TLS) or either; "
+        "routers linked to each other need cert",
     )
     _security_args(router)
 
@@ -296,7 +297,9 @@ def router_from_args(args: argparse.Namespace) -> int:
             security=security,
             mission=mission.name if mission else None,
             vehicles=tuple(mission.ids) if mission else (),
-            acl_by="usernames" if args.acl_by == "user" else "cert_common_names",
+            acl_by={"user": ("usernames",), "cert": ("cert_common_names",)}.get(
+                args.acl_by, ("usernames", "cert_common_names")
+            ),
         )
         return serve(config)
     except (BusError, MissionError, RunError) as exc:

@@ -24,14 +24,14 @@ from groundstation.coordination.security import BusSecurity, access_control
 class RouterConfig:
     """listen/connect: Zenoh endpoints (``tcp/10.0.0.2:7447``, ``tls/...``); connect: other routers.
     mission/vehicles: the mission whose keys are guarded (None: no access control); acl_by: identities
-    are ``usernames`` (user/password) or ``cert_common_names`` (mutual TLS)."""
+    are named by ``usernames`` (user/password) and/or ``cert_common_names`` (mutual TLS)."""
 
     listen: tuple[str, ...]
     connect: tuple[str, ...] = ()
     security: BusSecurity | None = None
     mission: str | None = None
     vehicles: tuple[str, ...] = ()
-    acl_by: str = "usernames"
+    acl_by: tuple[str, ...] = ("usernames",)
     lease_ms: int = 2000
 
     def __post_init__(self) -> None:
@@ -44,18 +44,23 @@ class RouterConfig:
             object.__setattr__(self, name, tuple(value))
         if not self.listen:
             raise BusError("a router needs at least one --listen endpoint, e.g. tcp/0.0.0.0:7447")
+        object.__setattr__(self, "acl_by", tuple(self.acl_by))
         if self.mission is not None:
-            if self.acl_by == "usernames" and (self.security is None or self.security.users is None):
+            sec = self.security or BusSecurity()
+            if "usernames" in self.acl_by and sec.users is None:
                 raise BusError(
                     "--mission guards the mission's keys by user name: give --users FILE (one "
                     "'user:password' line per vehicle id), or --acl-by cert with mutual TLS"
                 )
-            if self.acl_by == "cert_common_names" and (
-                self.security is None or self.security.tls_cert is None
-            ):
+            if "cert_common_names" in self.acl_by and sec.tls_cert is None:
                 raise BusError(
                     "--acl-by cert names identities by certificate: give --bus-tls-ca, --bus-tls-cert and "
                     "--bus-tls-key and tls/ endpoints"
+                )
+            if self.connect and "cert_common_names" not in self.acl_by:
+                raise BusError(
+                    "a guarded router linked to another router needs --acl-by cert or user+cert (mutual "
+                    "TLS between the routers): user/password names only the side that connects"
                 )
 
     def zenoh_config(self) -> zenoh.Config:

@@ -112,12 +112,20 @@ class BusSecurity:
         return out
 
 
-def access_control(mission: str, vehicles: Iterable[str], *, by: str = "usernames") -> dict[str, Any]:
+ID_KINDS = ("usernames", "cert_common_names")
+
+
+def access_control(
+    mission: str, vehicles: Iterable[str], *, by: Iterable[str] = ("usernames",)
+) -> dict[str, Any]:
     """Zenoh 1.x ``access_control`` for one mission: each vehicle's identity puts only on its own keys.
 
-    ``by``: ``"usernames"`` (user/password) or ``"cert_common_names"`` (mutual TLS)."""
-    if by not in ("usernames", "cert_common_names"):
-        raise SecurityError(f"access_control by must be 'usernames' or 'cert_common_names', got {by!r}")
+    ``by``: how identities are named, ``"usernames"`` (user/password) and/or ``"cert_common_names"`` (mutual
+    TLS). Linked routers need certificates: user/password authenticates only the side that connects, so
+    the router that connected sees no name on the link back and would deny what it forwards."""
+    kinds = tuple(by)
+    if not kinds or any(k not in ID_KINDS for k in kinds):
+        raise SecurityError(f"access_control by must be some of {ID_KINDS}, got {kinds!r}")
     ids = list(vehicles)
     root = f"coopsim/{mission}"
     everyone = [*ids, GROUNDSTATION_USER, ROUTER_USER]
@@ -129,6 +137,7 @@ def access_control(mission: str, vehicles: Iterable[str], *, by: str = "username
         "query",
         "reply",
     ]
+    own = ["put", "delete", "liveliness_token"]
     rules: list[dict[str, Any]] = [
         {
             "id": "listen",
@@ -142,40 +151,31 @@ def access_control(mission: str, vehicles: Iterable[str], *, by: str = "username
             "id": "deliver",
             "permission": "allow",
             "flows": ["egress"],
-            "messages": ["put", "delete", "liveliness_token"],
+            "messages": own,
             "key_exprs": [f"{root}/**"],
         },
-        {
-            "id": "events",
-            "permission": "allow",
-            "flows": ["ingress"],
-            "messages": ["put"],
-            "key_exprs": [f"{root}/events"],
-        },
-        {
-            "id": "all-vehicles",
-            "permission": "allow",
-            "flows": ["ingress"],
-            "messages": ["put", "delete", "liveliness_token"],
-            "key_exprs": [f"{root}/*/**"],
-        },
-    ]
-    subjects: list[dict[str, Any]] = [{"id": "mission", by: everyone}]
-    policies: list[dict[str, Any]] = [{"rules": ["listen", "deliver", "events"], "subjects": ["mission"]}]
+        {"id": "events", "permission": "allow", "flows": ["ingress"], "messages": ["put"],
+         "key_exprs": [f"{root}/events"]},
+        {"id": "all-vehicles", "permission": "allow", "flows": ["ingress"], "messages": own,
+         "key_exprs": [f"{root}/*/**"]},
+    ]  # fmt: skip
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+
+    def group(name: str, members: list[str], rule_ids: list[str]) -> None:
+        # One subject per kind of name: a subject's lists are ANDed, a policy's subjects ORed.
+        names = [f"{name}-{kind}" for kind in kinds]
+        subjects.extend({"id": n, kind: members} for n, kind in zip(names, kinds, strict=True))
+        policies.append({"rules": rule_ids, "subjects": names})
+
+    group("mission", everyone, ["listen", "deliver", "events"])
     for v in ids:
         rules.append(
-            {
-                "id": f"own-{v}",
-                "permission": "allow",
-                "flows": ["ingress"],
-                "messages": ["put", "delete", "liveliness_token"],
-                "key_exprs": [f"{root}/{v}/**"],
-            }
-        )
-        subjects.append({"id": f"vehicle-{v}", by: [v]})
-        policies.append({"rules": [f"own-{v}"], "subjects": [f"vehicle-{v}"]})
-    subjects.append({"id": "trusted", by: [GROUNDSTATION_USER, ROUTER_USER]})
-    policies.append({"rules": ["all-vehicles"], "subjects": ["trusted"]})
+            {"id": f"own-{v}", "permission": "allow", "flows": ["ingress"], "messages": own,
+             "key_exprs": [f"{root}/{v}/**"]}
+        )  # fmt: skip
+        group(f"vehicle-{v}", [v], [f"own-{v}"])
+    group("trusted", [GROUNDSTATION_USER, ROUTER_USER], ["all-vehicles"])
     return {
         "enabled": True,
         "default_permission": "deny",

@@ -21,6 +21,7 @@ from groundstation.mission import parse_mission
 from groundstation.run.mission_run import MissionRun
 from groundstation.run.options import RunOptions
 from tests.generators.missions import to_toml
+from tests.integration.certs import make_certs
 from tests.integration.sitl_helpers import read_line
 from tests.support import REPO, free_port
 
@@ -166,10 +167,16 @@ def test_a_secured_router_refuses_strangers_and_impostors(tmp_path, processes):
     for user, pw in passwords.items():
         creds[user] = secrets / f"{user}.cred"
         creds[user].write_text(f"{user}:{pw}\n")
+    # The routers link over mutual TLS (a certificate names both ends; user/password only the one that
+    # connects); the agents log in with user/password over TCP.
+    certs = make_certs(secrets / "tls", ["router"])
+    link = f"tls/127.0.0.2:{free_port()}"
     a, b = f"tcp/127.0.0.2:{free_port()}", f"tcp/127.0.0.3:{free_port()}"
-    guard = ("--mission", str(mission_file), "--users", str(secrets / "users.txt"))
-    _router(processes, a, *guard)
-    _router(processes, b, "--connect", a, *guard, "--bus-credentials", str(creds["router"]))
+    guard = ("--mission", str(mission_file), "--users", str(secrets / "users.txt"), "--acl-by", "user+cert")
+    guard += ("--bus-credentials", str(creds["router"]), "--bus-tls-ca", str(certs["ca"][0]))
+    guard += ("--bus-tls-cert", str(certs["router"][0]), "--bus-tls-key", str(certs["router"][1]))
+    _router(processes, a, "--listen", link, *guard)
+    _router(processes, b, "--connect", link, *guard)
     rogue_args = ("-m", "tests.integration.rogue_peer", "--mission", name, "--victim", "quad1")
     # no credentials: the router will not open a session with it
     stranger = processes.python(*rogue_args, "--connect", b, "--mode", "client")
