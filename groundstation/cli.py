@@ -177,6 +177,11 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("spec", type=Path)
     sweep.add_argument("--out", type=Path, default=None)
     sweep.add_argument("--jobs", type=jobs_arg, default=None)
+    sweep.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run on the Dask distributed scheduler at ADDRESS (tcp://HOST:PORT) instead of local processes",
+    )
     return parser
 
 

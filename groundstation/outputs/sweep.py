@@ -11,6 +11,9 @@ A sweep spec is TOML::
     "network.loss" = [{kind = "none"}, {kind = "bernoulli", p = 0.3}]
     "coordination.law" = ["cole2018", "cole2018_modified"]
 
+``--cluster tcp://HOST:PORT`` runs the same grid on a Dask distributed cluster instead
+(groundstation.outputs.cluster): same runs, same tables.
+
 Dotted keys address the mission file's tables (``vehicles.0.nominal_speed_mps`` indexes the vehicle
 list). Runs are lockstep, each in its own process started with ``spawn`` (Zenoh and Rerun hang after
 ``fork``) with its own SITLs on free ports, so they run side by side and repeat exactly.
@@ -249,8 +252,14 @@ def _run_point(args: tuple[str, dict, str, bool]) -> dict:
 
 
 def run_sweep(
-    spec: SweepSpec, out_dir: Path, jobs: int | None = None, *, progress: bool = True
+    spec: SweepSpec,
+    out_dir: Path,
+    jobs: int | None = None,
+    *,
+    progress: bool = True,
+    cluster: str | None = None,
 ) -> list[dict]:
+    """``cluster``: a Dask scheduler's address (groundstation.outputs.cluster); None: local processes."""
     base = tomllib.loads(spec.base.read_text())
     grid_points = points(spec)
     work = []
@@ -268,7 +277,12 @@ def run_sweep(
     for (_src, data, _out, _rec), point in zip(work, grid_points, strict=True):
         parse_mission(copy.deepcopy(data), source=f"{spec.base} with {point}")
     out_dir.mkdir(parents=True, exist_ok=True)
-    summaries = run_many(work, jobs or spec.jobs, progress=progress)
+    if cluster is not None:
+        from groundstation.outputs.cluster import run_on_cluster
+
+        summaries = run_on_cluster(work, cluster, spec.name, progress=progress)
+    else:
+        summaries = run_many(work, jobs or spec.jobs, progress=progress)
     rows = [row_from_summary(p, s) for p, s in zip(grid_points, summaries, strict=True)]
     if any("error" in r for r in rows):
         for r in rows:
@@ -347,12 +361,13 @@ def write_tables(rows: list[dict], out_dir: Path, name: str) -> tuple[Path, Path
 
 def sweep_from_args(args: argparse.Namespace) -> int:
     from groundstation.mission import MissionError
+    from groundstation.outputs.cluster import ClusterError
 
     try:
         spec = load_spec(args.spec)
         out = args.out or Path("runs") / f"sweep-{spec.name}"
-        rows = run_sweep(spec, out, args.jobs)
-    except (SweepError, MissionError) as exc:
+        rows = run_sweep(spec, out, args.jobs, cluster=getattr(args, "cluster", None))
+    except (SweepError, MissionError, ClusterError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print((out / "results.md").read_text())
