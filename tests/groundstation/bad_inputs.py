@@ -251,6 +251,19 @@ CASES: list[BadInput] = [
         ("zz",),
         mission=DEMO,
     ),
+    BadInput("router listen not an endpoint", ("router", "--listen", "nonsense"), ("listen", "nonsense")),
+    BadInput(
+        "router guarding without users",
+        ("router", "--listen", "tcp/127.0.0.1:9", "--mission", "{mission}"),
+        ("--mission", "--users"),
+        mission=DEMO,
+    ),
+    BadInput(
+        "agent credentials file missing",
+        ("agent", "{mission}", "--vehicle", "asv1", "--bus-credentials", "{dir}/nope.cred"),
+        ("--bus-credentials", "nope.cred"),
+        mission=DEMO,
+    ),
     # ---- sweep specs
     sweep("sweep spec binary", b"\x00\xff\x00", "not a text file"),
     sweep("sweep base missing", '[grid]\n"network.seed" = [1]\n', "base"),
