@@ -340,7 +340,7 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
     return RunOptions(
         bus_listen=tuple(getattr(args, "bus_listen", None) or ()),
         bus_connect=tuple(getattr(args, "bus_connect", None) or ()),
-        bus_mode=getattr(args, "bus_mode", None) or "peer",
+        bus_mode=getattr(args, "bus_mode", None),
         bus_security=_security_from_args(args),
         clock=clock,
         speedup=speedup,

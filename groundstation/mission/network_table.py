@@ -7,7 +7,7 @@ import types
 from typing import Any
 
 from groundstation.coordination.netmodel import parse_loss
-from groundstation.mission.schema import LinkSpec, MissionError, NetworkSpec, OutageSpec
+from groundstation.mission.schema import BusSpec, LinkSpec, MissionError, NetworkSpec, OutageSpec
 from groundstation.mission.table import REQUIRED, Table
 
 LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
@@ -104,6 +104,31 @@ def _read_outages(t: Table, ids: tuple[str, ...]) -> tuple[OutageSpec, ...]:
     return tuple(outages)
 
 
+def _endpoints(t: Table, key: str) -> tuple[str, ...]:
+    raw = t.get(key, [], '["tcp/10.0.0.1:7447"]')
+    if not isinstance(raw, list) or not all(isinstance(e, str) and "/" in e for e in raw):
+        raise t.error(key, f'expected a list of Zenoh endpoints like ["tcp/10.0.0.1:7447"], got {raw!r}')
+    return tuple(raw)
+
+
+def _read_bus(t: Table | None) -> BusSpec:
+    if t is None:
+        return BusSpec()
+    mode = t.string("mode", "peer", choices=("peer", "client"))
+    connect = _endpoints(t, "connect")
+    if mode == "client" and not connect:
+        raise t.error("mode", '"client" needs connect = ["tcp/ROUTER:7447"] (the router it goes through)')
+    files = {
+        k: t.string(k, None, example='"secrets/{vehicle}.cred"')
+        for k in ("credentials_file", "tls_ca_file", "tls_cert_file", "tls_key_file")
+    }
+    if (files["tls_cert_file"] is None) != (files["tls_key_file"] is None):
+        raise t.error("tls_cert_file", "tls_cert_file and tls_key_file go together: give both or neither")
+    spec = BusSpec(mode=mode, connect=connect, listen=_endpoints(t, "listen"), **files)
+    t.finish()
+    return spec
+
+
 def read_network(t: Table | None, ids: tuple[str, ...]) -> NetworkSpec:
     if t is None:
         return NetworkSpec()
@@ -121,6 +146,7 @@ def read_network(t: Table | None, ids: tuple[str, ...]) -> NetworkSpec:
         seed=spec.seed,
         links=_read_links(t, ids, spec),
         outages=_read_outages(t, ids),
+        bus=_read_bus(t.table("bus")),
     )
     t.finish()
     return spec

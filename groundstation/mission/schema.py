@@ -186,6 +186,21 @@ class CoordinationSpec:
 
 
 @dataclass(frozen=True)
+class BusSpec:
+    """``[network.bus]``: how this mission's processes reach each other (docs/bus.md). Endpoints are
+    Zenoh's (``tcp/10.0.0.1:7447``); the ``*_file`` keys are paths relative to the mission file, where
+    ``{vehicle}`` stands for the process's vehicle id (``groundstation`` when it runs every vehicle)."""
+
+    mode: str = "peer"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    credentials_file: str | None = None
+    tls_ca_file: str | None = None
+    tls_cert_file: str | None = None
+    tls_key_file: str | None = None
+
+
+@dataclass(frozen=True)
 class NetworkSpec:
     """The coordination bus's link model. ``loss`` is the ``[network.loss]`` table as the network model
     (``groundstation.coordination.netmodel.parse_loss``) reads it: ``{"kind": "none"}``,
@@ -197,6 +212,7 @@ class NetworkSpec:
     seed: int = 0
     links: tuple[LinkSpec, ...] = ()  # per-link overrides, directed
     outages: tuple[OutageSpec, ...] = ()  # scheduled link outages
+    bus: BusSpec = field(default_factory=BusSpec)
 
     @property
     def loss_kind(self) -> str:

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from groundstation.coordination.bus import Agent, BusConfig, CoordinationBus
 from groundstation.coordination.netmodel import LinkModel, parse_loss
+from groundstation.coordination.security import GROUNDSTATION_USER, BusSecurity, SecurityError
 from groundstation.coordination.state import CoordState
 from groundstation.coordination.trigger import EventTrigger
 from groundstation.guidance import make_guidance
@@ -402,6 +403,7 @@ class MissionRun:
     # ----------------------------------------------------------------- whole run
     def _bus_config(self) -> BusConfig:
         net = self.mission.network
+        spec = net.bus
         link = LinkModel(parse_loss(net.loss_table()), net.delay_ms / 1000.0, net.jitter_ms / 1000.0)
         links = {
             (ls.sender, ls.receiver): LinkModel(
@@ -423,12 +425,37 @@ class MissionRun:
             link=link,
             links=links,
             outages={pair: tuple(r) for pair, r in outages.items()},
-            listen=self.opt.bus_listen,
-            connect=self.opt.bus_connect,
-            mode=self.opt.bus_mode,
-            security=self.opt.bus_security,
+            listen=self.opt.bus_listen or spec.listen,
+            connect=self.opt.bus_connect or spec.connect,
+            mode=self.opt.bus_mode or spec.mode,
+            security=self.opt.bus_security or self._mission_security(),
             vehicles=tuple(self.mission.ids),
         )
+
+    def _mission_security(self) -> BusSecurity | None:
+        """The ``[network.bus]`` security files, relative to the mission file, ``{vehicle}`` the vehicle
+        this process runs (``groundstation`` for several)."""
+        spec = self.mission.network.bus
+        names = ("credentials_file", "tls_ca_file", "tls_cert_file", "tls_key_file")
+        if all(getattr(spec, n) is None for n in names):
+            return None
+        source = Path(self.mission.source)
+        base = source.parent if source.is_file() else Path.cwd()
+        who = self.opt.only[0] if self.opt.only and len(self.opt.only) == 1 else GROUNDSTATION_USER
+
+        def path(name: str) -> Path | None:
+            value = getattr(spec, name)
+            return None if value is None else base / value.replace("{vehicle}", who)
+
+        try:
+            return BusSecurity(
+                credentials=path("credentials_file"),
+                tls_ca=path("tls_ca_file"),
+                tls_cert=path("tls_cert_file"),
+                tls_key=path("tls_key_file"),
+            )
+        except SecurityError as exc:
+            raise RunError(f"{self.mission.source}: network.bus: {exc}") from None
 
     def run(self) -> Summary:
         self.out_dir.mkdir(parents=True, exist_ok=True)

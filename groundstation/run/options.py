@@ -27,6 +27,7 @@ class RunOptions:
     connect: dict[str, str] = field(default_factory=dict)  # vehicle id -> connection override
     bus_listen: tuple[str, ...] = ()
     bus_connect: tuple[str, ...] = ()
-    bus_mode: str = "peer"  # "peer" | "client" (through a router or a listening peer)
-    bus_security: Any = None  # a coordination.security.BusSecurity (TLS, credentials), None: none
+    # Empty / None: the mission's [network.bus] (peer mode, no endpoints, no security by default).
+    bus_mode: str | None = None  # "peer" | "client" (through a router or a listening peer)
+    bus_security: Any = None  # a coordination.security.BusSecurity (TLS, credentials)
     record: bool = True

@@ -106,3 +106,43 @@ def test_the_access_control_gives_each_vehicle_its_own_keys_only():
     policy = next(p for p in acl["policies"] if p["rules"] == ["own-asv1"])
     subjects = {s["id"]: s for s in acl["subjects"]}
     assert [subjects[s]["usernames"] for s in policy["subjects"]] == [["asv1"]]
+
+
+def test_network_bus_table_in_a_mission(tmp_path):
+    """``[network.bus]``: mode, endpoints and the security files (relative to the mission, {vehicle} the
+    process's vehicle); the flags override it; bad values are one-line mission errors naming the key."""
+    import tomllib
+
+    from groundstation.mission import MissionError, parse_mission
+    from groundstation.run.mission_run import MissionRun
+    from groundstation.run.options import RunError, RunOptions
+    from tests.support import REPO
+
+    data = tomllib.loads((REPO / "missions" / "quad2_parallel_lines.toml").read_text())
+    data["network"] = {"bus": {"mode": "client", "connect": ["tcp/10.0.0.1:7447"]}}
+    data["network"]["bus"]["credentials_file"] = "secrets/{vehicle}.cred"
+    mission_file = tmp_path / "m.toml"
+    mission_file.write_text("")  # only its directory matters: the files are relative to it
+    (tmp_path / "secrets").mkdir()
+    (tmp_path / "secrets" / "quad2.cred").write_text("quad2:pw\n")
+    mission = parse_mission(data, source=str(mission_file))
+    assert mission.network.bus.connect == ("tcp/10.0.0.1:7447",)
+    run = MissionRun(mission, RunOptions(only=("quad2",), out_dir=tmp_path / "o"))
+    config = run._bus_config()
+    assert config.mode == "client" and config.connect == ("tcp/10.0.0.1:7447",)
+    assert config.security.credentials == (tmp_path / "secrets" / "quad2.cred").resolve()
+    flags = RunOptions(only=("quad2",), bus_connect=("tcp/10.0.0.2:7447",), out_dir=tmp_path / "o")
+    assert MissionRun(mission, flags)._bus_config().connect == ("tcp/10.0.0.2:7447",)
+    # quad1 has no credentials file: the error names the key's file
+    with pytest.raises(RunError, match=r"network.bus: .*quad1.cred: no such credentials file"):
+        MissionRun(mission, RunOptions(only=("quad1",), out_dir=tmp_path / "o"))._bus_config()
+    for bad, match in (
+        ({"mode": "client"}, "network.bus.mode.*needs connect"),
+        ({"connect": "tcp/1.2.3.4:7447"}, "network.bus.connect.*list of Zenoh endpoints"),
+        ({"mode": "router"}, "network.bus.mode"),
+        ({"tls_cert_file": "a.pem"}, "tls_key_file go together"),
+        ({"password": "x"}, "password"),
+    ):
+        data["network"]["bus"] = bad
+        with pytest.raises(MissionError, match=match):
+            parse_mission(data, source=str(mission_file))

@@ -167,6 +167,9 @@ def test_a_secured_router_refuses_strangers_and_impostors(tmp_path, processes, s
     finished at 14.3 and 13.0 s instead of 20.6 s, max |v_corr| 0.31 and 0.48 instead of 0.18 m/s)."""
     data = _mission(loss=LOSS)
     name = data["name"]
+    # The credentials from the mission file ({vehicle}: each agent's own); the endpoints from the flags.
+    data["network"]["bus"] = {"mode": "client", "credentials_file": "secrets/{vehicle}.cred"}
+    data["network"]["bus"]["connect"] = ["tcp/127.0.0.9:1"]  # overridden by each agent's --bus-connect
     mission_file = tmp_path / "m.toml"
     mission_file.write_text(to_toml(data))
     secrets = tmp_path / "secrets"
@@ -199,9 +202,7 @@ def test_a_secured_router_refuses_strangers_and_impostors(tmp_path, processes, s
     # and a peer without credentials that keeps trying
     peer = processes.python(*rogue_args, "--connect", a, "--mode", "peer")
     assert read_line(peer, 30.0) == "joined"
-    split = _finish(
-        _agents(processes, mission_file, tmp_path, [a, b], creds=[creds["quad1"], creds["quad2"]]), tmp_path
-    )
+    split = _finish(_agents(processes, mission_file, tmp_path, [a, b]), tmp_path)
     _same_numbers(split, single_run)
     for s in split.values():
         assert s["rejected_states"] == [] and s["unknown_vehicles"] == [], s["rejected_states"]
