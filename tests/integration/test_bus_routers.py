@@ -1,9 +1,9 @@
 """The bus across hosts (issue 17): agents in separate processes on different loopback addresses standing in
 for hosts, connected as clients to two linked Zenoh routers (``groundstation router``), one agent on each
-side. Lockstep and the loss model hold through the routers (the numbers are the single-process run's); a
-router killed and restarted mid-run is an outage both agents report and recover from; a secured router
-(user/password and the mission's access control) refuses a peer without credentials and an impostor
-with another vehicle's identity, and the run's numbers stay those of the run alone."""
+side. A router killed and restarted mid-run is an outage both agents report and recover from; secured
+routers (user/password, mutual TLS between them, the mission's access control) carry lockstep and the
+loss model exactly (the numbers are the single-process run's) while refusing a peer without credentials
+and an impostor with another vehicle's identity."""
 
 from __future__ import annotations
 
@@ -105,23 +105,6 @@ def _same_numbers(split: dict[str, dict], single: dict) -> None:
             assert mine[key] == ref[key], (vid, key, mine[key], ref[key])
 
 
-def test_linked_routers_carry_lockstep_and_the_loss_model(tmp_path, processes, single_run):
-    data = _mission(loss=LOSS)
-    mission_file = tmp_path / "m.toml"
-    mission_file.write_text(to_toml(data))
-    a, b = f"tcp/127.0.0.2:{free_port()}", f"tcp/127.0.0.3:{free_port()}"
-    _router(processes, a)
-    _router(processes, b, "--connect", a)
-    split = _finish(_agents(processes, mission_file, tmp_path, [a, b]), tmp_path)
-    _same_numbers(split, single_run)
-    # the loss model ran at each receiver: about 20 % of the other's states dropped (binomial over ~280
-    # states: 3 sigma is 7 points)
-    for vid, s in split.items():
-        other = "quad2" if vid == "quad1" else "quad1"
-        link = s["links"][f"{other}->{vid}"]
-        assert 0.13 < link["dropped"] / link["sent"] < 0.27, link
-
-
 def test_a_router_killed_and_restarted_is_an_outage_both_agents_report(tmp_path, processes):
     """At 4x real time, as vehicles on hosts run (in lockstep an agent whose neighbour left runs on at
     CPU speed, so a wall-clock outage has no length in sim time)."""
@@ -162,9 +145,14 @@ def test_a_router_killed_and_restarted_is_an_outage_both_agents_report(tmp_path,
         assert s["lost"] == {}
 
 
-def test_a_secured_router_refuses_strangers_and_impostors(tmp_path, processes, single_run):
-    """Without the access control the impostor is believed (measured on this mission: quad1 and quad2
-    finished at 14.3 and 13.0 s instead of 20.6 s, max |v_corr| 0.31 and 0.48 instead of 0.18 m/s)."""
+def test_secured_linked_routers_carry_lockstep_and_refuse_strangers_and_impostors(
+    tmp_path, processes, single_run
+):
+    """Two routers linked over mutual TLS, the agents on either side with user/password: lockstep and the
+    loss model hold through them (the numbers are the single process's, exactly), while a stranger and an
+    impostor try their worst. Without the access control the impostor is believed (measured on this
+    mission without loss, through one open router: quad1 and quad2 finished at 14.3 and 13.0 s instead of
+    20.6 s, max |v_corr| 0.31 and 0.48 instead of 0.18 m/s)."""
     data = _mission(loss=LOSS)
     name = data["name"]
     # The credentials from the mission file ({vehicle}: each agent's own); the endpoints from the flags.
@@ -204,7 +192,12 @@ def test_a_secured_router_refuses_strangers_and_impostors(tmp_path, processes, s
     assert read_line(peer, 30.0) == "joined"
     split = _finish(_agents(processes, mission_file, tmp_path, [a, b]), tmp_path)
     _same_numbers(split, single_run)
-    for s in split.values():
+    # the loss model ran at each receiver: about 20 % of the other's states dropped (binomial over ~280
+    # states: 3 sigma is 7 points)
+    for vid, s in split.items():
+        other = "quad2" if vid == "quad1" else "quad1"
+        link = s["links"][f"{other}->{vid}"]
+        assert 0.13 < link["dropped"] / link["sent"] < 0.27, link
         assert s["rejected_states"] == [] and s["unknown_vehicles"] == [], s["rejected_states"]
     for p in (impostor, peer):
         assert p.poll() is None, "the rogue died: it tested nothing"
