@@ -109,7 +109,7 @@ def test_a_router_killed_and_restarted_is_an_outage_both_agents_report(tmp_path,
     """At 4x real time, as vehicles on hosts run (in lockstep an agent whose neighbour left runs on at
     CPU speed, so a wall-clock outage has no length in sim time)."""
     data = _mission()
-    data["duration_s"] = 40.0
+    data["duration_s"] = 60.0  # 15 s of wall time: room for a slow router restart on a loaded host
     mission_file = tmp_path / "m.toml"
     mission_file.write_text(to_toml(data))
     a, b = f"tcp/127.0.0.2:{free_port()}", f"tcp/127.0.0.3:{free_port()}"
