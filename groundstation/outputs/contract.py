@@ -16,7 +16,7 @@ the recorder, the SITL launcher) and the readers (the report, the sweep, tests) 
 
 from __future__ import annotations
 
-from typing import Any, TypedDict
+from typing import Any, NotRequired, TypedDict
 
 TIMESERIES_CSV = "timeseries.csv"
 EVENTS_CSV = "events.csv"
@@ -81,6 +81,8 @@ class Truth(TypedDict):
     max_abs_v_corr_after_convergence_pct: float | None  # of that vehicle's nominal speed
     max_abs_v_corr_after_convergence_vehicle: str | None
     vehicles: list[str]  # the vehicles it covers: all, or in agent mode the process's own
+    # agent mode only: sim seconds during which a remote neighbour was off the bus (docs/bus.md "Routers")
+    neighbour_off_bus_s: NotRequired[float]
 
 
 class Messages(TypedDict):
@@ -122,3 +124,5 @@ class Summary(TypedDict):
     rejected_states: list[dict[str, Any]]  # per sender and reason: sender, reason, count (the bus refused)
     unknown_vehicles: list[str]  # liveliness tokens on the mission's keys of ids the mission does not have
     links: dict[str, LinkSummary]
+    # agent mode only: each time a remote neighbour left the bus, {vehicle, left_s, back_s (None: not back)}
+    bus_outages: NotRequired[list[dict[str, Any]]]
