@@ -173,6 +173,24 @@ class ParameterTable:
         """Call ``callback(name, si_value)`` after any parameter starting with ``prefix`` changes."""
         self._watchers.append((prefix, callback))
 
+    def set_default(self, name: str, value: float) -> SetResult:
+        """ArduPilot SITL's ``--defaults``: ``value`` (wire) becomes the parameter's default, so the
+        state file, which keeps what differs from the defaults, does not store it and a saved value
+        still overrides it. Refused and constrained as ``set``."""
+        i = self._index.get(name)
+        if i is None:
+            return SetResult(False, f"unknown parameter {name!r}")
+        spec = self._specs[i]
+        reason = spec.check(value)
+        if reason is not None:
+            return SetResult(False, reason)
+        was_default = self._wire[i] == float(spec.default)
+        result = self.set(name, value) if was_default else SetResult(True, "")
+        if result.accepted:
+            wire = spec.coerce(float(value))
+            self._specs[i] = dataclasses.replace(spec, default=wire)
+        return result
+
     def set(self, name: str, value: float) -> SetResult:
         """Set ``name`` to the wire value ``value``. Refused (old value kept) when unknown, not
         finite, or refused by its owner; constrained to the range otherwise."""

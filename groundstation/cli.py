@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 from groundstation.flags import (
     chord_error_arg,
     duration_arg,
+    environment_arg,
     jobs_arg,
     kill_arg,
     port_base_arg,
@@ -54,6 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="results directory (default runs/<mission>)")
     run.add_argument("--duration", type=duration_arg, metavar="S", help="override the mission duration [s]")
     run.add_argument(
+        "--environment",
+        type=environment_arg,
+        metavar="PRESET",
+        help="[environment] preset overriding the mission's: ideal, calm, moderate, rough "
+        "(docs/environment.md)",
+    )
+    run.add_argument(
         "--viewer",
         type=viewer_arg,
         default=None,
@@ -89,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--seed", type=seed_arg)
     agent.add_argument("--out", type=Path, default=None)
     agent.add_argument("--duration", type=duration_arg, metavar="S")
+    agent.add_argument("--environment", type=environment_arg, metavar="PRESET")
     agent.add_argument("--quiet", action="store_true")
     agent.add_argument(
         "--port-base",
@@ -265,6 +274,8 @@ def _run_and_report(args: argparse.Namespace, agent: str | None = None) -> int:
 
     try:
         mission = load_mission(args.mission)
+        if getattr(args, "environment", None):
+            mission = mission.with_preset(args.environment)
         opts = _options_from_args(args, mission)
         for vid in opts.kills:
             mission.vehicle(vid)

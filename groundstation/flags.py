@@ -96,3 +96,13 @@ def kill_arg(text: str) -> tuple[str, float]:
     if not sep or not vid:
         raise argparse.ArgumentTypeError(f"{text!r}: {fix}")
     return vid, _number(at, what=fix, min_value=0.0, max_value=MAX_DURATION_S)
+
+
+def environment_arg(text: str) -> str:
+    """An [environment] preset name (groundstation/mission/environment_presets.toml)."""
+    from groundstation.mission.presets import preset_names
+
+    names = preset_names()
+    if text not in names:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a preset; use one of {', '.join(names)}")
+    return text

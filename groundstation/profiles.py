@@ -72,6 +72,10 @@ class VehicleProfile:
     # where it is with nobody sending setpoints (ArduPilot's LOITER does on Rover and Copter; a boat in
     # HOLD would drift with the current).
     safe_mode: str = "LOITER"
+    # What a degraded-actuator fault calls one ("thruster", "rotor") and the actuators in the SITL's
+    # SIM_ENGINE_FAIL bit order (mission [[environment.faults]], docs/environment.md).
+    actuator_noun: str = ""
+    actuators: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.guidance_law not in GUIDANCE_LAWS:
@@ -170,6 +174,8 @@ ASV = register_profile(
         speed_time_constant_s=0.95,
         speed_dead_time_s=0.6,
         environment=("current",),
+        actuator_noun="thruster",
+        actuators=("port", "starboard"),
     )
 )
 
@@ -201,5 +207,7 @@ QUAD = register_profile(
         speed_time_constant_s=0.1,
         speed_dead_time_s=0.1,
         environment=("wind",),
+        actuator_noun="rotor",
+        actuators=("1", "2", "3", "4"),  # 1 front, 2 right, 3 rear, 4 left
     )
 )

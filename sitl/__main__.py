@@ -214,6 +214,20 @@ def build_parser() -> argparse.ArgumentParser:
         "(default 0 = never; a launcher running lockstep passes e.g. 30)",
     )
     p.add_argument(
+        "--defaults",
+        action="append",
+        default=[],
+        metavar="FILE[,FILE]",
+        help="parameter defaults file(s) applied at boot, one 'NAME VALUE' per line (ArduPilot SITL's "
+        "--defaults; repeatable, later files win; a saved value still overrides a default)",
+    )
+    p.add_argument(
+        "--param-schedule",
+        metavar="FILE",
+        help="timed parameter changes, one 'T_S NAME VALUE' per line: NAME is set to VALUE at sim time "
+        "T_S s (faults, gusts, GNSS outages; docs/sitl.md)",
+    )
+    p.add_argument(
         "--wind",
         type=lambda t: _floats(t, 3, "--wind"),
         default=(0.0, 0.0, 0.0),
@@ -308,8 +322,12 @@ def _start(argv: Sequence[str] | None) -> tuple[SitlRunner, argparse.Namespace]:
         wipe=args.wipe,
         lifeline_fd=args.lifeline_fd,
         idle_exit_s=args.idle_exit_s,
+        defaults_files=tuple(path for arg in args.defaults for path in arg.split(",") if path),
+        param_schedule=args.param_schedule,
     )
     runner = SitlRunner(config)
+    for warning in runner.warnings:
+        _say(f"{PROG}: warning: {warning}", sys.stderr)
     runner.open()
     return runner, args
 

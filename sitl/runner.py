@@ -24,7 +24,11 @@ from autopilot.nav import NavState
 from autopilot.storage import StorageError, VehicleStore, default_state_dir, state_file
 from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
 from sitl.environment import Current, Environment, Wind
+from sitl.environment.model import Disturbances
+from sitl.environment.params import ENVIRONMENT_SPECS, EnvironmentSettings
+from sitl.faults import FAULT_SPECS, thrust_factors
 from sitl.lifeline import Lifeline
+from sitl.paramfiles import ParamLine, read_defaults, read_schedule
 from sitl.vehicles import SIM_PROFILES, SimVehicle, make_vehicle, sim_profile
 
 TCP_BASE_PORT = 5760
@@ -66,6 +70,8 @@ class SitlConfig:
     # The read end of a pipe only the launcher holds the write end of: EOF = the launcher has gone.
     lifeline_fd: int | None = None
     idle_exit_s: float = 0.0  # stop after this long (wall) without a MAVLink message; 0 = never
+    defaults_files: tuple[str, ...] = ()  # --defaults: .parm files applied at boot as defaults, in order
+    param_schedule: str | None = None  # --param-schedule: "T_S NAME VALUE" lines set at sim time T_S
 
     def __post_init__(self) -> None:
         """Every start-up check: a ValueError whose text names the flag, the value and the fix."""
@@ -135,7 +141,14 @@ class SitlRunner:
             **profile.environment(environment),
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
+        self._actuator_count = profile.actuator_count
+        self.disturbances = Disturbances(environment, self.vehicle.physics_dt_s, c.resolved_sysid)
+        self.warnings: list[str] = []  # start-up warnings (unknown names in the parameter files)
+        self._defaults = [line for path in c.defaults_files for line in read_defaults(path)]
+        self._schedule = read_schedule(c.param_schedule) if c.param_schedule else []
+        self._next_scheduled = 0
         self.firmware: Firmware = make_firmware(c.vehicle, c.params, c.home)
+        self._install_sim_params(self.firmware, startup=True)
         self.firmware.store = VehicleStore(self.state_path, wipe=c.wipe)
         self.firmware.set_sysid(c.resolved_sysid)  # the command line's, whatever the state file says
         _check_writable(self.state_path)
@@ -171,6 +184,48 @@ class SitlRunner:
         # Paced: a step is late when it starts more than one physics step (wall) after it fell due.
         self.deadlines = DeadlineStats(self.dt_s / self.clock.speedup if self.clock else self.dt_s)
         self._run_wall_s = 0.0
+
+    def _install_sim_params(self, fw: Firmware, *, startup: bool = False,
+                            carry: dict[str, float] | None = None) -> None:
+        """The simulator's SIM_* parameters in the firmware's table (as ArduPilot SITL has them, so a
+        ground station can set them live), then the --defaults files, then (after a reboot) the
+        simulator's own values carried over: the simulated world does not reboot with the firmware."""
+        for spec in (*ENVIRONMENT_SPECS, *FAULT_SPECS):
+            fw.params.add(spec)
+        for line in self._defaults:
+            result = fw.params.set_default(line.name, line.value)
+            if startup and not result.accepted:
+                # ArduPilot ignores a defaults-file name it does not know and says so; so do we.
+                self.warnings.append(f"{line.where}: {result.reason}; ignored")
+            elif startup and result.reason:
+                self.warnings.append(f"{line.where}: {result.reason}")
+        if startup:
+            for line in self._schedule:
+                if line.name not in fw.params:
+                    self.warnings.append(f"{line.where}: unknown parameter {line.name!r}; ignored")
+        for name, value in (carry or {}).items():
+            fw.params.set(name, value)
+        fw.params.watch("SIM_", self._sim_param_changed)
+        self._sim_param_changed()
+
+    def _sim_param_changed(self, name: str = "", value: float = 0.0) -> None:
+        get = self.firmware.params.get if hasattr(self, "firmware") else None
+        if get is None:
+            return
+        self.disturbances.configure(EnvironmentSettings.from_params(get))
+        factors = thrust_factors(int(get("SIM_ENGINE_FAIL")), get("SIM_ENGINE_MUL"), self._actuator_count)
+        set_factors = getattr(self.vehicle, "set_thrust_factors", None)
+        if set_factors is not None:
+            set_factors(factors)
+
+    def _run_schedule(self) -> None:
+        """Apply the scheduled parameter changes due at the start of this step."""
+        t = self.sim_time_s + 1e-9  # steps are counted, so a due time is met on the same step every run
+        while self._next_scheduled < len(self._schedule) and self._schedule[self._next_scheduled].time_s <= t:
+            line: ParamLine = self._schedule[self._next_scheduled]
+            self._next_scheduled += 1
+            if line.name in self.firmware.params:
+                self.firmware.params.set(line.name, line.value)
 
     @property
     def state_path(self) -> Path | None:
@@ -208,13 +263,16 @@ class SitlRunner:
         c = self.config
         store = self.firmware.store
         fw = make_firmware(c.vehicle, c.params, c.home)
+        old = self.firmware.params
+        sim_names = [spec.name for spec in (*ENVIRONMENT_SPECS, *FAULT_SPECS)]
+        self.firmware = fw  # the SIM_* watcher reads the table being built
+        self._install_sim_params(fw, carry={name: old.wire(name) for name in sim_names})
         fw.store = store
         # A SYSID_THISMAV set (and saved) before the reboot takes effect now; else the one in use stays.
         sysid = int(store.get("params", {}).get("SYSID_THISMAV", self.endpoint.sysid))
         fw.set_sysid(sysid)
         fw.boot_s = self.sim_time_s
         fw.observe(self._nav)
-        self.firmware = fw
         self.endpoint.replace_firmware(fw, sysid)
 
     def stop(self, reason: str = "stop requested") -> None:
@@ -234,6 +292,12 @@ class SitlRunner:
     def step(self) -> None:
         """One physics step with the firmware in the loop."""
         nav = self._nav
+        if self._schedule:
+            self._run_schedule()
+        if self.disturbances.active:
+            feel = getattr(self.vehicle, "feel", None)  # a class without it feels the constant environment
+            if feel is not None:
+                feel(self.disturbances.sample(self.sim_time_s, nav))
         try:
             actuators = self.firmware.update(nav, self.dt_s)
             self.vehicle.step(actuators)

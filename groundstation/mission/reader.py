@@ -24,6 +24,7 @@ from groundstation.coordination import (
 )
 from groundstation.guidance import GUIDANCE_LAWS, GuidanceError
 from groundstation.mission.coordination_table import read_coordination
+from groundstation.mission.environment_table import read_environment, read_params
 from groundstation.mission.loop import finish_coordination
 from groundstation.mission.network_table import read_network
 from groundstation.mission.path import Arc, Path, PathError
@@ -276,6 +277,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
             env = EnvironmentSpec(
                 et.numbers("current_ne_mps", (0.0, 0.0), count=2, example="[0.1, 0.0]"),
                 et.numbers("wind_ned_mps", (0.0, 0.0, 0.0), count=3, example="[2.0, 0.0, 0.0]"),
+                read_params(et),
             )
             for key, feel, values in (
                 ("current_ne_mps", "current", env.current_ne_mps),
@@ -396,6 +398,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                 f'(found {sorted(counts)}); use "length" or give every vehicle the same number of segments'
             )
     network = read_network(top.table("network"), ids)
+    environment = read_environment(top.table("environment"), tuple(vehicles), duration_s)
     top.finish()
     schedule = build_schedule(vehicles, paths)
     topologies = [
@@ -425,6 +428,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
         min_turn_diameter_m=types.MappingProxyType(limits),
         _paths=types.MappingProxyType(paths),
         _schedule=schedule,
+        environment=environment,
     )
 
 

@@ -125,6 +125,8 @@ class EnvironmentSpec:
 
     current_ne_mps: tuple[float, float] = (0.0, 0.0)
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # SIM_* (or any) parameters for this vehicle's SITL, over the mission's preset and [environment.params].
+    params: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))
 
     def sitl_args(self) -> list[str]:
         """The SITL's command-line options for this environment (none for a calm one)."""
@@ -261,6 +263,29 @@ class Mission:
     )
     _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
     _schedule: Schedule | None = field(default=None, repr=False, compare=False)
+    environment: MissionEnvironment = field(default_factory=lambda: MissionEnvironment())
+
+    def with_preset(self, preset: str) -> Mission:
+        """The mission under another [environment] preset (``groundstation run --environment``)."""
+        import dataclasses
+
+        return dataclasses.replace(self, environment=dataclasses.replace(self.environment, preset=preset))
+
+    def sitl_defaults(self, vehicle_id: str) -> dict[str, float]:
+        """The parameters vehicle ``vehicle_id``'s SITL boots with (its .parm file): the preset, then
+        [environment.params], then its own [vehicles.environment.params]."""
+        from groundstation.mission.presets import presets
+
+        values = dict(presets()[self.environment.preset])
+        values.update(self.environment.params)
+        values.update(self.vehicle(vehicle_id).environment.params)
+        return values
+
+    def fault_changes(self) -> list[tuple[float, str, str, float]]:
+        """(mission time s, vehicle id, parameter, value) of every fault, by time (file order at a tie)."""
+        faults = self.environment.faults
+        rows = [(t, f.vehicle, name, value) for f in faults for t, name, value in f.changes()]
+        return sorted(rows, key=lambda r: r[0])
 
     def paths(self) -> dict[str, Path]:
         """{vehicle id: Path}."""
@@ -379,3 +404,41 @@ def build_schedule(
         for v in vehicles
     }
     return Schedule(lengths, speeds)
+
+
+FAULT_KINDS = ("gnss_outage", "thruster_degraded", "rotor_degraded")
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """``[[environment.faults]]``: at mission time ``at_s`` (the first guidance frame at or after it),
+    ``kind`` strikes ``vehicle`` for ``duration_s`` (None: to the end). Degraded faults multiply the
+    thrust of the actuators in ``mask`` (SIM_ENGINE_FAIL bits) by ``factor``."""
+
+    at_s: float
+    vehicle: str
+    kind: str
+    duration_s: float | None = None
+    factor: float = 1.0
+    mask: int = 0
+
+    def changes(self) -> list[tuple[float, str, float]]:
+        """(mission time s, parameter, value) of the SITL parameter changes that make the fault."""
+        from groundstation.mission.presets import ENGINE_FAIL_PARAM, ENGINE_MUL_PARAM, GNSS_ENABLE_PARAM
+
+        end = None if self.duration_s is None else self.at_s + self.duration_s
+        if self.kind == "gnss_outage":
+            out = [(self.at_s, GNSS_ENABLE_PARAM, 0.0)]
+            return out + ([(end, GNSS_ENABLE_PARAM, 1.0)] if end is not None else [])
+        out = [(self.at_s, ENGINE_MUL_PARAM, self.factor), (self.at_s, ENGINE_FAIL_PARAM, float(self.mask))]
+        return out + ([(end, ENGINE_FAIL_PARAM, 0.0)] if end is not None else [])
+
+
+@dataclass(frozen=True)
+class MissionEnvironment:
+    """The top-level ``[environment]`` table: a preset (groundstation/mission/environment_presets.toml),
+    parameters over it for every vehicle, and the faults."""
+
+    preset: str = "ideal"
+    params: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))
+    faults: tuple[FaultSpec, ...] = ()

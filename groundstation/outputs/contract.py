@@ -11,7 +11,9 @@ the recorder, the SITL launcher) and the readers (the report, the sweep, tests) 
 - ``paths.json``: ``{id: [[north_m, east_m, down_m], ...]}``, the planned path polyline per vehicle;
 - ``runinfo.json``: ``{"wall_time_s": ..., "sim_time_s": ...}``;
 - ``run.rrd``: the Rerun recording (:mod:`groundstation.outputs.recorder`);
-- ``logs/sitl-<id>.log``: each launched SITL's output.
+- ``logs/sitl-<id>.log``: each launched SITL's output;
+- ``sitl-<id>.parm``: the parameters a launched SITL booted with (``--defaults``: the mission's
+  [environment] preset and overrides); none when there are none (the ``ideal`` preset).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ PATHS_JSON = "paths.json"
 RUNINFO_JSON = "runinfo.json"
 RECORDING_RRD = "run.rrd"
 LOGS_DIR = "logs"
+SITL_PARM = "sitl-{vehicle}.parm"
 
 TIMESERIES_FIELDS: tuple[str, ...] = (
     "t_s",

@@ -14,8 +14,10 @@ mission loop.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 from groundstation.mission import Mission
+from groundstation.outputs.contract import SITL_PARM
 from groundstation.profiles import nouns
 from groundstation.run.frames import FrameClock, RunVehicle
 from groundstation.run.options import RunError, RunOptions
@@ -37,8 +39,10 @@ class BringUp:
         fleet: Fleet,
         clock: FrameClock,
         event: Callable[[str | None, str, str], None],
+        params_dir: Path | None = None,
     ) -> None:
         self.mission = mission
+        self.params_dir = params_dir  # where each launched SITL's .parm file goes (the run's directory)
         self.opt = options
         self.vehicles = vehicles
         self.fleet = fleet
@@ -74,8 +78,9 @@ class BringUp:
                 (lat, lon, h.alt_m, v.spec.start.yaw_deg),
                 port,
                 self._sitl_clock_args(),
-                # The vehicle's own environment (mission [vehicles.environment]): --current / --wind.
-                extra_args=v.spec.environment.sitl_args(),
+                # The vehicle's own environment (mission [vehicles.environment]): --current / --wind,
+                # and the [environment] preset's parameters as --defaults.
+                extra_args=v.spec.environment.sitl_args() + self._defaults_args(v),
             )
             conn = self.fleet.launch(spec)
             self.event(v.id, "launch", f"SITL started (pid {self.fleet.pid(v.id)}) on {conn}")
@@ -86,6 +91,21 @@ class BringUp:
                 '(connection = "tcp:HOST:PORT"), or pass --connect'
             )
         return v.spec.connection
+
+    def _defaults_args(self, v: RunVehicle) -> list[str]:
+        """``--defaults FILE`` with the vehicle's preset and overrides (none under ``ideal``: the SITL's
+        own defaults are today's behaviour, so nothing is written and nothing changes)."""
+        values = self.mission.sitl_defaults(v.id)
+        if not values:
+            return []
+        directory = self.params_dir if self.params_dir is not None else Path(".")
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / SITL_PARM.format(vehicle=v.id)
+        preset = self.mission.environment.preset
+        lines = [f"# {self.mission.name}: vehicle {v.id}, [environment] preset {preset}"]
+        lines += [f"{name} {value:.9g}" for name, value in values.items()]
+        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        return [f"--defaults={path.resolve()}"]
 
     def connect(self) -> None:
         for v in self.vehicles.values():

@@ -63,6 +63,7 @@ class MissionRun:
         self.out_dir = options.out_dir or Path("runs") / mission.name
         self.fleet = Fleet(self.out_dir / LOGS_DIR)
         self.t_s = 0.0
+        self._fault_changes = mission.fault_changes()  # (t_s, vehicle, parameter, value), by time
         self._progress_shown = False
         paths = mission.paths()
         # Every vehicle a vehicle coordinates with at some time: its bus agent hears and waits for all of
@@ -116,7 +117,8 @@ class MissionRun:
             lose=self._lose,
             interrupts=self.interrupts,
         )
-        self.bring_up = BringUp(mission, options, self.vehicles, self.fleet, self.clock, self.event)
+        self.bring_up = BringUp(mission, options, self.vehicles, self.fleet, self.clock, self.event,
+                                params_dir=self.out_dir)
         # Set when run() opens them.
         self.recorder = None
         self.bus: CoordinationBus | None = None
@@ -179,6 +181,18 @@ class MissionRun:
                 os.kill(self.fleet.pid(vid), signal.SIGKILL)
                 self.event(vid, "kill", f"SITL killed (test hook --kill {vid}@{at:g})")
                 del self.opt.kills[vid]
+
+    def _faults_due(self) -> None:
+        """[[environment.faults]]: send the parameter changes due by this frame (mission time) to their
+        vehicles; in lockstep each acts from the next frame's first physics step, on every run alike."""
+        changes = self._fault_changes
+        while changes and changes[0][0] <= self.t_s + 1e-9:
+            t_s, vid, name, value = changes.pop(0)
+            v = self.vehicles.get(vid)
+            if v is None or not v.live:
+                continue
+            v.mav.send_param(name, value)
+            self.event(vid, "fault", f"{name} = {value:g} (fault due at {t_s:g} s)")
 
     def _publish(self, v: RunVehicle, obs: Observation, k: int) -> None:
         """This frame's coordination state of ``v`` (if due: event-triggered sending) and frame marker."""
@@ -307,6 +321,8 @@ class MissionRun:
                 break
             if k % 10 == 0:
                 self._report_rejections()
+            if self._fault_changes:
+                self._faults_due()
             self.clock.frame(senders)
             last_progress = self.show_progress(live, last_progress)
         self._clear_progress()

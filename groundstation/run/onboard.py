@@ -83,6 +83,8 @@ class OnboardRun(MissionRun):
                 senders[v.id] = v.mav.send_tick
             if k == n_frames:
                 break
+            if self._fault_changes:
+                self._faults_due()
             self.clock.frame(senders)
             last_progress = self.show_progress(live, last_progress, "onboard  ")
         self._clear_progress()

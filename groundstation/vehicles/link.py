@@ -347,6 +347,14 @@ class VehicleLink:
     def send_position_yaw(self, north_m: float, east_m: float, down_m: float, yaw_rad: float) -> None:
         self._setpoint(MASK_POSITION_YAW, (north_m, east_m, down_m), (0.0, 0.0, 0.0), yaw_rad)
 
+    def send_param(self, name: str, value: float) -> None:
+        """PARAM_SET, not waited for: the vehicle answers with PARAM_VALUE, and a lockstep SITL applies
+        it before the next setpoint on this link, so it takes effect from the next frame on."""
+        self.mav.mav.param_set_send(
+            self.target_system, self.target_component, name.encode("ascii"), float(value),
+            mavlink.MAV_PARAM_TYPE_REAL32,
+        )
+
     def send_tick(self) -> None:
         """A setpoint that sets nothing: in lockstep it advances the vehicle one frame."""
         self._setpoint(MASK_TICK, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)

@@ -57,6 +57,11 @@ class SimAsv:
         self.stbd = Thruster(params.thruster, self.physics_dt_s)
         self._tau_x_n = 0.0
         self._tau_psi_nm = 0.0
+        # Disturbances the runner sets each step once the environment is switched on (feel()); None =
+        # none, so the model runs exactly as without them.
+        self._wave_accel_ne: tuple[float, float] | None = None
+        self._wave_tau: tuple[float, float] = (0.0, 0.0)
+        self._thrust_factors: tuple[float, ...] | None = None
 
     @classmethod
     def from_params(
@@ -82,7 +87,19 @@ class SimAsv:
         )
 
     def _f(self, x: Sequence[float]) -> list[float]:
-        return derivatives(self.params, x, self._tau_x_n, self._tau_psi_nm, self.current)
+        if self._wave_accel_ne is None:
+            return derivatives(self.params, x, self._tau_x_n, self._tau_psi_nm, self.current)
+        wx, wy = self._wave_tau
+        return derivatives(self.params, x, self._tau_x_n + wx, self._tau_psi_nm, self.current, wy)
+
+    def feel(self, env: Environment) -> None:
+        """The environment over the next step (sitl.environment.model): the current and the waves."""
+        self.current = env.current
+        self._wave_accel_ne = env.wave_accel_ne_mps2 if any(env.wave_accel_ne_mps2) else None
+
+    def set_thrust_factors(self, factors: tuple[float, ...] | None) -> None:
+        """[port, stbd] thrust factors of a degraded thruster (sitl.faults); None = healthy."""
+        self._thrust_factors = factors
 
     def step(self, actuators: Sequence[float]) -> None:
         """Advance ``physics_dt_s`` with [port_pct, stbd_pct] held; non-finite commands count as 0."""
@@ -90,6 +107,15 @@ class SimAsv:
             raise ValueError(f"ASV actuators are [port_pct, stbd_pct]; got {len(actuators)} values")
         port_n = self.port.step(float(actuators[0]))
         stbd_n = self.stbd.step(float(actuators[1]))
+        if self._thrust_factors is not None:
+            port_n *= self._thrust_factors[0]
+            stbd_n *= self._thrust_factors[1]
+        if self._wave_accel_ne is not None:
+            # Eq. W3 (sitl/environment/waves.py): (m - X_udot, m - Y_vdot) times the water's
+            # acceleration in the body frame, held over the step like the thrusts.
+            an, ae = self._wave_accel_ne
+            c, s = math.cos(self.x[2]), math.sin(self.x[2])
+            self._wave_tau = (self.params.m_u_kg * (c * an + s * ae), self.params.m_v_kg * (-s * an + c * ae))
         self._tau_x_n, self._tau_psi_nm = allocate(self.params.arm_m, port_n, stbd_n)
         x = rk4_step(self._f, self.x, self.physics_dt_s)
         x[2] = wrap_pi(x[2])

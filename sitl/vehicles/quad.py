@@ -69,6 +69,7 @@ class SimQuad:
         self._gyro_rate_per_radps = abs(params.gyroscopic_scale * params.rotor_inertia_kgm2) / min(
             params.jx_kgm2, params.jy_kgm2)
         self.last_substeps = 1
+        self._thrust_factors: tuple[float, ...] | None = None  # sitl.faults; None = healthy rotors
         self._f = lambda x: derivatives(self.params, x, self._held, self.wind)
 
     @classmethod
@@ -123,6 +124,11 @@ class SimQuad:
             )
         held = self.rotors.advance(actuators)
         self._held[:] = held
+        if self._thrust_factors is not None:
+            # Thrust and drag torque go with the square of the speed: a rotor of thrust factor f acts
+            # as one turning sqrt(f) times as fast (its gyroscopic term with it).
+            self._held[:] = [w * math.sqrt(f) for w, f in zip(held, self._thrust_factors, strict=True)]
+            held = self._held
         # The gyroscopic coupling makes (p, q) turn at J_r*|Omega|/J_xy rad/s (over 1600 rad/s with the
         # report's J_r and opposite rotor pairs saturated): far outside RK4's stability region at
         # 0.01 s. Sub-step so that this rate times the sub-step stays <= 1 rad (RK4 then keeps the
@@ -149,6 +155,14 @@ class SimQuad:
         self._x = x
         self._steps += 1
         self.time_s = self._steps * self.physics_dt_s
+
+    def feel(self, env: Environment) -> None:
+        """The environment over the next step (sitl.environment.model): the wind."""
+        self.wind = env.wind
+
+    def set_thrust_factors(self, factors: tuple[float, ...] | None) -> None:
+        """[f1..f4] thrust factors of degraded rotors (sitl.faults); None = healthy."""
+        self._thrust_factors = factors
 
     def actuator_outputs(self) -> tuple[float, ...]:
         """Actual rotor speeds [w1..w4] rad/s (after limits and lag)."""

@@ -1,5 +1,5 @@
-"""Constant environmental disturbances: ocean current for the ASV, wind for the quadcopter; the
-environment that holds them both."""
+"""Constant environmental disturbances (the SITL's ``--current`` and ``--wind``): ocean current for the
+ASV, wind for the quadcopter; the environment that holds them both."""
 
 from __future__ import annotations
 
@@ -29,3 +29,5 @@ class Environment:
 
     current: Current = Current()
     wind: Wind = Wind()
+    # The water's horizontal acceleration from the waves at the vehicle [m/s^2] north, east (waves.py).
+    wave_accel_ne_mps2: tuple[float, float] = (0.0, 0.0)

@@ -1,0 +1,78 @@
+"""The per-step driver of the disturbances: what one vehicle feels at each physics step.
+
+Built from the constant environment of the command line (``--current`` / ``--wind``) and configured
+from the SIM_* parameters (``params.EnvironmentSettings``). Until some disturbance is switched on it
+is inactive and the runner never touches the vehicle, so the physics is bit-identical to a SITL without
+it. Each field draws from its own generator, seeded from (SIM_ENV_SEED, the vehicle's system id, the
+field), so vehicles differ, runs repeat, and switching the waves on does not change the wind.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.nav import NavState
+from sitl.environment.constant import Current, Environment, Wind
+from sitl.environment.current import CurrentField
+from sitl.environment.params import EnvironmentSettings
+from sitl.environment.waves import WaveField
+from sitl.environment.wind import WindField
+
+_WIND, _CURRENT, _WAVES = 1, 2, 3  # generator streams
+
+
+def _wave_key(s: EnvironmentSettings) -> tuple[float, ...]:
+    return (s.wave_mode, s.wave_length_m, s.wave_amp_m, s.wave_from_rad, s.wave_speed_mps, s.sea_state)
+
+
+class Disturbances:
+    def __init__(self, base: Environment, dt_s: float, vehicle_key: int) -> None:
+        self.base = base
+        self.dt_s = dt_s
+        self.vehicle_key = vehicle_key
+        self.settings = EnvironmentSettings()
+        self.wind: WindField | None = None
+        self.current: CurrentField | None = None
+        self.waves: WaveField | None = None
+
+    def _rng(self, stream: int) -> np.random.Generator:
+        return np.random.default_rng([self.settings.seed, self.vehicle_key, stream])
+
+    def configure(self, settings: EnvironmentSettings) -> None:
+        """New parameter values; a field is built the first time it is switched on and then keeps its
+        state (a change of SIM_ENV_SEED starts every field afresh)."""
+        if settings.seed != self.settings.seed:
+            self.wind = self.current = self.waves = None
+        wave_change = _wave_key(settings) != _wave_key(self.settings)
+        self.settings = settings
+        if self.wind is not None:
+            self.wind.configure(settings)
+        elif settings.wind_active:
+            self.wind = WindField(settings, self.dt_s, self._rng(_WIND))
+        if self.current is not None:
+            self.current.configure(settings)
+        elif settings.current_active:
+            self.current = CurrentField(settings, self.dt_s, self._rng(_CURRENT))
+        if self.waves is not None:
+            if wave_change:
+                self.waves.configure(settings)
+        elif settings.waves_active:
+            self.waves = WaveField(settings, self._rng(_WAVES))
+
+    @property
+    def active(self) -> bool:
+        return self.wind is not None or self.current is not None or self.waves is not None
+
+    def sample(self, t_s: float, nav: NavState) -> Environment:
+        """What the vehicle at ``nav`` feels over the step starting at ``t_s``."""
+        base = self.base
+        current, wind, accel = base.current, base.wind, (0.0, 0.0)
+        if self.current is not None:
+            cn, ce = self.current.step()
+            current = Current(base.current.north_mps + cn, base.current.east_mps + ce)
+        if self.wind is not None:
+            wn, we, wd = self.wind.step(-nav.down_m)
+            wind = Wind(base.wind.north_mps + wn, base.wind.east_mps + we, base.wind.down_mps + wd)
+        if self.waves is not None:
+            accel = self.waves.accel_ne_mps2(t_s, nav.north_m, nav.east_m)
+        return Environment(current, wind, accel)
