@@ -185,9 +185,12 @@ class ParameterTable:
         if reason is not None:
             return SetResult(False, reason)
         was_default = self._wire[i] == float(spec.default)
-        result = self.set(name, value) if was_default else SetResult(True, "")
+        wire = spec.coerce(float(value))
+        note = ""
+        if wire != spec.stored(float(value)):
+            note = f"{name} {value:g} outside {spec.min:g}..{spec.max:g}, set to {wire:g}"
+        result = self.set(name, value) if was_default else SetResult(True, note)
         if result.accepted:
-            wire = spec.coerce(float(value))
             self._specs[i] = dataclasses.replace(spec, default=wire)
         return result
 

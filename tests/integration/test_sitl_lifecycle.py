@@ -187,6 +187,9 @@ STARTUP_ERRORS = [
     (["--stats", "/nonexistent/dir/s.json"], ["--stats /nonexistent/dir/s.json"]),
     (["--signing-key-file", "/nonexistent/key"], ["--signing-key-file /nonexistent/key"]),
     (["--no-such-flag"], ["--no-such-flag"]),
+    (["--defaults", "/nonexistent/d.parm"], ["--defaults /nonexistent/d.parm", "no such file"]),
+    (["--param-schedule", "/nonexistent/s.txt"], ["--param-schedule /nonexistent/s.txt", "no such file"]),
+    ("bad-schedule", ["--param-schedule", "s.txt:2", "T_S 'later' is not a number"]),
     ("bad-state-file", ["vehicle-1.json", "--wipe"]),
     ("port-in-use", ["is in use", "--tcp-port"]),
 ]
@@ -202,6 +205,9 @@ def test_every_startup_problem_is_one_error_line_and_exit_2(processes, tmp_path)
         tcp = ["--tcp-port", "0"]
         if extra == "bad-state-file":
             extra = ["--state-dir", _bad_state_dir(tmp_path)]
+        elif extra == "bad-schedule":
+            (tmp_path / "s.txt").write_text("1 SIM_WIND_SPD 2\nlater SIM_WIND_SPD 0\n")
+            extra = ["--param-schedule", str(tmp_path / "s.txt")]
         elif extra == "port-in-use":
             extra, tcp = [], ["--tcp-port", str(held)]
             needles = [*needles, str(held)]
