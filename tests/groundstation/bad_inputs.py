@@ -56,6 +56,16 @@ def demo(name: str, old: str, new: str, *expect: str, append: str = "") -> BadIn
     return mission_case(name, edit(DEMO, (old, new), append=append), *expect)
 
 
+def env(name: str, body: str, *expect: str) -> BadInput:
+    """The demo mission with an [environment] table."""
+    return mission_case(name, DEMO + f"\n[environment]\n{body}\n", *expect)
+
+
+def fault(name: str, body: str, *expect: str, at_s: str = "10.0") -> BadInput:
+    """The demo mission with one [[environment.faults]] entry at ``at_s``."""
+    return mission_case(name, DEMO + f"\n[[environment.faults]]\nat_s = {at_s}\n{body}\n", *expect)
+
+
 def flag(name: str, flags: tuple[str, ...], *expect: str) -> BadInput:
     return BadInput(name, (*RUN, *flags), expect, mission=DEMO)
 
@@ -211,7 +221,37 @@ CASES: list[BadInput] = [
         "path",
         "diameter",
     ),
+    # ---- [environment] (issue 15)
+    env("environment preset typo", 'preset = "stormy"', "environment.preset", "stormy"),
+    env("environment param name", "params = { sim_wind = 1.0 }", "environment.params.sim_wind", "capitals"),
+    env("environment param not a number", 'params = { SIM_WIND_SPD = "fast" }', "SIM_WIND_SPD", "fast"),
+    env("environment unknown key", 'presets = "calm"', "environment.presets", "unknown key"),
+    fault("fault unknown vehicle", 'vehicle = "asv9"\nkind = "gnss_outage"\nduration_s = 5.0', "vehicle",
+          "asv9"),
+    fault("fault kind typo", 'vehicle = "asv1"\nkind = "gps_outage"', "kind", "gps_outage"),
+    fault("gnss outage without duration", 'vehicle = "asv1"\nkind = "gnss_outage"', "duration_s", "missing"),
+    fault("thruster fault on a quadcopter", 'vehicle = "quad1"\nkind = "thruster_degraded"\nfactor = 0.5',
+          "kind", "thruster_degraded", "quad1", "rotor"),
+    fault("rotor number beyond the rotors", 'vehicle = "quad1"\nkind = "rotor_degraded"\nmotor = 5\n'
+          "factor = 0.5", "motor", "5"),
+    fault("degraded factor above 1", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 1.5', "factor",
+          "1.5"),
+    fault("thruster name typo", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5\n'
+          'thruster = "left"', "thruster", "left", "port"),
+    fault("fault after the mission", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5', "at_s",
+          "9000", at_s="9000.0"),
+    fault("overlapping degraded faults", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5\n'
+          '[[environment.faults]]\nat_s = 20.0\nvehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.2',
+          "faults[1].at_s", "overlaps"),
+    demo(
+        "vehicle environment param nan",
+        "instance = 0",
+        "instance = 0\n[vehicles.environment]\nparams = { SIM_TIDE_SPEED = nan }",
+        "params.SIM_TIDE_SPEED",
+        "nan",
+    ),
     # ---- command-line flags
+    flag("--environment typo", ("--environment", "stormy"), "--environment", "stormy", "calm"),
     flag("--duration nan", ("--duration", "nan"), "--duration", "nan"),
     flag("--duration -5", ("--duration", "-5"), "--duration", "-5"),
     flag("--duration inf", ("--duration", "inf"), "--duration", "inf"),
