@@ -56,7 +56,8 @@ def test_precedence_and_preset_override() -> None:
 def test_faults_become_timed_parameter_changes() -> None:
     m = _mission(
         "[[environment.faults]]\nat_s = 30.0\nvehicle = \"asv1\"\nkind = \"gnss_outage\"\nduration_s = 20.0\n"
-        "[[environment.faults]]\nat_s = 10.0\nvehicle = \"asv1\"\nkind = \"thruster_degraded\"\nfactor = 0.5\n"
+        "[[environment.faults]]\nat_s = 10.0\nvehicle = \"asv1\"\nkind = \"thruster_degraded\"\n"
+        "factor = 0.5\n"
         "thruster = \"starboard\"\nduration_s = 5.0\n"
         "[[environment.faults]]\nat_s = 12.0\nvehicle = \"quad1\"\nkind = \"rotor_degraded\"\nmotor = 3\n"
         "factor = 0.7\n"
@@ -75,7 +76,8 @@ def test_faults_become_timed_parameter_changes() -> None:
 def test_a_gnss_outage_may_overlap_a_degraded_thruster() -> None:
     m = _mission(
         "[[environment.faults]]\nat_s = 10.0\nvehicle = \"asv1\"\nkind = \"gnss_outage\"\nduration_s = 20.0\n"
-        "[[environment.faults]]\nat_s = 15.0\nvehicle = \"asv1\"\nkind = \"thruster_degraded\"\nfactor = 0.5\n"
+        "[[environment.faults]]\nat_s = 15.0\nvehicle = \"asv1\"\nkind = \"thruster_degraded\"\n"
+        "factor = 0.5\n"
     )
     assert len(m.environment.faults) == 2
 

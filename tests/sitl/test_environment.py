@@ -13,7 +13,13 @@ from scipy.signal import welch
 from sitl.environment import Current, Environment, Wind
 from sitl.environment.current import CurrentField
 from sitl.environment.model import Disturbances
-from sitl.environment.params import ENVIRONMENT_SPECS, SEA_STATE_HS_M, EnvironmentSettings, WaveMode, WindProfile
+from sitl.environment.params import (
+    ENVIRONMENT_SPECS,
+    SEA_STATE_HS_M,
+    EnvironmentSettings,
+    WaveMode,
+    WindProfile,
+)
 from sitl.environment.waves import WaveField, peak_frequency_radps, pierson_moskowitz
 from sitl.environment.wind import (
     DrydenScales,
@@ -161,7 +167,8 @@ def test_regular_wave_is_ardupilots() -> None:
 
 
 def test_everything_off_by_default() -> None:
-    defaults = EnvironmentSettings.from_params({s.name: s.to_si(s.default) for s in ENVIRONMENT_SPECS}.__getitem__)
+    table = {s.name: s.to_si(s.default) for s in ENVIRONMENT_SPECS}
+    defaults = EnvironmentSettings.from_params(table.__getitem__)
     assert defaults == EnvironmentSettings()
     assert not defaults.active
     d = Disturbances(Environment(Current(0.1, 0.0), Wind()), DT_S, 1)
@@ -186,4 +193,5 @@ def test_disturbances_are_seeded_per_vehicle_and_repeatable() -> None:
     d = Disturbances(Environment(), DT_S, 1)
     d.configure(EnvironmentSettings(wind_speed_mps=5.0))
     e = d.sample(0.0, nav(0.0, down_m=-10.0))
-    assert (e.wind.north_mps, e.wind.east_mps) == pytest.approx((5.0 * math.sqrt(10.0 / 60.0), 0.0), abs=1e-12)
+    expected = (5.0 * math.sqrt(10.0 / 60.0), 0.0)
+    assert (e.wind.north_mps, e.wind.east_mps) == pytest.approx(expected, abs=1e-12)

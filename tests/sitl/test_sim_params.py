@@ -1,6 +1,7 @@
 """The simulator's parameters in the SITL (in-process runner, no sockets): --defaults as ArduPilot's
 defaults, --param-schedule at exact sim times, unknown names warned and ignored, faults acting on the
-physics (a degraded thruster is slower by the model's own steady state; a weak rotor drops the quad), disturbances reaching the vehicle, and the SIM_* values surviving a firmware reboot."""
+physics (a degraded thruster is slower by the model's own steady state; a weak rotor drops the quad),
+disturbances reaching the vehicle, and the SIM_* values surviving a firmware reboot."""
 
 from __future__ import annotations
 
@@ -50,9 +51,11 @@ def test_bad_lines_name_file_line_and_field(tmp_path: Path, text: str, reader, e
 def test_parm_formats_and_schedule_order(tmp_path: Path) -> None:
     path = tmp_path / "f.parm"
     path.write_text("SIM_WIND_SPD,5  # MAVProxy writes commas\nSIM_WIND_DIR   90\n\n")
-    assert [(p.name, p.value) for p in read_defaults(str(path))] == [("SIM_WIND_SPD", 5.0), ("SIM_WIND_DIR", 90.0)]
+    got = [(p.name, p.value) for p in read_defaults(str(path))]
+    assert got == [("SIM_WIND_SPD", 5.0), ("SIM_WIND_DIR", 90.0)]
     path.write_text("20 A_B 1\n10 A_B 2\n10 C_D 3\n")
-    assert [(p.time_s, p.name) for p in read_schedule(str(path))] == [(10.0, "A_B"), (10.0, "C_D"), (20.0, "A_B")]
+    got = [(p.time_s, p.name) for p in read_schedule(str(path))]
+    assert got == [(10.0, "A_B"), (10.0, "C_D"), (20.0, "A_B")]
 
 
 def test_set_default_is_a_default_not_a_saved_change() -> None:
