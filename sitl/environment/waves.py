@@ -85,7 +85,7 @@ class WaveField:
 
     def _theta(self, t_s: float, north_m: float, east_m: float) -> np.ndarray:
         x = north_m * self._cb + east_m * self._sb
-        return self.omega * t_s - self.k * x + self.phase
+        return self.omega * t_s + (self.phase - self.k * x)
 
     def elevation_m(self, t_s: float, north_m: float = 0.0, east_m: float = 0.0) -> float:
         """(W1)."""

@@ -214,12 +214,13 @@ class WindField:
             return None
         bucket = round(max(height_m, 0.0) / HEIGHT_STEP_M) * HEIGHT_STEP_M
         key = (bucket, round(max(speed_mps, MIN_TURBULENCE_SPEED_MPS), 1), s.wind_turbulence_mps)
-        scales = dryden_low_altitude(bucket, s.wind_turbulence_mps)
-        if self._turb is None:
-            self._turb = DrydenTurbulence(scales, key[1], self.dt_s, self._rng)
-        elif key != self._turb_key:
-            self._turb.retune(scales, key[1])
-        self._turb_key = key
+        if key != self._turb_key:  # the filters change with height, carrying speed and intensity only
+            scales = dryden_low_altitude(bucket, s.wind_turbulence_mps)
+            if self._turb is None:
+                self._turb = DrydenTurbulence(scales, key[1], self.dt_s, self._rng)
+            else:
+                self._turb.retune(scales, key[1])
+            self._turb_key = key
         return self._turb
 
     def step(self, height_m: float) -> tuple[float, float, float]:
@@ -229,13 +230,19 @@ class WindField:
         if self._speed_mps is None:
             self._speed_mps = target  # at boot the wind is already blowing
             self._from_rad, self._dir_z_rad = s.wind_from_rad, s.wind_dir_z_rad
-        else:
-            # First-order lag toward the parameters (ArduPilot low-passes them too, for its EKF).
+        elif (self._speed_mps, self._from_rad, self._dir_z_rad) != (
+            target, s.wind_from_rad, s.wind_dir_z_rad
+        ):
+            # First-order lag toward the parameters (ArduPilot low-passes them too, for its EKF); within
+            # 1e-9 it has arrived (and costs nothing more).
             k = 1.0 if s.wind_tc_s <= 0.0 else 1.0 - math.exp(-self.dt_s / s.wind_tc_s)
             self._speed_mps += k * (target - self._speed_mps)
             d = math.remainder(s.wind_from_rad - self._from_rad, 2.0 * math.pi)
             self._from_rad += k * d
             self._dir_z_rad += k * (s.wind_dir_z_rad - self._dir_z_rad)
+            if abs(target - self._speed_mps) < 1e-9 and abs(d) < 1e-9:
+                self._speed_mps, self._from_rad = target, s.wind_from_rad
+                self._dir_z_rad = s.wind_dir_z_rad
         speed = self._speed_mps
         # Blowing toward from + pi; DIR_Z tilts it up (90 deg = pure updraft, negative down component).
         to = self._from_rad + math.pi
