@@ -155,3 +155,30 @@ def test_sim_parameters_survive_a_reboot(tmp_path: Path) -> None:
     p = r.firmware.params
     assert p.get("SIM_TIDE_SPEED") == 0.3 and p.get("SIM_WIND_SPD") == 3.0
     assert p.spec("SIM_WIND_SPD").default == 3.0  # --defaults again on the new firmware
+
+
+@pytest.mark.parametrize("vehicle", ["asv", "quad"])
+def test_the_physics_is_bit_identical_while_everything_is_off(tmp_path: Path, vehicle: str) -> None:
+    """The ideal preset's promise at the physics level: a runner with every SIM_* parameter at its default
+    (given explicitly as --defaults, too) steps its vehicle exactly as a bare vehicle stepped alone."""
+    from sitl.environment.params import ENVIRONMENT_SPECS
+    from sitl.faults import FAULT_SPECS
+    from sitl.vehicles import make_vehicle
+
+    every_default = "".join(f"{s.name} {s.default:g}\n" for s in (*ENVIRONMENT_SPECS, *FAULT_SPECS))
+    r = _runner(tmp_path, vehicle, defaults=every_default)
+    bare = make_vehicle(vehicle, physics_dt_s=r.dt_s)
+    if vehicle == "quad":
+        hover = bare.params.hover_rotor_speed_radps
+        command = [hover * 1.01, hover, hover * 0.99, hover]  # climbing and yawing: every state moves
+        for v in (r.vehicle, bare):
+            v.set_state([0.0, 0.0, -5.0] + [0.0] * 9, [hover] * 4)
+    else:
+        command = [70.0, 40.0]  # turning: every state moves
+    r.firmware.update = lambda nav, dt: command
+    for _ in range(500):
+        r.step()
+        bare.step(command)
+    state = r.vehicle.x if vehicle == "asv" else r.vehicle.state
+    assert list(state) == list(bare.x if vehicle == "asv" else bare.state)
+    assert not r.disturbances.active
