@@ -189,7 +189,9 @@ class SitlRunner:
                             carry: dict[str, float] | None = None) -> None:
         """The simulator's SIM_* parameters in the firmware's table (as ArduPilot SITL has them, so a
         ground station can set them live), then the --defaults files, then (after a reboot) the
-        simulator's own values carried over: the simulated world does not reboot with the firmware."""
+        simulator's own values carried over: the simulated world does not reboot with the firmware.
+        Other parameter specs (the sensors') must be in the table before this runs, so that --defaults
+        reaches them."""
         for spec in (*ENVIRONMENT_SPECS, *FAULT_SPECS):
             fw.params.add(spec)
         for line in self._defaults:
@@ -204,7 +206,8 @@ class SitlRunner:
                 if line.name not in fw.params:
                     self.warnings.append(f"{line.where}: unknown parameter {line.name!r}; ignored")
         for name, value in (carry or {}).items():
-            fw.params.set(name, value)
+            if name in fw.params:
+                fw.params.set(name, value)
         fw.params.watch("SIM_", self._sim_param_changed)
         self._sim_param_changed()
 
@@ -264,9 +267,10 @@ class SitlRunner:
         store = self.firmware.store
         fw = make_firmware(c.vehicle, c.params, c.home)
         old = self.firmware.params
-        sim_names = [spec.name for spec in (*ENVIRONMENT_SPECS, *FAULT_SPECS)]
         self.firmware = fw  # the SIM_* watcher reads the table being built
-        self._install_sim_params(fw, carry={name: old.wire(name) for name in sim_names})
+        # Every simulator parameter (SIM_*, whoever declares it) keeps its value across the reboot.
+        carry = {name: old.wire(name) for name in old.names() if name.startswith("SIM_")}
+        self._install_sim_params(fw, carry=carry)
         fw.store = store
         # A SYSID_THISMAV set (and saved) before the reboot takes effect now; else the one in use stays.
         sysid = int(store.get("params", {}).get("SYSID_THISMAV", self.endpoint.sysid))
@@ -297,7 +301,8 @@ class SitlRunner:
         if self.disturbances.active:
             feel = getattr(self.vehicle, "feel", None)  # a class without it feels the constant environment
             if feel is not None:
-                feel(self.disturbances.sample(self.sim_time_s, nav))
+                # The disturbance at the TRUE position and height (nav may be an estimate).
+                feel(self.disturbances.sample(self.sim_time_s, self.vehicle.nav()))
         try:
             actuators = self.firmware.update(nav, self.dt_s)
             self.vehicle.step(actuators)

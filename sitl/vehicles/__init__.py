@@ -6,6 +6,11 @@ its model factory and default physics parameter set, its actuators (how many, an
 that rests them when a step fails) and its environment hook (which part of the ``Environment``
 acts on it: the current on the ASV, the wind on the quad). Each module of this package registers
 its own profile; another class needs only a ``register`` call, no edit here.
+
+Two optional methods, looked up by the runner (a class without them keeps the constant environment and
+healthy actuators): ``feel(env: Environment)``, the time-varying environment over the next step once a
+SIM_* disturbance is on (sitl.environment.model), and ``set_thrust_factors(factors | None)``, the
+SIM_ENGINE_FAIL/MUL fault (sitl.faults).
 """
 
 from __future__ import annotations

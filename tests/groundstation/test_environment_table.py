@@ -30,7 +30,7 @@ def test_presets() -> None:
     # Harder presets are harder in every disturbance; calm is the RTK grade.
     for key in ("SIM_WIND_SPD", "SIM_WIND_TURB", "SIM_TIDE_SPEED", "SIM_WAVE_SS"):
         assert table["calm"][key] < table["moderate"][key] < table["rough"][key], key
-    assert table["calm"]["SIM_GPS1_NOISE"] < table["moderate"]["SIM_GPS1_NOISE"]
+    assert table["calm"]["SIM_GPS1_FIXTYPE"] == 6 and table["moderate"]["SIM_GPS1_FIXTYPE"] == 3  # RTK, 3D
 
 
 def test_no_environment_table_is_ideal() -> None:
