@@ -142,7 +142,8 @@ class SitlRunner:
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
         self._actuator_count = profile.actuator_count
-        self.disturbances = Disturbances(environment, self.vehicle.physics_dt_s, c.resolved_sysid)
+        self.disturbances = Disturbances(environment, self.vehicle.physics_dt_s, c.resolved_sysid,
+                                         body_length_m=getattr(self.vehicle, "length_m", 0.0))
         self.warnings: list[str] = []  # start-up warnings (unknown names in the parameter files)
         self._defaults = [line for path in c.defaults_files for line in read_defaults(path)]
         self._schedule = read_schedule(c.param_schedule) if c.param_schedule else []

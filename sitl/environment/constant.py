@@ -29,5 +29,3 @@ class Environment:
 
     current: Current = Current()
     wind: Wind = Wind()
-    # The water's horizontal acceleration from the waves at the vehicle [m/s^2] north, east (waves.py).
-    wave_accel_ne_mps2: tuple[float, float] = (0.0, 0.0)

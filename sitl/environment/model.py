@@ -26,8 +26,9 @@ def _wave_key(s: EnvironmentSettings) -> tuple[float, ...]:
 
 
 class Disturbances:
-    def __init__(self, base: Environment, dt_s: float, vehicle_key: int) -> None:
+    def __init__(self, base: Environment, dt_s: float, vehicle_key: int, body_length_m: float = 0.0) -> None:
         self.base = base
+        self.body_length_m = body_length_m  # what the waves' orbital velocity is averaged over
         self.dt_s = dt_s
         self.vehicle_key = vehicle_key
         self.settings = EnvironmentSettings()
@@ -57,7 +58,7 @@ class Disturbances:
             if wave_change:
                 self.waves.configure(settings)
         elif settings.waves_active:
-            self.waves = WaveField(settings, self._rng(_WAVES))
+            self.waves = WaveField(settings, self._rng(_WAVES), self.body_length_m)
 
     @property
     def active(self) -> bool:
@@ -66,13 +67,14 @@ class Disturbances:
     def sample(self, t_s: float, nav: NavState) -> Environment:
         """What the vehicle at ``nav`` feels over the step starting at ``t_s``."""
         base = self.base
-        current, wind, accel = base.current, base.wind, (0.0, 0.0)
-        if self.current is not None:
-            cn, ce = self.current.step()
+        current, wind = base.current, base.wind
+        if self.current is not None or self.waves is not None:
+            cn, ce = self.current.step() if self.current is not None else (0.0, 0.0)
+            if self.waves is not None:  # the orbital velocity carries the hull as a current does (W3)
+                wn, we = self.waves.velocity_ne_mps(t_s, nav.north_m, nav.east_m)
+                cn, ce = cn + wn, ce + we
             current = Current(base.current.north_mps + cn, base.current.east_mps + ce)
         if self.wind is not None:
             wn, we, wd = self.wind.step(-nav.down_m)
             wind = Wind(base.wind.north_mps + wn, base.wind.east_mps + we, base.wind.down_mps + wd)
-        if self.waves is not None:
-            accel = self.waves.accel_ne_mps2(t_s, nav.north_m, nav.east_m)
-        return Environment(current, wind, accel)
+        return Environment(current, wind)

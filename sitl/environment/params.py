@@ -28,7 +28,7 @@ class WindProfile(IntEnum):
 
 class WaveMode(IntEnum):
     """SIM_WAVE_ENABLE. ArduPilot's 1 and 2 move its boat in roll/pitch (and heave); our 3-DOF hull has
-    neither, so both give the horizontal first-order force of ArduPilot's one regular wave; 3 is ours."""
+    neither, so both give the horizontal first-order motion of ArduPilot's one regular wave; 3 is ours."""
 
     OFF = 0
     REGULAR = 1  # one wave: SIM_WAVE_AMP, SIM_WAVE_LENGTH, SIM_WAVE_SPEED, from SIM_WAVE_DIR

@@ -1,4 +1,4 @@
-"""First-order wave forces on the ASV: a sum of linear deep-water wave components, seeded.
+"""First-order wave motion of the ASV: a sum of linear deep-water wave components, seeded.
 
 Elevation at the point (n, e), with the waves travelling toward beta = SIM_WAVE_DIR + pi:
 
@@ -14,14 +14,17 @@ component has a frequency drawn inside its band (the sum does not repeat) and a 
 a_i = sqrt(2 S(w_i) dw). Deep water: k_i = w_i^2 / g. A regular wave (SIM_WAVE_ENABLE = 1 or 2) is
 one component: a = SIM_WAVE_AMP, k = 2 pi / SIM_WAVE_LENGTH, w = k SIM_WAVE_SPEED, as ArduPilot gives it.
 
-The force: the MEDUSA hull (about 1 m) is small beside the wave lengths of these seas (> 5 m), so the
-long-wave limit of the first-order force applies: Froude-Krylov plus diffraction equal the mass of
-the displaced water plus the added mass times the water's horizontal acceleration,
+What the hull feels. Its first-order wave force in the long-wave limit (Froude-Krylov plus diffraction)
+is the displaced mass plus the added mass times the water's acceleration, (m + m_A) a_w: in the
+hull's equations relative to the water it cancels the water's own acceleration exactly, so the motion
+relative to the water is untouched and the hull is carried by the water's orbital velocity,
 
-    a_w = -sum_i w_i^2 a_i sin(theta_i) (cos beta, sin beta),   tau_wave = diag(m_u, m_v) R^T a_w    (W3)
+    v_w = sum_i c_i w_i a_i cos(theta_i) (cos beta, sin beta),   c_i = sinc(k_i L / 2)               (W3)
 
-(m_u = m - X_udot, m_v = m - Y_vdot; a floating body's displaced mass is its mass). The yaw moment of
-a body this small is neglected; second-order drift is not modelled (docs/environment.md).
+which enters the kinematics (eq. 18) as a current does. c_i averages the velocity over the hull's
+length L (a wave shorter than the hull moves it little; the slender-body Froude-Krylov factor). The
+force itself, tau_wave = (m + m_A) dv_w/dt, is ``accel_ne_mps2``. Not modelled: second-order drift, the
+yaw moment, directional spreading (docs/environment.md).
 """
 
 from __future__ import annotations
@@ -52,8 +55,11 @@ def peak_frequency_radps(hs_m: float) -> float:
 class WaveField:
     """The components of (W1) and the water's horizontal acceleration (W3) at a point."""
 
-    def __init__(self, settings: EnvironmentSettings, rng: np.random.Generator) -> None:
+    def __init__(
+        self, settings: EnvironmentSettings, rng: np.random.Generator, body_length_m: float = 0.0
+    ) -> None:
         self._rng = rng
+        self.body_length_m = body_length_m
         self.configure(settings)
 
     def configure(self, settings: EnvironmentSettings) -> None:
@@ -81,7 +87,9 @@ class WaveField:
 
     def _set(self, omega: np.ndarray, k: np.ndarray, amp: np.ndarray, phase: np.ndarray) -> None:
         self.omega, self.k, self.amp, self.phase = omega, k, amp, phase
-        self._accel_amp = omega**2 * amp
+        self.hull_factor = np.sinc(k * self.body_length_m / (2.0 * math.pi))  # np.sinc(x) = sin(pi x)/(pi x)
+        self._vel_amp = self.hull_factor * omega * amp
+        self._accel_amp = self.hull_factor * omega**2 * amp
 
     def _theta(self, t_s: float, north_m: float, east_m: float) -> np.ndarray:
         x = north_m * self._cb + east_m * self._sb
@@ -91,8 +99,15 @@ class WaveField:
         """(W1)."""
         return float(np.dot(self.amp, np.cos(self._theta(t_s, north_m, east_m))))
 
+    def velocity_ne_mps(self, t_s: float, north_m: float, east_m: float) -> tuple[float, float]:
+        """(W3): the water's orbital velocity at the surface over the hull, north and east [m/s]."""
+        if self.amp.size == 0:
+            return 0.0, 0.0
+        u = float(np.dot(self._vel_amp, np.cos(self._theta(t_s, north_m, east_m))))
+        return u * self._cb, u * self._sb
+
     def accel_ne_mps2(self, t_s: float, north_m: float, east_m: float) -> tuple[float, float]:
-        """(W3): the water's horizontal acceleration at the surface, north and east [m/s^2]."""
+        """d/dt of (W3): the water's acceleration, what the first-order force is proportional to [m/s^2]."""
         if self.amp.size == 0:
             return 0.0, 0.0
         a = -float(np.dot(self._accel_amp, np.sin(self._theta(t_s, north_m, east_m))))

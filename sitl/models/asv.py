@@ -78,11 +78,9 @@ class AsvParams:
 
 
 def derivatives(
-    params: AsvParams, x: Sequence[float], tau_x_n: float, tau_psi_nm: float, current: Current,
-    tau_y_n: float | None = None,
+    params: AsvParams, x: Sequence[float], tau_x_n: float, tau_psi_nm: float, current: Current
 ) -> list[float]:
-    """dx/dt of the 3-DOF model for surge force ``tau_x_n`` [N] and yaw moment ``tau_psi_nm`` [N m];
-    ``tau_y_n`` an external sway force [N] (waves), None = none (the thrusters give no sway force)."""
+    """dx/dt of the 3-DOF model for surge force ``tau_x_n`` [N] and yaw moment ``tau_psi_nm`` [N m]."""
     yaw, u, v, r = x[2], x[3], x[4], x[5]
     m = params.mass_kg
     m_u = m - params.x_udot_kg
@@ -98,7 +96,7 @@ def derivatives(
         s * u + c * v + current.east_mps,
         r,
         (tau_x_n + m_v * v * r - d_u * u) / m_u,
-        ((-m_u * u * r - d_v * v) if tau_y_n is None else (tau_y_n - m_u * u * r - d_v * v)) / m_v,
+        (-m_u * u * r - d_v * v) / m_v,
         (tau_psi_nm + (m_u - m_v) * u * v - d_r * r) / m_r,
     ]
 

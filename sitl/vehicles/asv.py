@@ -29,6 +29,8 @@ class SimAsv:
     """
 
     kind = "asv"
+    # The hull's length [m] (MEDUSA: 1.04 m): the waves' orbital velocity is averaged over it.
+    length_m = 1.04
 
     def __init__(
         self,
@@ -57,11 +59,7 @@ class SimAsv:
         self.stbd = Thruster(params.thruster, self.physics_dt_s)
         self._tau_x_n = 0.0
         self._tau_psi_nm = 0.0
-        # Disturbances the runner sets each step once the environment is switched on (feel()); None =
-        # none, so the model runs exactly as without them.
-        self._wave_accel_ne: tuple[float, float] | None = None
-        self._wave_tau: tuple[float, float] = (0.0, 0.0)
-        self._thrust_factors: tuple[float, ...] | None = None
+        self._thrust_factors: tuple[float, ...] | None = None  # sitl.faults; None = healthy thrusters
 
     @classmethod
     def from_params(
@@ -87,15 +85,13 @@ class SimAsv:
         )
 
     def _f(self, x: Sequence[float]) -> list[float]:
-        if self._wave_accel_ne is None:
-            return derivatives(self.params, x, self._tau_x_n, self._tau_psi_nm, self.current)
-        wx, wy = self._wave_tau
-        return derivatives(self.params, x, self._tau_x_n + wx, self._tau_psi_nm, self.current, wy)
+        return derivatives(self.params, x, self._tau_x_n, self._tau_psi_nm, self.current)
 
     def feel(self, env: Environment) -> None:
-        """The environment over the next step (sitl.environment.model): the current and the waves."""
+        """The water's velocity over the next step (sitl.environment.model): the current plus the waves'
+        orbital velocity, both carrying the hull in eq. 18 (the relative-velocity form, module
+        docstring of sitl.models.asv; docs/environment.md, "Waves")."""
         self.current = env.current
-        self._wave_accel_ne = env.wave_accel_ne_mps2 if any(env.wave_accel_ne_mps2) else None
 
     def set_thrust_factors(self, factors: tuple[float, ...] | None) -> None:
         """[port, stbd] thrust factors of a degraded thruster (sitl.faults); None = healthy."""
@@ -110,12 +106,6 @@ class SimAsv:
         if self._thrust_factors is not None:
             port_n *= self._thrust_factors[0]
             stbd_n *= self._thrust_factors[1]
-        if self._wave_accel_ne is not None:
-            # Eq. W3 (sitl/environment/waves.py): (m - X_udot, m - Y_vdot) times the water's
-            # acceleration in the body frame, held over the step like the thrusts.
-            an, ae = self._wave_accel_ne
-            c, s = math.cos(self.x[2]), math.sin(self.x[2])
-            self._wave_tau = (self.params.m_u_kg * (c * an + s * ae), self.params.m_v_kg * (-s * an + c * ae))
         self._tau_x_n, self._tau_psi_nm = allocate(self.params.arm_m, port_n, stbd_n)
         x = rk4_step(self._f, self.x, self.physics_dt_s)
         x[2] = wrap_pi(x[2])

@@ -135,22 +135,40 @@ def test_wave_elevation_and_force_spectra(seed: int) -> None:
     dt = 0.1  # the peak period is 2.7 s: 5 Hz Nyquist is far above the band
     t = np.arange(2**15) * dt
     zeta = np.array([waves.elevation_m(ti) for ti in t])
+    vel = np.array([waves.velocity_ne_mps(ti, 0.0, 0.0) for ti in t])
     accel = np.array([waves.accel_ne_mps2(ti, 0.0, 0.0) for ti in t])
     wp = peak_frequency_radps(hs)
     f, p_zeta = welch(zeta, fs=1.0 / dt, nperseg=2048)
     # The waves come from the north (SIM_WAVE_DIR 0): the water accelerates along north only.
     assert np.max(np.abs(accel[:, 1])) < 1e-12
     _, p_acc = welch(accel[:, 0], fs=1.0 / dt, nperseg=2048)
+    _, p_vel = welch(vel[:, 0], fs=1.0 / dt, nperseg=2048)
     omega = 2.0 * math.pi * f
     model = pierson_moskowitz(omega, hs) * 2.0 * math.pi
     for lo, hi in ((0.7, 1.3), (1.3, 2.2), (2.2, 3.3)):  # bands in units of the peak frequency
         lo_hz, hi_hz = lo * wp / (2 * math.pi), hi * wp / (2 * math.pi)
         r_zeta, _ = _band_ratio(f, p_zeta, model, lo_hz, hi_hz)
+        r_vel, _ = _band_ratio(f, p_vel, model * omega**2, lo_hz, hi_hz)
         r_acc, _ = _band_ratio(f, p_acc, model * omega**4, lo_hz, hi_hz)
         # 40 discrete components: a band holds 8-15 of them, each drawn inside its bin, so its energy
-        # is the spectrum's integral to the bin discretisation (~15 %), not to sampling noise.
+        # is the spectrum's integral to the bin discretisation (~15 %), not to sampling noise; the
+        # force (W3's derivative) weighs the band's top more, so 30 %.
         assert abs(r_zeta - 1.0) < 0.2, (lo, hi, r_zeta)
+        assert abs(r_vel - 1.0) < 0.2, (lo, hi, r_vel)
         assert abs(r_acc - 1.0) < 0.3, (lo, hi, r_acc)
+
+
+def test_the_hull_averages_waves_shorter_than_itself() -> None:
+    # (W3): c = sinc(k L / 2). A 1 m hull in a 2 m wave (k L / 2 = pi / 2): c = 2 / pi; in a wave as
+    # long as the hull (k L / 2 = pi): nothing; in a 100 m swell: all of it (within 0.1 %).
+    for length, factor in ((2.0, 2.0 / math.pi), (1.0, 0.0), (100.0, 1.0)):
+        s = EnvironmentSettings(wave_mode=WaveMode.REGULAR, wave_amp_m=0.1, wave_length_m=length,
+                                wave_speed_mps=1.0)
+        w = WaveField(s, np.random.default_rng(0), body_length_m=1.0)
+        assert w.hull_factor[0] == pytest.approx(factor, abs=1e-3)
+        k = 2 * math.pi / length
+        expected = w.hull_factor[0] * k * 0.1
+        assert abs(w.velocity_ne_mps(0.0, 0.0, 0.0)[0]) == pytest.approx(expected, abs=1e-12)
 
 
 def test_regular_wave_is_ardupilots() -> None:
@@ -164,6 +182,9 @@ def test_regular_wave_is_ardupilots() -> None:
     assert w.elevation_m(1.0, 0.0, -2.0) == pytest.approx(0.3)
     an, ae = w.accel_ne_mps2(0.25 * 8.0 / 2.0, 0.0, 0.0)  # a quarter period later
     assert an == pytest.approx(0.0, abs=1e-12) and abs(ae) == pytest.approx((k * 2.0) ** 2 * 0.3)
+    # The orbital velocity at the crest: w a toward the travel direction (west).
+    vn, ve = w.velocity_ne_mps(0.0, 0.0, 0.0)
+    assert vn == pytest.approx(0.0, abs=1e-12) and ve == pytest.approx(-(k * 2.0) * 0.3)
 
 
 def test_everything_off_by_default() -> None:

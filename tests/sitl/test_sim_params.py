@@ -141,11 +141,16 @@ def test_disturbances_reach_the_vehicle_only_when_on(tmp_path: Path) -> None:
     r.firmware.params.set("SIM_TIDE_DIR", 90.0)  # from the east: flows west
     r.step()
     assert r.vehicle.current.east_mps == pytest.approx(-0.2) and abs(r.vehicle.current.north_mps) < 1e-12
+    r.firmware.params.set("SIM_TIDE_SPEED", 0.0)
     r.firmware.params.set("SIM_WAVE_ENABLE", 3)
     r.firmware.params.set("SIM_WAVE_SS", 2)
-    for _ in range(100):
+    seen = []
+    for _ in range(300):
         r.step()
-    assert math.hypot(*r.vehicle._wave_tau) > 0.0
+        seen.append(r.vehicle.current.north_mps)
+    # The waves come from the north (SIM_WAVE_DIR 0): their orbital velocity carries the hull north-south
+    # (sea state 2: H_s 0.3 m at 2.7 s, so tenths of a m/s) and never east-west.
+    assert 0.05 < max(abs(v) for v in seen) < 1.0 and abs(r.vehicle.current.east_mps) < 1e-9
 
 
 def test_sim_parameters_survive_a_reboot(tmp_path: Path) -> None:
