@@ -29,6 +29,8 @@ class SimAsv:
     """
 
     kind = "asv"
+    # The hull's length [m] (MEDUSA: 1.04 m): the waves' orbital velocity is averaged over it.
+    length_m = 1.04
 
     def __init__(
         self,
@@ -57,6 +59,7 @@ class SimAsv:
         self.stbd = Thruster(params.thruster, self.physics_dt_s)
         self._tau_x_n = 0.0
         self._tau_psi_nm = 0.0
+        self._thrust_factors: tuple[float, ...] | None = None  # sitl.faults; None = healthy thrusters
 
     @classmethod
     def from_params(
@@ -84,12 +87,25 @@ class SimAsv:
     def _f(self, x: Sequence[float]) -> list[float]:
         return derivatives(self.params, x, self._tau_x_n, self._tau_psi_nm, self.current)
 
+    def feel(self, env: Environment) -> None:
+        """The water's velocity over the next step (sitl.environment.model): the current plus the waves'
+        orbital velocity, both carrying the hull in eq. 18 (the relative-velocity form, module
+        docstring of sitl.models.asv; docs/environment.md, "Waves")."""
+        self.current = env.current
+
+    def set_thrust_factors(self, factors: tuple[float, ...] | None) -> None:
+        """[port, stbd] thrust factors of a degraded thruster (sitl.faults); None = healthy."""
+        self._thrust_factors = factors
+
     def step(self, actuators: Sequence[float]) -> None:
         """Advance ``physics_dt_s`` with [port_pct, stbd_pct] held; non-finite commands count as 0."""
         if len(actuators) != 2:
             raise ValueError(f"ASV actuators are [port_pct, stbd_pct]; got {len(actuators)} values")
         port_n = self.port.step(float(actuators[0]))
         stbd_n = self.stbd.step(float(actuators[1]))
+        if self._thrust_factors is not None:
+            port_n *= self._thrust_factors[0]
+            stbd_n *= self._thrust_factors[1]
         self._tau_x_n, self._tau_psi_nm = allocate(self.params.arm_m, port_n, stbd_n)
         x = rk4_step(self._f, self.x, self.physics_dt_s)
         x[2] = wrap_pi(x[2])

@@ -1,5 +1,5 @@
-"""Constant environmental disturbances: ocean current for the ASV, wind for the quadcopter; the
-environment that holds them both."""
+"""Constant environmental disturbances (the SITL's ``--current`` and ``--wind``): ocean current for the
+ASV, wind for the quadcopter; the environment that holds them both."""
 
 from __future__ import annotations
 
