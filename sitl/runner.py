@@ -25,6 +25,7 @@ from autopilot.storage import StorageError, VehicleStore, default_state_dir, sta
 from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
 from sitl.environment import Current, Environment, Wind
 from sitl.lifeline import Lifeline
+from sitl.sensors import SensorSuite
 from sitl.vehicles import SIM_PROFILES, SimVehicle, make_vehicle, sim_profile
 
 TCP_BASE_PORT = 5760
@@ -136,7 +137,13 @@ class SitlRunner:
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
         self.firmware: Firmware = make_firmware(c.vehicle, c.params, c.home)
+        # The sensors (sampled only with AHRS_EKF_TYPE 3); their SIM_ parameters join the firmware's
+        # table before the state file is read, so saved values come back.
+        self.sensors = SensorSuite(instance=c.instance, has_baro=profile.has_baro,
+                                   home_lat_deg=c.home.lat_deg)
+        SensorSuite.add_specs(self.firmware.params)
         self.firmware.store = VehicleStore(self.state_path, wipe=c.wipe)
+        self.sensors.attach(self.firmware.params)
         self.firmware.set_sysid(c.resolved_sysid)  # the command line's, whatever the state file says
         _check_writable(self.state_path)
         self.lifeline = Lifeline(c.lifeline_fd) if c.lifeline_fd is not None else None
@@ -161,7 +168,7 @@ class SitlRunner:
         )
         self.steps = 0
         self.frames = 0
-        self._nav: NavState = self.vehicle.nav()
+        self._nav: NavState = self._navigate(self.vehicle.nav())
         self.firmware.observe(self._nav)
         self._stop = False
         self.stop_reason: str | None = None  # why run() returned: a signal, the lifeline, idle
@@ -208,7 +215,9 @@ class SitlRunner:
         c = self.config
         store = self.firmware.store
         fw = make_firmware(c.vehicle, c.params, c.home)
+        SensorSuite.add_specs(fw.params)
         fw.store = store
+        self.sensors.attach(fw.params)
         # A SYSID_THISMAV set (and saved) before the reboot takes effect now; else the one in use stays.
         sysid = int(store.get("params", {}).get("SYSID_THISMAV", self.endpoint.sysid))
         fw.set_sysid(sysid)
@@ -243,8 +252,17 @@ class SitlRunner:
                 report(f"sitl: step failed at t={self.sim_time_s:.2f} s: {exc!r}")
             self.vehicle.step(self._idle_actuators)
         self.steps += 1
-        self._nav = self.vehicle.nav()
+        self._nav = self._navigate(self.vehicle.nav())
         self.firmware.observe(self._nav)
+
+    def _navigate(self, truth: NavState) -> NavState:
+        """What the firmware navigates on: the truth (AHRS_EKF_TYPE 10, no sensor drawn) or its EKF on
+        the sensors sampled from the truth (3). The truth stays the firmware's ``sim_truth``."""
+        fw = self.firmware
+        fw.sim_truth = truth
+        if not fw.uses_ekf:
+            return truth
+        return fw.estimate(self.sensors.sample(truth, self.dt_s), self.dt_s)
 
     def frame(self) -> None:
         """Lockstep: one frame of physics, then the frame's telemetry ending in LOCAL_POSITION_NED."""

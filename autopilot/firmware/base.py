@@ -21,6 +21,10 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.battery import Battery
+from autopilot.estimation import EkfType
+from autopilot.estimation.ekf import ErrorStateEkf
+from autopilot.estimation.params import EkfNoise, ekf_specs
+from autopilot.estimation.samples import SensorFrame
 from autopilot.fence import Fence
 from autopilot.firmware.commands import ACCEPTED, COMMON, FAILED, UNSUPPORTED, CommandHandler
 from autopilot.firmware.failsafe import Failsafes
@@ -91,6 +95,7 @@ class Firmware(HomeAndGoto, VehicleStatus):
     fence_alt_max = False  # the maximum-altitude fence applies (Copter)
     wp_speed_param = "WP_SPEED"  # the speed of position targets and RTL
     banner_text = "coopsim SITL"  # what it says it is (send_banner)
+    fs_ekf_action = (1, 3)  # FS_EKF_ACTION default and maximum (Copter: 1 land .. 3; Rover: 1 Hold .. 2)
 
     def __init__(self, home: Home, extra_specs: list[ParamSpec]) -> None:
         self.home = home  # the EKF origin: {G}'s origin, what LOCAL_POSITION_NED is relative to
@@ -98,7 +103,13 @@ class Firmware(HomeAndGoto, VehicleStatus):
         # as ArduPilot keeps home apart from the EKF origin.
         self.home_point = home
         self.home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self.params = ParameterTable(common_specs(1, self.family) + extra_specs)
+        specs = common_specs(1, self.family) + extra_specs + ekf_specs(*self.fs_ekf_action)
+        self.params = ParameterTable(specs)
+        # AHRS_EKF_TYPE 3: the filter on the sensors the SITL hands over (``estimate``); built on first use.
+        self.ekf: ErrorStateEkf | None = None
+        # The simulator's truth, kept apart from ``nav`` (the estimate): only SIM_STATE/SIMSTATE report it,
+        # as ArduPilot SITL's simulator does; None on a vehicle without a simulator.
+        self.sim_truth: NavState | None = None
         self.boot_s = 0.0  # sim time the firmware started (PREFLIGHT_REBOOT_SHUTDOWN restarts it later)
         self.armed = False
         self.modes: dict[int, Mode] = {number: cls(self, number) for number, cls in self.mode_classes.items()}
@@ -125,6 +136,7 @@ class Firmware(HomeAndGoto, VehicleStatus):
         self._param_save_reported = False
         self.missions = MissionSupport(self, self._store)
         self.params.watch("", self._param_changed)
+        self.params.watch("EK3_", self._ekf_noise_changed)
 
     @property
     def store(self) -> VehicleStore:
@@ -184,8 +196,34 @@ class Firmware(HomeAndGoto, VehicleStatus):
         return self.flight_mode.name
 
     @property
+    def uses_ekf(self) -> bool:
+        """AHRS_EKF_TYPE 3: the navigation state is the EKF's on the sensors, not the simulator's truth."""
+        return self.params.get("AHRS_EKF_TYPE") == EkfType.EKF3
+
+    @property
     def ekf_ready(self) -> bool:
-        return self.time_s - self.boot_s >= EKF_READY_AFTER_S and self._nav_finite()
+        if self.time_s - self.boot_s < EKF_READY_AFTER_S or not self._nav_finite():
+            return False
+        return not self.uses_ekf or (self.ekf is not None and self.ekf.position_ok)
+
+    def estimate(self, frame: SensorFrame, dt_s: float) -> NavState:
+        """One EKF step on this physics step's sensor readings (AHRS_EKF_TYPE 3); its STATUSTEXTs said."""
+        ekf = self.ekf
+        if ekf is None:
+            from autopilot.mavlink.sensor_messages import EARTH_FIELD_MGAUSS  # the WMM field the EKF expects
+
+            ekf = self.ekf = ErrorStateEkf(EkfNoise.from_table(self.params), EARTH_FIELD_MGAUSS)
+        nav = ekf.step(frame, dt_s)
+        if ekf.events:
+            for text in ekf.events:
+                glitch = "Glitch" in text
+                self.say(text, mavlink.MAV_SEVERITY_WARNING if glitch else mavlink.MAV_SEVERITY_INFO)
+            ekf.events.clear()
+        return nav
+
+    def _ekf_noise_changed(self, name: str, value: float) -> None:
+        if self.ekf is not None:
+            self.ekf.noise = EkfNoise.from_table(self.params)
 
     def _nav_finite(self) -> bool:
         n = self.nav

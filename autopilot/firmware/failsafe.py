@@ -19,6 +19,10 @@ from autopilot.battery import BattFailsafe
 if TYPE_CHECKING:
     from autopilot.firmware.base import Firmware
 
+# ekf_check (Copter and Rover ekf_check.cpp): at 10 Hz, EKF_CHECK_ITERATIONS_MAX = 10 bad checks in a row
+# (1 s) trigger the EKF failsafe; good checks count back down and clear it at zero.
+EKF_CHECK_S = 0.1
+EKF_CHECK_ITERATIONS_MAX = 10
 RC_LOOP_S = 0.01  # the RC loop (Copter rc_loop, Rover read_radio) runs every physics step
 IDLE_RECHECK_S = 0.1  # with nothing to watch, look again this often (a parameter may switch one on)
 
@@ -38,6 +42,9 @@ class Failsafes:
         self._next_gcs_s = 0.0
         self._next_fence_s = 0.0
         self._rc_frames_seen = 0
+        self.ekf = False  # failsafe.ekf
+        self.ekf_fail_count = 0
+        self._next_ekf_s = 0.0
 
     # ---------------------------------------------------------------- inputs
     def gcs_seen(self, now_s: float) -> None:
@@ -47,7 +54,7 @@ class Failsafes:
     @property
     def any_triggered(self) -> bool:
         """Copter's any_failsafe_triggered / Rover's failsafe.triggered: HEARTBEAT goes CRITICAL."""
-        return self.radio or self.gcs or self.fw.battery.failsafe != BattFailsafe.NONE
+        return self.radio or self.gcs or self.ekf or self.fw.battery.failsafe != BattFailsafe.NONE
 
     # ---------------------------------------------------------------- the loop
     def run(self, now_s: float) -> None:
@@ -76,7 +83,37 @@ class Failsafes:
                 self._next_fence_s = now_s + self.fence_check_s
                 self.fence_check(now_s)
             nxt = min(nxt, self._next_fence_s)
+        if fw.uses_ekf or self.ekf:
+            if now_s + 1e-9 >= self._next_ekf_s:
+                self._next_ekf_s = now_s + EKF_CHECK_S
+                self.ekf_check()
+            nxt = min(nxt, self._next_ekf_s)
         self.next_s = nxt
+
+    def ekf_check(self) -> None:
+        """Copter/Rover ekf_check: the variances over FS_EKF_THRESH, or no position, for 1 s."""
+        fw = self.fw
+        thresh = fw.params.get("FS_EKF_THRESH")
+        ekf = fw.ekf
+        if not fw.armed or thresh <= 0.0 or not fw.uses_ekf or ekf is None or not self.ekf_enabled():
+            self.ekf_fail_count = 0
+            if self.ekf:
+                self.ekf = False
+                self.ekf_event(False)
+            return
+        if not ekf.position_ok or ekf_over_threshold(ekf.variances(), thresh):
+            if not self.ekf:
+                self.ekf_fail_count += 1
+                if self.ekf_fail_count >= EKF_CHECK_ITERATIONS_MAX:
+                    self.ekf_fail_count = EKF_CHECK_ITERATIONS_MAX
+                    self.ekf = True
+                    fw.say("EKF variance", mavlink.MAV_SEVERITY_CRITICAL)
+                    self.ekf_event(True)
+        elif self.ekf_fail_count > 0:
+            self.ekf_fail_count -= 1
+            if self.ekf and self.ekf_fail_count == 0:
+                self.ekf = False
+                self.ekf_event(False)
 
     def rc_loop(self, now_s: float, new_frame: bool) -> None:
         """One RC loop: radio failsafe detection (family), then the mode switch."""
@@ -102,6 +139,13 @@ class Failsafes:
             fw.events.append("fence_status")
 
     # ---------------------------------------------------------------- family hooks
+    def ekf_enabled(self) -> bool:
+        """Whether the family runs its EKF check (Rover: not with FS_EKF_ACTION 0)."""
+        return True
+
+    def ekf_event(self, on: bool) -> None:
+        """The EKF failsafe began (``on``) or cleared."""
+
     def radio_check(self, now_s: float, new_frame: bool) -> None:
         """Decide whether RC input has been lost (and act)."""
 
@@ -113,3 +157,15 @@ class Failsafes:
 
     def fence_breached(self, new: int, distance_m: float) -> None:
         """A new breach of the fence types ``new`` while armed, ``distance_m`` outside."""
+
+
+def ekf_over_threshold(variances: tuple[float, float, float, float], thresh: float) -> bool:
+    """ekf_over_threshold (Copter and Rover): two of compass, velocity and position over FS_EKF_THRESH,
+    or the velocity over twice it (counted as two)."""
+    vel, pos, _hgt, mag = variances
+    count = 1 if mag >= thresh else 0
+    if vel >= 2.0 * thresh:
+        count += 2
+    elif vel >= thresh:
+        count += 1
+    return (pos >= thresh and count >= 1) or count >= 2

@@ -81,6 +81,8 @@ class TelemetryMessages(SensorMessages):
 
     def _msg_gps_raw_int(self, mav: Any, now_s: float) -> Any:
         fw, n = self.fw, self.fw.nav
+        if fw.uses_ekf:
+            return self._gps_raw_from_receiver(mav, now_s)
         lat, lon, alt = self._geo()
         ready = fw.ekf_ready
         vel = _u16(n.ground_speed_mps * 100) if n else 0
@@ -102,6 +104,24 @@ class TelemetryMessages(SensorMessages):
             100,
             0,
             0,
+        )
+
+    def _gps_raw_from_receiver(self, mav: Any, now_s: float) -> Any:
+        """AHRS_EKF_TYPE 3: the receiver's last solution (its fix, satellites, accuracy), not the
+        estimate; no fix yet: NO_FIX at home."""
+        fix = self.fw.ekf.fix if self.fw.ekf is not None else None
+        home = self.fw.home
+        if fix is None or not fix.has_fix:
+            sats = fix.satellites if fix is not None else 0
+            return mav.gps_raw_int_encode(int(now_s * 1e6), 1, 0, 0, 0, 65535, 65535, 0, 0, sats, 0, 0, 0, 0,
+                                          0, 0)
+        lat, lon, alt = ned_to_geodetic(home, fix.north_m, fix.east_m, fix.down_m)
+        speed = math.hypot(fix.vn_mps, fix.ve_mps)
+        cog = _cdeg(math.atan2(fix.ve_mps, fix.vn_mps)) if speed > 0.05 else 0
+        return mav.gps_raw_int_encode(
+            int(fix.time_s * 1e6), fix.fix_type, _deg7(lat), _deg7(lon), _i32(alt * 1000), 121, 200,
+            _u16(speed * 100), cog, fix.satellites, _i32(alt * 1000), _i32(fix.h_acc_m * 1000),
+            _i32(fix.v_acc_m * 1000), _i32(fix.s_acc_mps * 1000), 0, 0,
         )
 
     def _msg_global_position_int(self, mav: Any, now_s: float) -> Any:

@@ -9,6 +9,10 @@ from what the simulated vehicle knows: a mixin of ``TelemetryMessages`` (message
 - EKF_STATUS_REPORT: ArduPilot's healthy flags once the EKF is up (attitude, velocities, positions,
   predicted positions), attitude only before, and small constant variances;
 - POWER_STATUS, MEMINFO: a 5 V supply with the brick valid, fixed free memory;
+- EKF_STATUS_REPORT with AHRS_EKF_TYPE 3: the EKF's flags (aiding, constant-position mode, GPS
+  glitching) and the square roots of its innovation test ratios, as EKF3 reports them;
+- SIM_STATE and SIMSTATE: the simulator's truth (``Firmware.sim_truth``), apart from every other
+  message, which reports the estimate (as ArduPilot SITL's simulator sends them);
 - AHRS2: the estimator's attitude and position (the one estimator here);
 - RC_CHANNELS: the RC input (autopilot/rc.py), RSSI 255 = unknown;
 - FENCE_STATUS: while the fence is enabled only (as ArduPilot's ``fence_send_mavlink_status``).
@@ -21,6 +25,8 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.estimation.ekf import Aiding
+from autopilot.geodetic import ned_to_geodetic
 from autopilot.mavlink.fields import _boot_ms, _deg7, _finite_or, _i16, _i32, _u16
 
 if TYPE_CHECKING:
@@ -104,9 +110,41 @@ class SensorMessages:
         return mav.vibration_encode(int(now_s * 1e6), 0.0, 0.0, 0.0, 0, 0, 0)
 
     def _msg_ekf_status_report(self, mav: Any, now_s: float) -> Any:
-        flags = EKF_HEALTHY if self.fw.ekf_ready else EKF_STARTING
+        fw = self.fw
+        ekf = fw.ekf
+        if fw.uses_ekf and ekf is not None:
+            vel, pos, hgt, mag = (_finite_or(v) for v in ekf.variances())
+            return mav.ekf_status_report_encode(ekf_flags(ekf, now_s), vel, pos, hgt, mag, 0.0, 0.0)
+        flags = EKF_HEALTHY if fw.ekf_ready else EKF_STARTING
         v = EKF_VARIANCE
         return mav.ekf_status_report_encode(flags, v, v, v, v, 0.0, 0.0)
+
+    def _sim_truth(self) -> tuple[Any, float, float, float]:
+        fw = self.fw
+        n = fw.sim_truth if fw.sim_truth is not None else fw.nav
+        if n is None:
+            return None, fw.home.lat_deg, fw.home.lon_deg, fw.home.alt_m
+        lat, lon, alt = ned_to_geodetic(fw.home, n.north_m, n.east_m, n.down_m)
+        return n, lat, lon, alt
+
+    def _msg_sim_state(self, mav: Any, now_s: float) -> Any:
+        """The truth: attitude (and its quaternion), body rates, position, NED velocity; no
+        accelerations (0)."""
+        n, lat, lon, alt = self._sim_truth()
+        if n is None:
+            return mav.sim_state_encode(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                        lat, lon, alt, 0.0, 0.0, 0.0, 0.0, 0.0, _deg7(lat), _deg7(lon))
+        q = _quaternion(n.roll_rad, n.pitch_rad, n.yaw_rad)
+        return mav.sim_state_encode(*q, n.roll_rad, n.pitch_rad, n.yaw_rad, 0.0, 0.0, 0.0, n.p_radps,
+                                    n.q_radps, n.r_radps, lat, lon, alt, 0.0, 0.0, n.vn_mps, n.ve_mps,
+                                    n.vd_mps, _deg7(lat), _deg7(lon))
+
+    def _msg_simstate(self, mav: Any, now_s: float) -> Any:
+        n, lat, lon, _ = self._sim_truth()
+        if n is None:
+            return mav.simstate_encode(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, _deg7(lat), _deg7(lon))
+        return mav.simstate_encode(n.roll_rad, n.pitch_rad, n.yaw_rad, 0.0, 0.0, 0.0, n.p_radps, n.q_radps,
+                                   n.r_radps, _deg7(lat), _deg7(lon))
 
     def _msg_power_status(self, mav: Any, now_s: float) -> Any:
         return mav.power_status_encode(5000, 0, mavlink.MAV_POWER_STATUS_BRICK_VALID)
@@ -136,3 +174,28 @@ class SensorMessages:
             _i32(fence.breach_time_s * 1000) & 0xFFFFFFFF,
             mavlink.FENCE_MITIGATE_UNKNOWN,
         )
+
+
+def ekf_flags(ekf: Any, now_s: float) -> int:
+    """EKF_STATUS_REPORT flags of the EKF (EKF3's getFilterStatus, in what we model)."""
+    if not ekf.initialised:
+        return mavlink.EKF_UNINITIALIZED
+    flags = mavlink.EKF_ATTITUDE
+    if ekf.aiding == Aiding.ABSOLUTE:
+        flags |= EKF_HEALTHY & ~mavlink.EKF_POS_VERT_ABS
+    else:
+        flags |= mavlink.EKF_CONST_POS_MODE
+    if now_s - ekf.last_height_fused_s < 5.0:
+        flags |= mavlink.EKF_POS_VERT_ABS
+    if ekf.glitching:
+        flags |= mavlink.EKF_GPS_GLITCHING
+    return flags
+
+
+def _quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of ZYX Euler angles."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy)

@@ -28,7 +28,8 @@ STREAM_GROUPS: dict[str, tuple[str, ...]] = {
         "FENCE_STATUS",  # only while the fence is enabled
     ),
     "POSITION": ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
-    "EXTRA1": ("ATTITUDE", "AHRS2"),
+    # SIMSTATE / SIM_STATE: the simulator's truth, in EXTRA1 as ArduPilot SITL streams SIMSTATE.
+    "EXTRA1": ("ATTITUDE", "AHRS2", "SIMSTATE", "SIM_STATE"),
     "EXTRA2": ("VFR_HUD",),
     "EXTRA3": ("SYSTEM_TIME", "BATTERY_STATUS", "EKF_STATUS_REPORT", "VIBRATION"),
     "RC_CHAN": ("SERVO_OUTPUT_RAW", "RC_CHANNELS"),

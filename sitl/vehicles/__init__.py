@@ -49,6 +49,7 @@ class SimProfile:
     idle_command: float  # the command that rests one actuator
     # What of the environment acts on this class, as factory keyword arguments.
     environment: Callable[[Environment], dict[str, object]]
+    has_baro: bool = False  # carries a barometer (sitl.sensors; the EKF's height source when it does)
 
     def idle_actuators(self) -> list[float]:
         return [self.idle_command] * self.actuator_count

@@ -167,5 +167,6 @@ register(
         actuator_count=4,  # rotor speeds [w1..w4] rad/s
         idle_command=0.0,
         environment=_environment,
+        has_baro=True,
     )
 )

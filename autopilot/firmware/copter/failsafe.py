@@ -23,6 +23,9 @@ RADIO_TIMEOUT_S = 0.5  # FS_RADIO_TIMEOUT_MS: no RC frame for this long (no over
 RADIO_OVERRIDE_TIMEOUT_S = 2.0  # FS_RADIO_RC_OVERRIDE_TIMEOUT_MS: ... while overrides are active
 FS_COUNTER = 3  # set_throttle_and_failsafe: three low throttle frames in a row
 LAND_PAUSE_S = 4.0  # set_mode_land_with_pause: LAND_WITH_DELAY_MS
+ALT_HOLD_MODE = 2  # ArduCopter's ALT_HOLD number (FS_EKF_ACTION 2)
+FS_EKF_ACTION_ALTHOLD = 2
+FS_EKF_ACTION_LAND_EVEN_STABILIZE = 3
 
 
 class FailsafeAction(IntEnum):
@@ -226,6 +229,22 @@ class CopterFailsafes(Failsafes):
             return
         if fw.set_mode(fw.rtl_mode) != mavlink.MAV_RESULT_ACCEPTED:
             self._land(pause=True)  # set_mode_RTL_or_land_with_pause
+
+    def ekf_event(self, on: bool) -> None:
+        """Copter::failsafe_ekf_event / failsafe_ekf_off_event: LAND (with its pause) or ALT_HOLD, only
+        from a mode that needs a position unless FS_EKF_ACTION is 3."""
+        fw = self.fw
+        if not on:
+            fw.say("EKF Failsafe Cleared")
+            return
+        action = int(fw.params.get("FS_EKF_ACTION"))
+        if not fw.flight_mode.requires_position and action != FS_EKF_ACTION_LAND_EVEN_STABILIZE:
+            return
+        if action == FS_EKF_ACTION_ALTHOLD:
+            if fw.set_mode(ALT_HOLD_MODE) != mavlink.MAV_RESULT_ACCEPTED:
+                self._land(pause=True)
+            return
+        self._land(pause=True)
 
     def _land(self, *, pause: bool) -> None:
         fw = self.fw

@@ -92,6 +92,7 @@ class RoverFirmware(Firmware):
     auto_mode = RoverMode.AUTO
     manual_mode = RoverMode.MANUAL  # MIS_DONE_BEHAVE = 3
     loiter_mode = RoverMode.LOITER  # where a guided timeout falls back to
+    fs_ekf_action = (1, 2)  # FS_EKF_ACTION: 1 Hold (default), 2 report only, 0 off
     hold_mode = RoverMode.HOLD  # failsafes' last resort
     banner_text = "coopsim boat SITL (ArduPilot Rover semantics)"
     arm_text = "Throttle armed"

@@ -22,6 +22,7 @@ EVENT_THROTTLE, EVENT_GCS = 1, 4  # FAILSAFE_EVENT_THROTTLE, FAILSAFE_EVENT_GCS
 RC_LOST_S = 0.5  # radio_failsafe_check: no valid RC for this long is a failure
 ENABLED_CONTINUE_MISSION = 2  # FS_THR_ENABLE / FS_GCS_ENABLE: carry on in AUTO
 OPTION_ACTIVE_IN_HOLD = 1  # FS_OPTIONS bit 0
+FS_EKF_DISABLE, FS_EKF_HOLD = 0, 1  # FS_EKF_ACTION (2: report only)
 
 
 class FailsafeAction(IntEnum):
@@ -47,7 +48,21 @@ class RoverFailsafes(Failsafes):
 
     @property
     def any_triggered(self) -> bool:
-        return self.triggered != 0 or self.fw.battery.failsafe != BattFailsafe.NONE
+        return self.triggered != 0 or self.ekf or self.fw.battery.failsafe != BattFailsafe.NONE
+
+    def ekf_enabled(self) -> bool:
+        return self.fw.params.get("FS_EKF_ACTION") != FS_EKF_DISABLE
+
+    def ekf_event(self, on: bool) -> None:
+        """Rover::failsafe_ekf_event / failsafe_ekf_off_event: HOLD from a mode that needs a position
+        (FS_EKF_ACTION 1), or only the report (2)."""
+        fw = self.fw
+        if not on:
+            fw.say("EKF failsafe cleared")
+            return
+        fw.say("EKF failsafe", mavlink.MAV_SEVERITY_CRITICAL)
+        if fw.flight_mode.requires_position and fw.params.get("FS_EKF_ACTION") == FS_EKF_HOLD:
+            fw.set_mode(fw.hold_mode)
 
     def radio_check(self, now_s: float, new_frame: bool) -> None:
         fw = self.fw
