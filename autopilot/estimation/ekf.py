@@ -126,6 +126,9 @@ class ErrorStateEkf:
         self.noise = noise
         self.field_heading_rad = math.atan2(earth_field_mgauss[1], earth_field_mgauss[0])
         self.field_h_mgauss = math.hypot(earth_field_mgauss[0], earth_field_mgauss[1])
+        e_n, e_e, e_d = earth_field_mgauss
+        self._mag_h = np.zeros(15)  # the compass yaw's Jacobian on the error state (_fuse_mag)
+        self._mag_h[6:9] = (-e_n * e_d / self.field_h_mgauss ** 2, -e_e * e_d / self.field_h_mgauss ** 2, 1.0)
         self.initialised = False
         self.p = [0.0, 0.0, 0.0]
         self.v = [0.0, 0.0, 0.0]
@@ -152,6 +155,9 @@ class ErrorStateEkf:
         self._hold_ne = [0.0, 0.0]
         self._past: deque[tuple[float, tuple[float, ...], tuple[float, ...]]] = deque()
         self._ever_aided = False
+        # Every correction since the start, [dp, dv]: the buffer keeps states minus it, so a past state
+        # read back carries the corrections made since (the error is one trajectory-wide offset).
+        self._corr = [0.0] * 6
         # Covariance prediction pending since the last one: steps, time, sum of (R f) dt.
         self._pending_n = 0
         self._pending_dt = 0.0
@@ -191,7 +197,9 @@ class ErrorStateEkf:
         self.time_s = t = frame.time_s
         self._propagate(frame, dt_s)
         past = self._past
-        past.append((t, tuple(self.p), tuple(self.v)))
+        c = self._corr
+        p, v = self.p, self.v
+        past.append((t, (p[0] - c[0], p[1] - c[1], p[2] - c[2]), (v[0] - c[3], v[1] - c[4], v[2] - c[5])))
         while past[0][0] < t - LAG_BUFFER_S:
             past.popleft()
         if self._pending_n >= COV_STEPS:
@@ -224,14 +232,18 @@ class ErrorStateEkf:
         bg, ba = self.bg, self.ba
         wx, wy, wz = g[0] - bg[0], g[1] - bg[1], g[2] - bg[2]
         self.rates = (wx, wy, wz)
-        rf = quat_rotate(self.q, (a_m[0] - ba[0], a_m[1] - ba[1], a_m[2] - ba[2]))
+        f = (a_m[0] - ba[0], a_m[1] - ba[1], a_m[2] - ba[2])
+        q0 = self.q
+        self.q = q1 = quat_normalised(quat_mul(q0, quat_exp(wx * dt, wy * dt, wz * dt)))
+        # the specific force at the step's mid attitude (the mean of its start and end rotations)
+        r0, r1 = quat_rotate(q0, f), quat_rotate(q1, f)
+        rf = (0.5 * (r0[0] + r1[0]), 0.5 * (r0[1] + r1[1]), 0.5 * (r0[2] + r1[2]))
         a = (rf[0], rf[1], rf[2] + GRAVITY_MPS2)
         p, v = self.p, self.v
         h = 0.5 * dt * dt
         for i in range(3):
             p[i] += v[i] * dt + h * a[i]
             v[i] += a[i] * dt
-        self.q = quat_normalised(quat_mul(self.q, quat_exp(wx * dt, wy * dt, wz * dt)))
         self._pending_n += 1
         self._pending_dt += dt
         self._pending_step_dt = dt
@@ -292,9 +304,12 @@ class ErrorStateEkf:
     def _inject(self, dx: np.ndarray) -> None:
         d = dx.tolist()
         p, v, ba, bg = self.p, self.v, self.ba, self.bg
+        c = self._corr
         for i in range(3):
             p[i] += d[i]
             v[i] += d[3 + i]
+            c[i] += d[i]
+            c[3 + i] += d[3 + i]
             ba[i] += d[9 + i]
             bg[i] += d[12 + i]
         # the global angular error: q_true = Exp(dtheta) (x) q
@@ -349,8 +364,7 @@ class ErrorStateEkf:
         H = np.zeros((len(rows), 15))
         H[np.arange(len(rows)), idx] = 1.0
         self._update(H, innov[idx], np.diag(rv[idx]))
-        if self.pos_ratio < 1.0:
-            self.last_gnss_fused_s = t
+        self.last_gnss_fused_s = t  # velocity alone keeps the aiding (EKF3 times out on both)
 
     def _state_at(self, time_s: float) -> tuple[list[float], list[float]]:
         """The nominal position and velocity buffered nearest ``time_s`` (now if it is not held)."""
@@ -362,7 +376,8 @@ class ErrorStateEkf:
                 break
         if best is None:
             return list(self.p), list(self.v)
-        return list(best[1]), list(best[2])
+        c = self._corr
+        return [best[1][i] + c[i] for i in range(3)], [best[2][i] + c[3 + i] for i in range(3)]
 
     def _reset_to(self, fix: GnssFix, p_then: list[float], v_then: list[float]) -> None:
         """Position and velocity to the solution (carried forward over its lag), their covariance to
@@ -375,8 +390,12 @@ class ErrorStateEkf:
         p_dd = self.P[2, 2]
         if self.has_baro:
             new_p[2] = self.p[2]  # the barometer keeps the height
+        new_v = [z_v[i] + self.v[i] - v_then[i] for i in range(3)]
+        for i in range(3):
+            self._corr[i] += new_p[i] - self.p[i]
+            self._corr[3 + i] += new_v[i] - self.v[i]
         self.p = new_p
-        self.v = [z_v[i] + self.v[i] - v_then[i] for i in range(3)]
+        self.v = new_v
         n = self.noise
         self.P[0:6, :] = 0.0
         self.P[:, 0:6] = 0.0
@@ -415,15 +434,10 @@ class ErrorStateEkf:
         n = self.noise
         yaw = quat_euler(self.q)[2]
         innov = wrap_pi(self._mag_yaw(m) - yaw)
-        r = quat_to_rot(self.q)
-        d = r[0, 0] ** 2 + r[1, 0] ** 2
-        if d < 1e-6:
-            return  # pointing straight up or down: no yaw to measure
-        h = np.zeros(15)
-        # d(yaw)/d(dtheta) for R_true = Exp(dtheta) R, yaw = atan2(R10, R00)
-        h[6] = -r[0, 0] * r[2, 0] / d
-        h[7] = -r[1, 0] * r[2, 0] / d
-        h[8] = 1.0
+        # r = heading(E) - heading(R m) with R m = Exp(-dtheta) E: to first order
+        # r = dtheta_z - (E_n E_d dtheta_x + E_e E_d dtheta_y) / h^2, whatever the attitude (the tilt
+        # error turns the field's vertical part into the horizontal one).
+        h = self._mag_h
         sigma = (n.mag_gauss * 1000.0) / self.field_h_mgauss
         s = float(h @ self.P @ h) + sigma ** 2
         self.mag_ratio = innov * innov / (n.mag_gate ** 2 * s)
