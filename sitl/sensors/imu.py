@@ -2,7 +2,8 @@
 
 Gyro: w_m = w + b_g + n_g, b_g(k+1) = b_g(k) + sigma_brw sqrt(dt) xi; accelerometer likewise on the
 specific force f = R^T (a - g) (body frame, at the step's mid attitude; the NED acceleration from
-the truth's velocity change over the step). White noise is 1 sigma per sample: its density is sigma * sqrt(dt) (docs/sensors.md).
+the truth's velocity change over the step). White noise is 1 sigma per sample: its density is
+sigma * sqrt(dt) (docs/sensors.md).
 """
 
 from __future__ import annotations

@@ -24,6 +24,7 @@ RUNS = 8
 DURATION_S = 30.0
 SAMPLE_EVERY = 50  # steps (0.5 s)
 SETTLE_S = 5.0
+_UNBIASED = GnssParams(bias_h_m=0.0, bias_v_m=0.0)
 
 
 def _filter(gnss: GnssParams, imu: ImuParams, mag: MagParams, seed: int, *, has_baro: bool = False):
@@ -71,7 +72,7 @@ def _run(suite, ekf, t0: float, seconds: float, truth=_still):
 
 
 def test_gnss_outage_drops_the_position_after_ekf3s_7_s_and_regains_it():
-    suite, ekf = _filter(GnssParams(bias_h_m=0.0, bias_v_m=0.0), ImuParams(), MagParams(), seed=4, has_baro=True)
+    suite, ekf = _filter(_UNBIASED, ImuParams(), MagParams(), seed=4, has_baro=True)
     t = _run(suite, ekf, 0.0, 20.0)
     assert ekf.position_ok and ekf_flags(ekf, t) & mavlink.EKF_POS_HORIZ_ABS
     last_fused = ekf.last_gnss_fused_s
@@ -93,7 +94,7 @@ def test_gnss_outage_drops_the_position_after_ekf3s_7_s_and_regains_it():
 
 @pytest.mark.parametrize("offset_m", [30.0, -60.0])
 def test_a_gnss_glitch_is_rejected_then_accepted_after_ekf3s_retry_time(offset_m):
-    suite, ekf = _filter(GnssParams(bias_h_m=0.0, bias_v_m=0.0), ImuParams(), MagParams(), seed=5, has_baro=True)
+    suite, ekf = _filter(_UNBIASED, ImuParams(), MagParams(), seed=5, has_baro=True)
     t = _run(suite, ekf, 0.0, 20.0)
     suite.gnss.params = replace(suite.gnss.params, glitch_ned_m=(offset_m, 0.0, 0.0))
     t = _run(suite, ekf, t, 1.0)

@@ -34,7 +34,8 @@ def _suite(seed: int, **kw) -> SensorSuite:
 @pytest.mark.parametrize("seed", range(3))
 def test_imu_white_noise_and_bias_match_their_parameters(seed):
     rng = np.random.default_rng(seed)
-    imu = ImuParams(accel_noise_mps2=float(rng.uniform(0.02, 0.5)), gyro_noise_radps=float(rng.uniform(1e-3, 1e-2)),
+    imu = ImuParams(accel_noise_mps2=float(rng.uniform(0.02, 0.5)),
+                    gyro_noise_radps=float(rng.uniform(1e-3, 1e-2)),
                     accel_bias_mps2=tuple(rng.uniform(-0.2, 0.2, 3).tolist()),
                     gyro_bias_radps=tuple(rng.uniform(-0.01, 0.01, 3).tolist()), accel_brw=0.0, gyro_brw=0.0)
     s = _suite(seed)
@@ -64,7 +65,8 @@ def test_imu_bias_random_walk_increments_have_variance_brw_squared_times_dt(seed
     gyro = np.array([x.gyro_radps for x in samples])[::window]
     accel = np.array([x.accel_mps2 for x in samples])[::window]
     for data, brw in ((gyro, imu.gyro_brw), (accel, imu.accel_brw)):
-        inc = np.diff(data[1:], axis=0).ravel()  # from the second sample on (the first has no velocity change)
+        # from the second sample on (the first has no velocity change)
+        inc = np.diff(data[1:], axis=0).ravel()
         ratio = np.mean(inc ** 2) / (brw ** 2 * window * DT_S)
         assert abs(ratio - 1.0) < K * math.sqrt(2.0 / inc.size), ratio
 
@@ -103,7 +105,8 @@ def test_gnss_rate_latency_and_white_noise(rate_hz, lag_s):
 def test_gnss_bias_is_gauss_markov_with_its_stationary_std_and_correlation_time():
     s = _suite(3)
     tau, sigma_h, sigma_v = 2.0, 1.5, 2.5
-    s.gnss.params = GnssParams(noise_h_m=0.0, noise_v_m=0.0, bias_h_m=sigma_h, bias_v_m=sigma_v, bias_tau_s=tau,
+    s.gnss.params = GnssParams(noise_h_m=0.0, noise_v_m=0.0, bias_h_m=sigma_h, bias_v_m=sigma_v,
+                               bias_tau_s=tau,
                                lag_s=0.0)
     fixes = _run_gnss(s, 2000.0)
     b = np.array([(f.north_m - 1.0, f.east_m - 2.0, f.down_m + 3.0) for _, f in fixes])
