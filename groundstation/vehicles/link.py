@@ -55,6 +55,10 @@ UNUSED_STREAMS = (
     "EKF_STATUS_REPORT",
     "VIBRATION",
     "RC_CHANNELS",
+    # The simulator's truth (a SITL's SIM_STATE / SIMSTATE, docs/estimation.md): off unless a run asks
+    # for it; VehicleTelemetry keeps SIM_STATE's apart from the vehicle's own estimate.
+    "SIMSTATE",
+    "SIM_STATE",
 )
 
 
@@ -91,6 +95,16 @@ class VehicleTelemetry:
     custom_mode: int = -1
     mav_type: int = -1
     landed_state: int = 0
+    # SIM_STATE (a SITL's truth, never the vehicle's estimate): geodetic position, NED velocity, attitude.
+    truth_lat_deg: float = math.nan
+    truth_lon_deg: float = math.nan
+    truth_alt_m: float = math.nan
+    truth_vn_mps: float = math.nan
+    truth_ve_mps: float = math.nan
+    truth_vd_mps: float = math.nan
+    truth_roll_rad: float = math.nan
+    truth_pitch_rad: float = math.nan
+    truth_yaw_rad: float = math.nan
     statustext: list[tuple[int, str]] = field(default_factory=list)
 
     @property
@@ -156,6 +170,11 @@ class VehicleLink:
             tel.vn_mps, tel.ve_mps, tel.vd_mps = msg.vx, msg.vy, msg.vz
         elif t == "ATTITUDE":
             tel.roll_rad, tel.pitch_rad, tel.yaw_rad = msg.roll, msg.pitch, msg.yaw
+        elif t == "SIM_STATE":
+            tel.truth_lat_deg, tel.truth_lon_deg = msg.lat_int * 1e-7, msg.lon_int * 1e-7
+            tel.truth_alt_m = msg.alt
+            tel.truth_vn_mps, tel.truth_ve_mps, tel.truth_vd_mps = msg.vn, msg.ve, msg.vd
+            tel.truth_roll_rad, tel.truth_pitch_rad, tel.truth_yaw_rad = msg.roll, msg.pitch, msg.yaw
         elif t == "EXTENDED_SYS_STATE":
             tel.landed_state = msg.landed_state
         elif t == "COMMAND_ACK":

@@ -216,3 +216,18 @@ def test_sensor_parameters_change_live_in_their_units():
     assert r.sensors.gnss.params.lag_s == pytest.approx(0.25)
     assert table.set("SIM_GPS1_ENABLE", 0).accepted
     assert r.sensors.gnss.params.enabled is False
+
+
+def test_gnss_grades_are_valid_parameter_sets_and_match_their_datasheet_cep():
+    from sitl.sensors.grades import gnss_grade, gnss_grades
+
+    table = _runner().firmware.params
+    cep_m = {"standard": 2.5, "rtk": 0.011}  # NEO-M8N 2.5 m; ZED-F9P 0.01 m + 1 ppm at 1 km
+    for name, values in gnss_grades().items():
+        for param, value in values.items():
+            result = table.set(param, value)
+            assert result.accepted and result.reason == "", (name, param, result)
+        sigma = math.hypot(values["SIM_GPS1_NOISE"], values["SIM_GPS1_BIAS"])
+        assert 1.1774 * sigma == pytest.approx(cep_m[name], rel=0.05)  # CEP = 1.1774 sigma (Rayleigh median)
+    with pytest.raises(ValueError, match="'standard' or 'rtk'"):
+        gnss_grade("survey")
