@@ -76,7 +76,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()
-    head = f"{'vehicle':8} {'truth (10) us':>14} {'EKF (3) us':>11} {'ratio':>6} {'sensors us':>11} {'EKF us':>7}"
+    head = (f"{'vehicle':8} {'truth (10) us':>14} {'EKF (3) us':>11} {'ratio':>6} {'sensors us':>11} "
+            f"{'EKF us':>7}")
     print(head)
     for kind in ("asv", "quad"):
         truth = min(step_cost_us(kind, 10, a.seconds) for _ in range(a.repeats))
