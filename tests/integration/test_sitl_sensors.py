@@ -18,9 +18,10 @@ from autopilot.estimation.ekf import NO_AID_TIMEOUT_S
 from autopilot.firmware.copter import CopterMode
 from autopilot.firmware.failsafe import EKF_CHECK_ITERATIONS_MAX, EKF_CHECK_S
 from autopilot.firmware.rover import RoverMode
-from autopilot.geodetic import ned_to_geodetic
+from autopilot.geodetic import DEFAULT_HOME, ned_to_geodetic
 from autopilot.mavlink.messages import TelemetryMessages
 from sitl.runner import SitlConfig, SitlRunner
+from tests.integration import sitl_helpers as h
 
 REACTION_S = NO_AID_TIMEOUT_S + EKF_CHECK_ITERATIONS_MAX * EKF_CHECK_S
 TOLERANCE_S = 0.25  # one check period, one GNSS period, and the lag
@@ -131,3 +132,37 @@ def test_navigation_messages_report_the_estimate_and_sim_state_the_truth():
     fix = fw.ekf.fix
     assert gps.fix_type == fix.fix_type == 3 and gps.satellites_visible == fix.satellites
     assert gps.h_acc == round(fix.h_acc_m * 1000)
+
+
+def test_over_mavlink_param_set_switches_to_the_ekf_and_sim_state_keeps_the_truth(processes):
+    """A real SITL process in lockstep: PARAM_SET AHRS_EKF_TYPE 3 turns the sensors on; the boat at
+    rest stays exactly at home in SIM_STATE while LOCAL_POSITION_NED carries the estimate's GNSS error."""
+    sitl = h.start_sitl(processes, "asv", "--lockstep")
+    conn = h.connect(sitl.url)
+    conn.mav.param_set_send(sitl.sysid, 1, b"AHRS_EKF_TYPE", 3, h.mavlink.MAV_PARAM_TYPE_INT8)
+    assert h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "AHRS_EKF_TYPE").param_value == 3
+    h.wait_ready_to_arm(conn, lockstep=True)
+    msgs = {}
+    for _ in range(12):  # EKF_STATUS_REPORT streams at 1 Hz (EXTRA3)
+        for m in h.frame_messages(conn):
+            msgs[m.get_type()] = m
+    sim, lpn = msgs["SIM_STATE"], msgs["LOCAL_POSITION_NED"]
+    home = (round(DEFAULT_HOME.lat_deg * 1e7), round(DEFAULT_HOME.lon_deg * 1e7))
+    assert (sim.lat_int, sim.lon_int) == home
+    assert math.hypot(lpn.x, lpn.y) > 0.01  # the receiver's bias and noise, not the truth
+    assert msgs["EKF_STATUS_REPORT"].flags & mavlink.EKF_POS_HORIZ_ABS
+    assert processes.stop(sitl.proc) == 0
+
+
+def test_sensor_parameters_survive_a_reboot_and_the_sensors_follow_the_new_firmware():
+    r = _runner("asv", SIM_GPS1_ENABLE=0, SIM_GYR1_RND=0.3)
+    _run(r, 1.0)
+    r.reboot()
+    fw = r.firmware
+    assert fw.params.get("AHRS_EKF_TYPE") == 3 and fw.params.wire("SIM_GPS1_ENABLE") == 0
+    assert fw.ekf is None  # a new filter starts with the new firmware
+    _run(r, 3.0)
+    assert not fw.ekf_ready and fw.ekf.fix is not None and not fw.ekf.fix.has_fix
+    assert fw.params.set("SIM_GPS1_ENABLE", 1).accepted  # the suite watches the new table
+    _run(r, 1.0)
+    assert fw.ekf_ready
