@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import TYPE_CHECKING
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot.battery import Battery
@@ -137,6 +138,7 @@ class Firmware(HomeAndGoto, VehicleStatus):
         self.missions = MissionSupport(self, self._store)
         self.params.watch("", self._param_changed)
         self.params.watch("EK3_", self._ekf_noise_changed)
+        self.params.watch("AHRS_EKF_TYPE", self._ekf_type_changed)
 
     @property
     def store(self) -> VehicleStore:
@@ -213,13 +215,26 @@ class Firmware(HomeAndGoto, VehicleStatus):
             from autopilot.mavlink.sensor_messages import EARTH_FIELD_MGAUSS  # the WMM field the EKF expects
 
             ekf = self.ekf = ErrorStateEkf(EkfNoise.from_table(self.params), EARTH_FIELD_MGAUSS)
-        nav = ekf.step(frame, dt_s)
+        try:
+            nav = ekf.step(frame, dt_s)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            # A filter that broke must not stop the vehicle: start a new one, fly on the last state.
+            self.ekf = None
+            self.say(f"EKF3 IMU0 restarted: {type(exc).__name__}", mavlink.MAV_SEVERITY_CRITICAL, key="ekf")
+            if self.nav is not None:
+                return self.nav
+            raise
         if ekf.events:
             for text in ekf.events:
                 glitch = "Glitch" in text
                 self.say(text, mavlink.MAV_SEVERITY_WARNING if glitch else mavlink.MAV_SEVERITY_INFO)
             ekf.events.clear()
         return nav
+
+    def _ekf_type_changed(self, name: str, value: float) -> None:
+        """A change of AHRS_EKF_TYPE starts a fresh filter when it next runs (ArduPilot needs a reboot;
+        here it is live, and an old filter's state would be stale)."""
+        self.ekf = None
 
     def _ekf_noise_changed(self, name: str, value: float) -> None:
         if self.ekf is not None:

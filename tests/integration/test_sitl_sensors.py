@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -166,3 +167,19 @@ def test_sensor_parameters_survive_a_reboot_and_the_sensors_follow_the_new_firmw
     assert fw.params.set("SIM_GPS1_ENABLE", 1).accepted  # the suite watches the new table
     _run(r, 1.0)
     assert fw.ekf_ready
+
+
+def test_a_broken_filter_restarts_and_the_vehicle_flies_on(monkeypatch):
+    r = _hovering_quad()
+    fw = r.firmware
+
+    def broken(frame, dt_s):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(fw.ekf, "step", broken)
+    before = fw.nav
+    r.step()
+    assert fw.ekf is None and fw.nav == before  # flies on the last state for that step
+    assert any("EKF3 IMU0 restarted" in text for _, text in fw.outbox)
+    _run(r, 0.5)
+    assert fw.ekf is not None and fw.armed and -fw.sim_truth.down_m > 8.0
