@@ -212,7 +212,7 @@ class ErrorStateEkf:
                 self._fuse_mag(frame.mag_mgauss)
             if frame.baro_alt_m is not None:
                 self._fuse_height(frame.baro_alt_m, self.noise.alt_m)
-            if self.aiding == Aiding.NONE and self._ever_aided:
+            if self.aiding == Aiding.NONE:
                 self._fuse_const_position()
         if frame.gnss is not None:
             self.fix = frame.gnss
