@@ -14,6 +14,7 @@ from autopilot.parameters import DEG, INT8, INT16, INT32, ParameterTable, ParamS
 M_PER_DEG_LAT = 111_319.49  # SIM_GPS1_GLTCH_X/Y are degrees of latitude/longitude (ArduPilot); metres here
 p = ParamSpec
 
+# The defaults are the "standard" grade of grades.toml (a single-frequency receiver).
 GNSS_SPECS = [
     p("SIM_GPS1_ENABLE", 1, 0, 1, ptype=INT8, description="GNSS receiver on (0: no fix, an outage)"),
     p("SIM_GPS1_LAG_MS", 100, 0, 1000, ptype=INT16, unit="ms", description="solution latency"),
@@ -23,10 +24,10 @@ GNSS_SPECS = [
     p("SIM_GPS1_LCKTIME", 0.0, 0.0, 600.0, unit="s", description="time from boot to the first fix"),
     p("SIM_GPS1_NOISE", 0.3, 0.0, 100.0, unit="m",
       description="horizontal white noise, 1 sigma per axis (ArduPilot: a slow altitude sine)"),
-    p("SIM_GPS1_NOISE_V", 0.5, 0.0, 100.0, unit="m", description="vertical white noise, 1 sigma"),
-    p("SIM_GPS1_BIAS", 1.0, 0.0, 100.0, unit="m",
+    p("SIM_GPS1_NOISE_V", 0.6, 0.0, 100.0, unit="m", description="vertical white noise, 1 sigma"),
+    p("SIM_GPS1_BIAS", 2.1, 0.0, 100.0, unit="m",
       description="horizontal bias (first-order Gauss-Markov), stationary 1 sigma per axis"),
-    p("SIM_GPS1_BIAS_V", 2.0, 0.0, 100.0, unit="m", description="vertical bias, stationary 1 sigma"),
+    p("SIM_GPS1_BIAS_V", 3.4, 0.0, 100.0, unit="m", description="vertical bias, stationary 1 sigma"),
     p("SIM_GPS1_BTAU", 300.0, 1.0, 100_000.0, unit="s", description="bias correlation time"),
     p("SIM_GPS1_VERR_X", 0.05, 0.0, 10.0, unit="m/s", description="north velocity noise, 1 sigma"),
     p("SIM_GPS1_VERR_Y", 0.05, 0.0, 10.0, unit="m/s", description="east velocity noise, 1 sigma"),
@@ -75,9 +76,9 @@ class GnssParams:
     satellites: int = 10
     lock_time_s: float = 0.0
     noise_h_m: float = 0.3
-    noise_v_m: float = 0.5
-    bias_h_m: float = 1.0
-    bias_v_m: float = 2.0
+    noise_v_m: float = 0.6
+    bias_h_m: float = 2.1
+    bias_v_m: float = 3.4
     bias_tau_s: float = 300.0
     vel_noise_mps: tuple[float, float, float] = (0.05, 0.05, 0.1)
     h_acc_m: float = 2.5
