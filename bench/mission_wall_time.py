@@ -1,6 +1,7 @@
 """Wall time of a whole mission in lockstep (issue 6, target 1), on demand; not a test.
 
     .venv/bin/python -m bench.mission_wall_time [--runs 3] [--mission FILE] [--profile] [--top 25]
+        [--layouts 1,2,4] [--no-record]
 
 Each run is ``groundstation run MISSION --lockstep --port-base auto --out DIR --quiet`` in a fresh
 process (as a user runs it); the wall time is the ground station's own figure (runinfo.json: from the
@@ -8,6 +9,9 @@ bus opening to the results written, SITL start-up included) and the process's to
 runs the ground station under cProfile and sets COOPSIM_PROFILE so every SITL profiles itself, then
 prints the top functions of each by own time (tottime) and cumulative time, and the CPU time of every
 process. The runs also check determinism: every run's timeseries.csv must be identical.
+``--layouts 1,2,4`` runs each round once per ``--vehicles-per-sitl`` value, interleaved (so the
+machine's load falls on all of them alike), and prints each layout's median wall and CPU and its ratio
+to the first layout's.
 """
 
 from __future__ import annotations
@@ -31,7 +35,12 @@ DEFAULT_MISSION = REPO / "missions" / "asv2_quad2_lawnmower_modified.toml"
 
 
 def _run_once(
-    mission: Path, out: Path, profile_dir: Path | None, minimal_streams: bool, duration_s: float | None
+    mission: Path,
+    out: Path,
+    profile_dir: Path | None,
+    minimal_streams: bool,
+    duration_s: float | None,
+    extra: list[str] | None = None,
 ) -> dict:
     cmd = [sys.executable]
     env = dict(os.environ)
@@ -42,10 +51,21 @@ def _run_once(
     stats_dir = out.parent / (out.name + "-sitl-stats")
     env["COOPSIM_STATS"] = str(stats_dir)
     module = "bench.mission_wall_time" if minimal_streams else "groundstation.cli"
-    cmd += ["-m", module, "run", str(mission), "--lockstep", "--port-base", "auto", "--out", str(out),
-            "--quiet"]
+    cmd += [
+        "-m",
+        module,
+        "run",
+        str(mission),
+        "--lockstep",
+        "--port-base",
+        "auto",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     if duration_s is not None:
         cmd += ["--duration", f"{duration_s:g}"]
+    cmd += extra or []
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.monotonic()
     proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
@@ -55,9 +75,12 @@ def _run_once(
         raise SystemExit(f"run failed ({proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
     info = json.loads((out / "runinfo.json").read_text())
     digest = hashlib.sha256((out / "timeseries.csv").read_bytes()).hexdigest()[:16]
-    sitl = [json.loads(f.read_text()) for f in sorted(stats_dir.glob("stats-*.json"))]
+    files = sorted(stats_dir.glob("stats-*.json"))
+    sitl = [json.loads(f.read_text()) for f in files]
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    sitl_cpu = sum(s["cpu_s"] for s in sitl)
+    # stats-<sysid>-<pid>.json: vehicles hosted by one process each report that process's CPU
+    per_process = {f.stem.rsplit("-", 1)[1]: s["cpu_s"] for f, s in zip(files, sitl, strict=True)}
+    sitl_cpu = sum(per_process.values())
     return {
         "wall_s": info["wall_time_s"],
         "process_wall_s": wall,
@@ -67,6 +90,7 @@ def _run_once(
         "sitl_cpu_s": sitl_cpu,
         "gs_cpu_s": cpu - sitl_cpu,  # the ground station, its recorder process and interpreter starts
         "sitl": sitl,
+        "sitl_processes": len(per_process),
         "digest": digest,
         "load": os.getloadavg()[0],
     }
@@ -102,24 +126,40 @@ def main() -> None:
         help="preview of a runner change: after each heartbeat the ground station asks the vehicle for "
         "only the streams it reads (VehicleLink.use_streams(ground_station_streams(frame)))",
     )
+    ap.add_argument(
+        "--layouts",
+        default=None,
+        metavar="N,N,...",
+        help="--vehicles-per-sitl values to compare, interleaved in every round (e.g. 1,2,4)",
+    )
+    ap.add_argument("--no-record", action="store_true", help="pass --no-record (no Rerun recording)")
     args = ap.parse_args()
     base = args.keep or Path(tempfile.mkdtemp(prefix="coopsim-wall-"))
+    layouts = [int(n) for n in args.layouts.split(",")] if args.layouts else [None]
     results = []
+    by_layout: dict[int | None, list[dict]] = {n: [] for n in layouts}
     for i in range(args.runs):
-        out = base / f"run{i}"
-        prof = base / f"profile{i}" if args.profile else None
-        r = _run_once(args.mission, out, prof, args.minimal_streams, args.duration)
-        results.append(r)
-        per_sitl = "  ".join(
-            f"{s['vehicle']}{s['sysid']} {s['cpu_s']:.1f}/{s['busy_s']:.1f}" for s in r["sitl"]
-        )
-        print(
-            f"run {i}: wall {r['wall_s']:6.2f} s (process {r['process_wall_s']:6.2f} s)  "
-            f"x{r['sim_s'] / r['wall_s']:6.1f} real time  CPU {r['cpu_s']:6.2f} s (ground station "
-            f"{r['gs_cpu_s']:.1f}, SITLs {r['sitl_cpu_s']:.1f}: CPU/in-frame s {per_sitl})  load "
-            f"{r['load']:.1f}  timeseries {r['digest']}",
-            flush=True,
-        )
+        for n in layouts:
+            tag = f"run{i}" if n is None else f"run{i}-per{n}"
+            out = base / tag
+            prof = base / f"profile{i}" if args.profile else None
+            extra = (["--no-record"] if args.no_record else []) + (
+                [] if n is None else ["--vehicles-per-sitl", str(n)]
+            )
+            r = _run_once(args.mission, out, prof, args.minimal_streams, args.duration, extra)
+            results.append(r)
+            by_layout[n].append(r)
+            per_sitl = "  ".join(
+                f"{s['vehicle']}{s['sysid']} {s['cpu_s']:.1f}/{s['busy_s']:.1f}" for s in r["sitl"]
+            )
+            print(
+                f"{tag}: {r['sitl_processes']} SITL processes  wall {r['wall_s']:6.2f} s "
+                f"(process {r['process_wall_s']:6.2f} s)  "
+                f"x{r['sim_s'] / r['wall_s']:6.1f} real time  CPU {r['cpu_s']:6.2f} s (ground station "
+                f"{r['gs_cpu_s']:.1f}, SITLs {r['sitl_cpu_s']:.1f}: CPU/in-frame s {per_sitl})  load "
+                f"{r['load']:.1f}  timeseries {r['digest']}",
+                flush=True,
+            )
     walls = [r["wall_s"] for r in results]
     print(
         f"\n{args.mission.name}: {len(walls)} runs, wall min {min(walls):.2f} s  median "
@@ -133,6 +173,22 @@ def main() -> None:
         f"{max(cpus):.2f} s: a CPU-bound floor of {statistics.median(cpus) / (os.cpu_count() or 1):.2f} s "
         f"on {os.cpu_count()} cores"
     )
+    if len(layouts) > 1:
+        first = by_layout[layouts[0]]
+        w0 = statistics.median(r["wall_s"] for r in first)
+        c0 = statistics.median(r["cpu_s"] for r in first)
+        for n in layouts:
+            rs = by_layout[n]
+            w = statistics.median(r["wall_s"] for r in rs)
+            c = statistics.median(r["cpu_s"] for r in rs)
+            loads = ", ".join(f"{r['load']:.1f}" for r in rs)
+            print(
+                f"vehicles per SITL {n}: {rs[0]['sitl_processes']} processes  wall median {w:6.2f} s "
+                f"(x{rs[0]['sim_s'] / w:5.1f} real time, {w / w0:4.2f} of layout {layouts[0]})  CPU median "
+                f"{c:6.2f} s ({c / c0:4.2f})  "
+                f"SITL CPU {statistics.median(r['sitl_cpu_s'] for r in rs):.1f} s  "
+                f"load {loads}"
+            )
     digests = {r["digest"] for r in results}
     print("deterministic: " + ("yes (identical timeseries.csv)" if len(digests) == 1 else f"NO: {digests}"))
     if args.profile:

@@ -22,6 +22,7 @@ from groundstation.flags import (
     port_base_arg,
     seed_arg,
     speedup_arg,
+    vehicles_per_sitl_arg,
     viewer_arg,
 )
 
@@ -72,6 +73,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="ID@T",
         help="test hook: kill vehicle ID's SITL at sim time T s (repeatable)",
+    )
+    run.add_argument(
+        "--vehicles-per-sitl",
+        type=vehicles_per_sitl_arg,
+        default=None,
+        metavar="N",
+        help="launch N vehicles per SITL process (1 = one process each; default: the mission's "
+        "vehicles_per_sitl, else 1); results are the same whichever N",
     )
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.add_argument("--no-record", action="store_true", help="no Rerun recording (batch runs)")
@@ -252,6 +261,7 @@ def _options_from_args(args: argparse.Namespace, mission: Mission) -> RunOptions
         quiet=args.quiet,
         duration_s=args.duration,
         record=not getattr(args, "no_record", False),
+        vehicles_per_sitl=getattr(args, "vehicles_per_sitl", None),
     )
 
 

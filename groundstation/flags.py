@@ -81,6 +81,11 @@ def port_base_arg(text: str) -> int | None:
     )
 
 
+def vehicles_per_sitl_arg(text: str) -> int:
+    what = "give the launched vehicles per SITL process, 1..254 (1 = one process each)"
+    return _integer(text, what=what, lo=1, hi=254)
+
+
 def viewer_arg(text: str) -> str:
     if text in ("spawn", "web") or text.startswith(("rerun+http://", "rerun+https://")):
         return text

@@ -27,6 +27,7 @@ from autopilot.storage import StorageError
 from sitl.vehicles import SIM_PROFILES
 
 if TYPE_CHECKING:
+    from sitl.host import SitlHost
     from sitl.runner import SitlRunner
 
 PROG = "coopsim-sitl"
@@ -126,8 +127,25 @@ def _home(text: str) -> Home:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="Run one simulated vehicle (MAVLink 2 SITL).")
-    p.add_argument("--vehicle", required=True, choices=tuple(SIM_PROFILES))
+    p = _Parser(prog=PROG, description="Run simulated vehicles (MAVLink 2 SITL), one or several per process.")
+    p.add_argument(
+        "--vehicle", choices=tuple(SIM_PROFILES), help="the vehicle class (required without --fleet)"
+    )
+    many = p.add_mutually_exclusive_group()
+    many.add_argument(
+        "--count",
+        type=_int,
+        default=None,
+        metavar="N",
+        help="host N vehicles of this class in one process, instances i..i+N-1, each with its own MAVLink "
+        "endpoint, ports, sysid, tlog and state file (docs/sitl.md, 'Many vehicles in one process')",
+    )
+    many.add_argument(
+        "--fleet",
+        metavar="FILE",
+        help="host the vehicles a TOML file lists ([[vehicle]] tables: vehicle, params, instance, home, "
+        "tcp_port, sysid, out, tlog, current, wind); every other flag applies to all of them",
+    )
     p.add_argument(
         "--params",
         metavar="NAME",
@@ -276,11 +294,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_RUNTIME
 
 
-def _start(argv: Sequence[str] | None) -> tuple[SitlRunner, argparse.Namespace]:
+def _start(argv: Sequence[str] | None) -> tuple[SitlRunner | SitlHost, argparse.Namespace]:
     """Parse, check and open everything; raises StartupError (or the checks' own errors)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     from sitl.runner import SitlConfig, SitlRunner
+
+    if args.fleet and args.vehicle:
+        raise StartupError(
+            "--vehicle with --fleet: the fleet file names each vehicle's class; drop --vehicle"
+        )
+    if not args.fleet and not args.vehicle:
+        raise StartupError(
+            f"the following arguments are required: --vehicle (or --fleet FILE) (see {PROG} --help)"
+        )
+    if args.fleet:
+        args.vehicle = next(iter(SIM_PROFILES))  # each [[vehicle]] table sets its own
 
     udp_out = () if args.no_udp else (tuple(args.out) if args.out else None)
     tcp_port = -1 if args.no_tcp else args.tcp_port
@@ -309,18 +338,29 @@ def _start(argv: Sequence[str] | None) -> tuple[SitlRunner, argparse.Namespace]:
         lifeline_fd=args.lifeline_fd,
         idle_exit_s=args.idle_exit_s,
     )
-    runner = SitlRunner(config)
+    if args.count is None and not args.fleet:
+        runner: SitlRunner | SitlHost = SitlRunner(config)
+    else:
+        from sitl.host import SitlHost, count_configs, fleet_configs
+
+        if args.fleet:
+            configs = fleet_configs(config, args.fleet)
+        else:
+            configs = count_configs(config, args.count, explicit_out=bool(args.out))
+        runner = SitlHost(configs)
     runner.open()
     return runner, args
 
 
-def _serve(runner: SitlRunner, args: argparse.Namespace) -> int:
+def _serve(runner: SitlRunner | SitlHost, args: argparse.Namespace) -> int:
     def _stop(signum: int, frame: object) -> None:
         runner.stop(signal.Signals(signum).name)
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    _say(runner.ready_line())
+    hosted = getattr(runner, "runners", None)  # a SitlHost: one ready line per vehicle, in order
+    for line in runner.ready_lines() if hosted is not None else [runner.ready_line()]:  # type: ignore[union-attr]
+        _say(line)
     profile_dir = os.environ.get(PROFILE_ENV)
     if profile_dir:
         _run_profiled(runner, profile_dir)
@@ -330,12 +370,15 @@ def _serve(runner: SitlRunner, args: argparse.Namespace) -> int:
     status = 0
     outputs = [args.stats] if args.stats else []
     stats_dir = os.environ.get(STATS_ENV)
+    writers = [(path, runner) for path in outputs]
     if stats_dir:
-        outputs.append(os.path.join(stats_dir, f"stats-{runner.config.resolved_sysid}-{os.getpid()}.json"))
-    for path in outputs:
+        for one in hosted if hosted is not None else [runner]:
+            name = f"stats-{one.config.resolved_sysid}-{os.getpid()}.json"
+            writers.append((os.path.join(stats_dir, name), one))
+    for path, source in writers:
         try:
             os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-            runner.write_stats(path)
+            source.write_stats(path)
         except OSError as exc:
             _error(f"cannot write the statistics to {path}: {exc.strerror or exc}")
             status = EXIT_RUNTIME

@@ -265,6 +265,10 @@ class MavlinkEndpoint:
             self.links.remove(link)
         self.router.drop_link(link)
 
+    def flush(self) -> None:
+        """Send what the links hold (a multi-vehicle host's loop, after a paced batch of steps)."""
+        self._flush()
+
     def _flush(self) -> None:
         for link in list(self.links):
             if isinstance(link, TcpLink):

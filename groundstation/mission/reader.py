@@ -55,6 +55,7 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
 MAX_DURATION_S = 7 * 24 * 3600.0  # a week of sim time
 MAX_SEGMENTS = 1000  # per builder path
 MAX_VEHICLES = 254  # MAVLink system ids 1..255, SYSID = instance + 1
+MAX_VEHICLES_PER_SITL = MAX_VEHICLES  # a SITL process hosts up to every vehicle of a mission (sitl/host.py)
 MAX_ALTITUDE_M = 1000.0  # the report flies 10 m; ArduPilot's FENCE_ALT_MAX defaults to 100 m
 # ArduCopter drops a GUIDED velocity setpoint after 3 s without a new one: slower guidance is no
 # guidance at all.
@@ -185,6 +186,9 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
         )
     end_behaviour = top.string("end_behaviour", "hold", choices=END_BEHAVIOURS)
     allow_small_arcs = top.boolean("allow_small_arcs", False)
+    vehicles_per_sitl = top.integer(
+        "vehicles_per_sitl", None, example="2", min_value=1, max_value=MAX_VEHICLES_PER_SITL
+    )
 
     ht = top.table("home", required=True)
     assert ht is not None
@@ -422,6 +426,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
         guidance_rate_hz=guidance_rate_hz,
         end_behaviour=end_behaviour,
         allow_small_arcs=allow_small_arcs,
+        vehicles_per_sitl=vehicles_per_sitl,
         min_turn_diameter_m=types.MappingProxyType(limits),
         _paths=types.MappingProxyType(paths),
         _schedule=schedule,

@@ -256,6 +256,7 @@ class Mission:
     guidance_rate_hz: float = 10.0
     end_behaviour: str = "hold"
     allow_small_arcs: bool = False
+    vehicles_per_sitl: int | None = None  # launched vehicles per SITL process; None: the launcher's default
     min_turn_diameter_m: Mapping[str, float] = field(
         default_factory=lambda: types.MappingProxyType(min_turn_diameters_m())
     )

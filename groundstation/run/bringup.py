@@ -23,6 +23,8 @@ from groundstation.vehicles.fleet import Fleet, SitlSpec, free_port, home_of
 from groundstation.vehicles.link import LinkError, VehicleLink, ground_station_streams
 
 ARM_WITHIN_S = 60.0  # sim time
+# Launched vehicles per SITL process (docs/performance.md, "Vehicles per SITL process": measured).
+DEFAULT_VEHICLES_PER_SITL = 1
 TAKEOFF_WITHIN_S = 120.0  # sim time
 
 
@@ -59,27 +61,46 @@ class BringUp:
             return ["--speedup", f"{self.opt.speedup:g}"]
         return []
 
-    def _connection_for(self, v: RunVehicle) -> str:
+    def _launched(self, v: RunVehicle) -> bool:
+        return v.id not in self.opt.connect and not self.opt.attach and v.spec.connection == "launch"
+
+    def _sitl_spec(self, v: RunVehicle) -> SitlSpec:
+        h = self.mission.home
+        lat, lon = home_of(h.lat_deg, h.lon_deg, v.spec.start.north_m, v.spec.start.east_m)
+        port = free_port() if self.opt.port_base is None else self.opt.port_base + 10 * v.spec.instance
+        return SitlSpec(
+            v.id,
+            v.spec.vehicle_class,
+            v.spec.params,
+            v.spec.instance,
+            (lat, lon, h.alt_m, v.spec.start.yaw_deg),
+            port,
+            self._sitl_clock_args(),
+            # The vehicle's own environment (mission [vehicles.environment]): --current / --wind.
+            extra_args=v.spec.environment.sitl_args(),
+        )
+
+    def launch(self) -> dict[str, str]:
+        """Start the SITLs of the launched vehicles, ``vehicles_per_sitl`` to a process in mission
+        order (the CLI flag, else the mission's key, else DEFAULT_VEHICLES_PER_SITL); their connections."""
+        launched = [v for v in self.vehicles.values() if self._launched(v)]
+        per = self.opt.vehicles_per_sitl or self.mission.vehicles_per_sitl or DEFAULT_VEHICLES_PER_SITL
+        conns: dict[str, str] = {}
+        for k in range(0, len(launched), per):
+            group = launched[k : k + per]
+            started = self.fleet.launch_group([self._sitl_spec(v) for v in group])
+            for v, conn in zip(group, started, strict=True):
+                conns[v.id] = conn
+                others = len(group) - 1
+                shared = f", shared with {others} other vehicle{'s' * (others > 1)}" if others else ""
+                self.event(v.id, "launch", f"SITL started (pid {self.fleet.pid(v.id)}{shared}) on {conn}")
+        return conns
+
+    def _connection_for(self, v: RunVehicle, launched: dict[str, str]) -> str:
         if v.id in self.opt.connect:
             return self.opt.connect[v.id]
-        if not self.opt.attach and v.spec.connection == "launch":
-            h = self.mission.home
-            lat, lon = home_of(h.lat_deg, h.lon_deg, v.spec.start.north_m, v.spec.start.east_m)
-            port = free_port() if self.opt.port_base is None else self.opt.port_base + 10 * v.spec.instance
-            spec = SitlSpec(
-                v.id,
-                v.spec.vehicle_class,
-                v.spec.params,
-                v.spec.instance,
-                (lat, lon, h.alt_m, v.spec.start.yaw_deg),
-                port,
-                self._sitl_clock_args(),
-                # The vehicle's own environment (mission [vehicles.environment]): --current / --wind.
-                extra_args=v.spec.environment.sitl_args(),
-            )
-            conn = self.fleet.launch(spec)
-            self.event(v.id, "launch", f"SITL started (pid {self.fleet.pid(v.id)}) on {conn}")
-            return conn
+        if v.id in launched:
+            return launched[v.id]
         if v.spec.connection == "launch":
             raise RunError(
                 f"vehicle {v.id!r}: --attach needs a connection string in the mission "
@@ -88,8 +109,9 @@ class BringUp:
         return v.spec.connection
 
     def connect(self) -> None:
+        launched = self.launch()
         for v in self.vehicles.values():
-            conn = self._connection_for(v)
+            conn = self._connection_for(v, launched)
             v.link = VehicleLink(conn)
         for v in self.vehicles.values():
             v.mav.wait_heartbeat(20.0)

@@ -27,3 +27,4 @@ class RunOptions:
     bus_listen: tuple[str, ...] = ()
     bus_connect: tuple[str, ...] = ()
     record: bool = True
+    vehicles_per_sitl: int | None = None  # None: the mission's, else the launcher's default

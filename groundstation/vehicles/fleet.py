@@ -14,11 +14,16 @@ The launcher's side of the SITL's contract (docs/sitl.md, "Launching"):
 - **Ports.** Before a launch the TCP port is checked free (a bind on 127.0.0.1); a port already held is
   an error naming the port and, where the OS tells (Linux /proc), the holder's PID and command.
 - **Start-up failures** report the child's own ``coopsim-sitl: error: ...`` line.
+- **Grouped** (``launch_group``): one SITL process hosts several vehicles (``python -m sitl --fleet
+  FILE``); it prints one ready line per vehicle, each naming the process's PID and the vehicle's sysid,
+  and the launch waits for all of them. Every vehicle keeps its own port, sysid and tlog; a vehicle's
+  ``pid`` is its group's, so stopping (or ``--kill``-ing) it stops the whole group.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import socket
@@ -157,6 +162,35 @@ class SitlSpec:
     def connection(self) -> str:
         return f"tcp:127.0.0.1:{self.tcp_port}"
 
+    def fleet_entry(self) -> tuple[str, list[str]]:
+        """This vehicle as a ``[[vehicle]]`` table of a SITL fleet file, and the extra arguments it
+        cannot say there (they must then be the same for every vehicle of its group)."""
+        lat, lon, alt, hdg = self.home
+        lines = [
+            "[[vehicle]]",
+            f"vehicle = {json.dumps(self.vclass)}",
+            f"instance = {self.instance}",
+            f'home = "{lat:.9f},{lon:.9f},{alt:.3f},{hdg:.3f}"',
+            f"tcp_port = {self.tcp_port}",
+            f"sysid = {self.instance + 1}",
+        ]
+        if self.params:
+            lines.append(f"params = {json.dumps(self.params)}")
+        if self.tlog is not None:
+            lines.append(f"tlog = {json.dumps(str(self.tlog))}")
+        common = []
+        for arg in self.extra_args:
+            flag, sep, value = arg.partition("=")
+            if sep and flag in ("--current", "--wind"):
+                lines.append(f"{flag[2:]} = [{value}]")
+            else:
+                common.append(arg)
+        return "\n".join(lines) + "\n", common
+
+    @property
+    def sysid(self) -> int:
+        return self.instance + 1
+
 
 def _read_text(path: Path) -> str:
     try:
@@ -199,21 +233,59 @@ class Fleet:
             self._tmp = tempfile.TemporaryDirectory(prefix="coopsim-fleet-")
         return Path(self._tmp.name) / f"sitl-{vehicle_id}.log"
 
-    def launch(self, spec: SitlSpec, *, ready_timeout_s: float = 20.0) -> str:
-        """Start one SITL and wait for its ready line; returns its connection string."""
-        who = f"SITL for vehicle {spec.vehicle_id!r}"
+    @staticmethod
+    def _check_port(spec: SitlSpec, who: str) -> None:
         if not tcp_port_free(spec.tcp_port):
             holder = port_holder(spec.tcp_port) or "a process the OS does not name"
             raise LaunchError(
                 f"{who}: TCP port {spec.tcp_port} (instance {spec.instance}) is already in use by {holder}; "
                 "stop that process, or choose other ports (--port-base N, or --port-base auto)"
             )
+
+    def launch(self, spec: SitlSpec, *, ready_timeout_s: float = 20.0) -> str:
+        """Start one SITL and wait for its ready line; returns its connection string."""
+        who = f"SITL for vehicle {spec.vehicle_id!r}"
+        self._check_port(spec, who)
         log = self._log_path(spec.vehicle_id)
+        return self._start(spec.argv(lifeline_fd=self._lifeline()), [spec], log, who, ready_timeout_s)[0]
+
+    def launch_group(self, specs: list[SitlSpec], *, ready_timeout_s: float = 20.0) -> list[str]:
+        """Start one SITL process hosting every vehicle of ``specs`` (``--fleet FILE``) and wait for
+        each vehicle's ready line; returns their connection strings in order. The specs must share
+        their clock arguments and whatever of their extra arguments a fleet file cannot hold."""
+        if len(specs) == 1:
+            return [self.launch(specs[0], ready_timeout_s=ready_timeout_s)]
+        ids = [s.vehicle_id for s in specs]
+        who = f"SITL for vehicles {', '.join(repr(i) for i in ids)}"
+        for spec in specs:
+            self._check_port(spec, who)
+        tables, commons = zip(*(s.fleet_entry() for s in specs), strict=True)
+        first = specs[0]
+        if any(c != commons[0] for c in commons) or any(s.clock_args != first.clock_args for s in specs):
+            raise LaunchError(
+                f"{who}: their SITL options differ ({', '.join(' '.join(c) or '-' for c in commons)}), so "
+                "they cannot share a process; run with --vehicles-per-sitl 1"
+            )
+        log = self._log_path(f"{ids[0]}+{len(ids) - 1}")
+        fleet_file = log.with_suffix(".toml")
+        fleet_file.write_text("# written by the ground station: the vehicles of one SITL process\n\n"
+                              + "\n".join(tables), encoding="utf-8")
+        fd = self._lifeline()
+        argv = [
+            sys.executable, "-m", "sitl", "--fleet", str(fleet_file), "--no-udp",
+            "--physics-ms", str(SITL_PHYSICS_STEP_MS), "--state-dir", "", *first.clock_args,
+            *commons[0], "--lifeline-fd", str(fd),
+        ]
+        return self._start(argv, specs, log, who, ready_timeout_s)
+
+    def _start(
+        self, argv: list[str], specs: list[SitlSpec], log: Path, who: str, ready_timeout_s: float
+    ) -> list[str]:
         out = open(log, "wb")  # noqa: SIM115 - closed in stop()
         self._files.append(out)
-        self.logs[spec.vehicle_id] = log
         fd = self._lifeline()
-        argv = spec.argv(lifeline_fd=fd)
+        for spec in specs:
+            self.logs[spec.vehicle_id] = log
         proc = subprocess.Popen(
             argv,
             stdout=out,
@@ -225,15 +297,17 @@ class Fleet:
             pass_fds=(fd,),
             env=dict(os.environ),
         )
-        self.procs[spec.vehicle_id] = proc
+        for spec in specs:
+            self.procs[spec.vehicle_id] = proc
         deadline = time.monotonic() + ready_timeout_s
         expect = f" pid={proc.pid} "
         while time.monotonic() < deadline:
-            # Its ready line, complete (ends in a newline) and naming the PID this process started;
-            # a warning on stderr may come before it in the shared log.
+            # Its ready lines, complete (end in a newline), naming the PID this process started and
+            # each vehicle's sysid; a warning on stderr may come before them in the shared log.
             lines = _read_text(log).split("\n")[:-1]
-            if any(line.startswith("ready ") and expect in line + " " for line in lines):
-                return spec.connection
+            ready = {line + " " for line in lines if line.startswith("ready ") and expect in line + " "}
+            if all(any(f" sysid={s.sysid} " in line for line in ready) for s in specs):
+                return [s.connection for s in specs]
             if proc.poll() is not None:
                 reason = sitl_error_line(_read_text(log)) or f"exited with code {proc.returncode}"
                 raise LaunchError(f"{who} did not start: {reason} (log: {log})")
@@ -256,12 +330,13 @@ class Fleet:
         return sitl_error_line(_read_text(log)) if log is not None else None
 
     def stop(self, timeout_s: float = 5.0) -> None:
-        for proc in self.procs.values():
+        procs = list({id(p): p for p in self.procs.values()}.values())  # a group's process once
+        for proc in procs:
             if proc.poll() is None:
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(proc.pid, signal.SIGTERM)
         deadline = time.monotonic() + timeout_s
-        for proc in self.procs.values():
+        for proc in procs:
             while proc.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.02)
             if proc.poll() is None:

@@ -76,7 +76,7 @@ def _start_run(processes, tmp_path: Path, *extra: str):
         if not chunk:
             break
         text += chunk
-        pids = [int(p) for p in re.findall(r"SITL started \(pid (\d+)\)", text)]
+        pids = [int(p) for p in re.findall(r"SITL started \(pid (\d+)[,)]", text)]
         # the first segment event: bring-up is over and the mission loop is running
         if "path following" in text:
             return proc, pids, text
@@ -88,10 +88,11 @@ def _drain(proc, timeout_s: float) -> str:
     return out.decode(errors="replace")
 
 
-def test_sigkill_of_the_ground_station_stops_every_sitl_within_a_second(processes, tmp_path):
-    proc, pids, text = _start_run(processes, tmp_path)
+@pytest.mark.parametrize("per_sitl", [1, 2])  # one SITL process per vehicle, or both in one
+def test_sigkill_of_the_ground_station_stops_every_sitl_within_a_second(processes, tmp_path, per_sitl):
+    proc, pids, text = _start_run(processes, tmp_path, "--vehicles-per-sitl", str(per_sitl))
     try:
-        assert len(pids) == 2, text
+        assert len(pids) == 2 and len(set(pids)) == 2 // per_sitl, text
         assert all(_state(p) is not None for p in pids)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=5)
@@ -106,11 +107,15 @@ def test_sigkill_of_the_ground_station_stops_every_sitl_within_a_second(processe
         _kill_leftovers(pids)
 
 
-@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_interrupt_keeps_the_results_and_stops_the_vehicles(processes, tmp_path, signum, status):
+@pytest.mark.parametrize(
+    "signum, status, per_sitl", [(signal.SIGINT, 130, 1), (signal.SIGTERM, 143, 1), (signal.SIGINT, 130, 2)]
+)
+def test_interrupt_keeps_the_results_and_stops_the_vehicles(processes, tmp_path, signum, status, per_sitl):
     # A long run (the vehicles hold at the end of their paths), interrupted a second (wall) into path
     # following: tens of seconds of sim time in lockstep, far from its end.
-    proc, pids, _text = _start_run(processes, tmp_path, "--duration", "3000")
+    proc, pids, _text = _start_run(
+        processes, tmp_path, "--duration", "3000", "--vehicles-per-sitl", str(per_sitl)
+    )
     try:
         time.sleep(1.0)
         os.kill(proc.pid, signum)

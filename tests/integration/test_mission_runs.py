@@ -38,15 +38,16 @@ def _run(data: dict, out: Path, **options) -> dict:
 @pytest.fixture(scope="module")
 def demo_runs(tmp_path_factory) -> dict[str, dict]:
     """The demo mission (the report's Fig. 31-34 fleet, default coordination) without loss, twice, and with
-    30 % Bernoulli loss."""
+    30 % Bernoulli loss. The second clean run launches its SITLs grouped, three vehicles to a process
+    (asv1, asv2 and quad1 in one, quad2 alone): the same numbers are expected whichever layout."""
     base = tmp_path_factory.mktemp("demo")
     lossy = copy.deepcopy(_demo_data())
     lossy["network"]["loss"] = {"kind": "bernoulli", "p": 0.3}
     return {
         "clean": _run(_demo_data(), base / "clean"),
-        "clean_again": _run(_demo_data(), base / "clean_again"),
+        "clean_again": _run(_demo_data(), base / "clean_again", vehicles_per_sitl=3),
         "lossy": _run(lossy, base / "lossy"),
-        "dir": {"clean": base / "clean"},
+        "dir": {"clean": base / "clean", "clean_again": base / "clean_again"},
     }
 
 
@@ -84,9 +85,15 @@ def test_arc_completion_spread_with_30_percent_loss(demo_runs):
 
 
 def test_identical_lockstep_runs_give_identical_summaries(demo_runs):
+    # One SITL process per vehicle against three vehicles in one (issue 12): byte for byte (lockstep
+    # is deterministic and a hosted vehicle advances on its own setpoints only, sitl/host.py).
     assert json.dumps(demo_runs["clean"], sort_keys=True) == json.dumps(
         demo_runs["clean_again"], sort_keys=True
     )
+    d = demo_runs["dir"]
+    assert (d["clean"] / "timeseries.csv").read_bytes() == (d["clean_again"] / "timeseries.csv").read_bytes()
+    launches = (d["clean_again"] / "events.csv").read_text()
+    assert launches.count("shared with 2 other vehicles") == 3, launches[:2000]
 
 
 def test_results_files_written(demo_runs):
