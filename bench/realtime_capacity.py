@@ -1,6 +1,7 @@
 """How many SITL vehicles hold real time on this machine (issue 6, target 2); on demand, not a test.
 
     .venv/bin/python -m bench.realtime_capacity [--max 64] [--seconds 20] [--n N ...] [--minimal-streams]
+        [--per-process K[,K...]]
 
 One probe with N vehicles: N ``python -m sitl`` processes in real time (speed-up 1; ASVs and quads
 alternating, default 10 ms physics step, default stream rates on their TCP link), each with ``--stats``;
@@ -15,7 +16,9 @@ under 1 % late steps and no clock rebase (sitl/runner.py: more than 0.25 s behin
 window (whole seconds of its sim time between the client's first and last setpoint; start-up of the
 other processes is left out), and the client kept its 10 Hz period (under 1 % of its periods started
 more than one period late). Without ``--n`` the bench bisects N in
-1..--max; with ``--n`` it measures those N only.
+1..--max; with ``--n`` it measures those N only. ``--per-process 1,8`` hosts K vehicles per SITL
+process (``python -m sitl --fleet FILE``, sitl/host.py) and, given several K, probes every N once per K
+back to back, so the layouts are compared under the same load (the bisection uses the first K).
 """
 
 from __future__ import annotations
@@ -120,7 +123,7 @@ def _client(ports: list[int], kinds: list[str], seconds: float, out: Path, minim
 
 
 # ----------------------------------------------------------------------------- one probe
-def probe(n: int, seconds: float, minimal: bool, work: Path) -> dict:
+def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 1) -> dict:
     work.mkdir(parents=True, exist_ok=True)
     kinds = _kinds(n)
     procs: list[subprocess.Popen] = []
@@ -128,15 +131,25 @@ def probe(n: int, seconds: float, minimal: bool, work: Path) -> dict:
     client = None
     load0 = os.getloadavg()[0]
     try:
-        for i, kind in enumerate(kinds):
-            port = free_port()
-            ports.append(port)
-            argv = [sys.executable, "-m", "sitl", "--vehicle", kind, "--state-dir", "",
-                    "--instance", str(i % 250),
-                    "--sysid", str(i + 1), "--tcp-port", str(port), "--no-udp",
-                    "--stats", str(work / f"stats-{i}.json")]
+        ports = [free_port() for _ in kinds]
+        for g in range(0, n, per_process):
+            if per_process == 1:
+                i, kind, port = g, kinds[g], ports[g]
+                argv = [sys.executable, "-m", "sitl", "--vehicle", kind, "--state-dir", "",
+                        "--instance", str(i % 250),
+                        "--sysid", str(i + 1), "--tcp-port", str(port), "--no-udp",
+                        "--stats", str(work / f"stats-{i}.json")]
+            else:
+                fleet = work / f"fleet-{g}.toml"
+                fleet.write_text("".join(
+                    f'[[vehicle]]\nvehicle = "{kinds[i]}"\ninstance = {i % 250}\nsysid = {i + 1}\n'
+                    f"tcp_port = {ports[i]}\n"
+                    for i in range(g, min(n, g + per_process))
+                ))
+                argv = [sys.executable, "-m", "sitl", "--fleet", str(fleet), "--state-dir", "", "--no-udp",
+                        "--stats", str(work / f"group-{g}.json")]
             procs.append(subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL,
-                                          stderr=open(work / f"sitl-{i}.log", "wb"),  # noqa: SIM115
+                                          stderr=open(work / f"sitl-{g}.log", "wb"),  # noqa: SIM115
                                           stdin=subprocess.DEVNULL))
         for port in ports:
             deadline = time.monotonic() + 60.0
@@ -169,12 +182,18 @@ def probe(n: int, seconds: float, minimal: bool, work: Path) -> dict:
             except subprocess.TimeoutExpired:
                 os.kill(p.pid, signal.SIGKILL)
                 p.wait(timeout=5)
-    stats = []
-    for i in range(n):
-        f = work / f"stats-{i}.json"
-        stats.append(json.loads(f.read_text()) if f.exists() else None)
-    return {"n": n, "vehicles": stats, "client": client_stats, "load_before": load0,
-            "load_after": os.getloadavg()[0]}
+    stats: list[dict | None] = []
+    for g in range(0, n, per_process):
+        if per_process == 1:
+            f = work / f"stats-{g}.json"
+            stats.append(dict(json.loads(f.read_text()), process=g) if f.exists() else None)
+            continue
+        f = work / f"group-{g}.json"
+        hosted = json.loads(f.read_text())["vehicles"] if f.exists() else []
+        group = min(n, g + per_process) - g
+        stats += [dict(v, process=g) for v in hosted] + [None] * (group - len(hosted))
+    return {"n": n, "per_process": per_process, "vehicles": stats, "client": client_stats,
+            "load_before": load0, "load_after": os.getloadavg()[0]}
 
 
 def _window(s: dict, start_ms: int, end_ms: int) -> tuple[int, int, int]:
@@ -200,9 +219,11 @@ def verdict(result: dict) -> tuple[bool, str]:
     client_late = c["late_periods"] / max(1, c["periods"])
     sim_s = sum(steps for steps, _, _ in windows) / len(windows) / 100.0
     ok = max(fractions) < LATE_LIMIT and rebases == 0 and client_late < LATE_LIMIT
-    cpu = sum(s["cpu_s"] for s in stats) / max(1e-9, max(s["run_wall_s"] for s in stats))
+    per_process_cpu = {s["process"]: s["cpu_s"] for s in stats}  # hosted vehicles share their process's
+    cpu = sum(per_process_cpu.values()) / max(1e-9, max(s["run_wall_s"] for s in stats))
     text = (
-        f"N={result['n']:3d}: flight window {sim_s:4.1f} s sim: late steps per vehicle max "
+        f"N={result['n']:3d} ({result['per_process']:2d}/process, {len(per_process_cpu):2d} SITL processes): "
+        f"flight window {sim_s:4.1f} s sim: late steps per vehicle max "
         f"{100 * max(fractions):6.2f} % mean {100 * sum(fractions) / len(fractions):6.2f} %, "
         f"rebases {rebases}; "
         f"whole run (incl. start-up) max {100 * max(whole):6.2f} %, worst lateness {1000 * worst:7.1f} ms; "
@@ -221,6 +242,8 @@ def main() -> int:
     ap.add_argument("--minimal-streams", action="store_true",
                     help="the client asks for the ground station's streams only (not the default rates)")
     ap.add_argument("--keep", type=Path, default=None)
+    ap.add_argument("--per-process", default="1", metavar="K[,K...]",
+                    help="vehicles per SITL process (several: each N is probed once per K, back to back)")
     ap.add_argument("--client", help=argparse.SUPPRESS)
     ap.add_argument("--client-out", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -232,10 +255,16 @@ def main() -> int:
     print(f"{os.cpu_count()} cores; {args.seconds:g} s of flight per probe; late = step starts > 1 physics "
           f"step after due; holds = every vehicle < {100 * LATE_LIMIT:g} % late", flush=True)
 
+    layouts = [int(k) for k in args.per_process.split(",")]
+
     def run(n: int) -> bool:
-        ok, text = verdict(probe(n, args.seconds, args.minimal_streams, base / f"n{n}-{time.time_ns()}"))
-        print(text, flush=True)
-        return ok
+        oks = []
+        for k in layouts:
+            work = base / f"n{n}-k{k}-{time.time_ns()}"
+            ok, text = verdict(probe(n, args.seconds, args.minimal_streams, work, per_process=k))
+            print(text, flush=True)
+            oks.append(ok)
+        return oks[0]
 
     if args.n:
         for n in args.n:

@@ -2,7 +2,9 @@
 
 One ``CoordinationBus`` is one Zenoh session (one per process). It hosts any number of agents
 (``bus.agent(vehicle_id)``): all agents inside the ground station process, or one agent per process as on a
-vehicle's companion computer; both run the same code, since local agents also hear each other through Zenoh.
+vehicle's companion computer; both run the same code. Agents of one session hand their states (and frame
+markers) to each other in-process, as the same bytes and through the same link model; Zenoh carries them
+to other sessions only (publishers with ``allowed_destination=REMOTE``), so nothing is delivered twice.
 
 Key expressions (docs/architecture.md): ``coopsim/<mission>/<vehicle>/state`` (CoordState, see state.py),
 ``coopsim/<mission>/<vehicle>/alive`` (liveliness token, one per agent), ``coopsim/<mission>/events`` (JSON),
@@ -197,6 +199,8 @@ class Agent:
             reliability=zenoh.Reliability.RELIABLE,
             congestion_control=zenoh.CongestionControl.BLOCK,  # a full queue must not drop: lockstep waits
             express=True,  # one write per state: latency matters more than throughput here
+            # Other sessions only: the agents of this one get the same bytes in-process (publish).
+            allowed_destination=zenoh.Locality.REMOTE,
         )
         self._frame_publisher: zenoh.Publisher | None = None  # declared on the first marker
         self._token: zenoh.LivelinessToken | None = None
@@ -224,7 +228,11 @@ class Agent:
         if self._closed:
             raise BusError(f"agent {self.vehicle_id!r} is closed")
         self.advance_to(state.sim_time_s)
-        self._publisher.put(encode(state))
+        payload = encode(state)
+        self._publisher.put(payload)
+        # The agents of this session take the very bytes a remote one gets, without a round trip through
+        # Zenoh's routing and the drain thread (issue 12: ~1.5 ms a put profiled, on the lockstep path).
+        self.bus._on_state(self.vehicle_id, payload)
         self.published += 1
         with self.bus._cond:
             self.bus._published += 1
@@ -240,9 +248,12 @@ class Agent:
                 reliability=zenoh.Reliability.RELIABLE,
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 express=True,
+                allowed_destination=zenoh.Locality.REMOTE,  # this session's agents: in-process, below
             )
         last = _NO_STATE if last_state_seq is None else last_state_seq
-        self._frame_publisher.put(_FRAME.pack(_FRAME_MAGIC, 1, seq, last))
+        payload = _FRAME.pack(_FRAME_MAGIC, 1, seq, last)
+        self._frame_publisher.put(payload)
+        self.bus._on_frame(self.vehicle_id, payload)
 
     def advance_to(self, sim_time_s: float) -> None:
         """Move this receiver's sim clock forward (never back)."""

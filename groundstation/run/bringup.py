@@ -85,15 +85,22 @@ class BringUp:
         order (the CLI flag, else the mission's key, else DEFAULT_VEHICLES_PER_SITL); their connections."""
         launched = [v for v in self.vehicles.values() if self._launched(v)]
         per = self.opt.vehicles_per_sitl or self.mission.vehicles_per_sitl or DEFAULT_VEHICLES_PER_SITL
+        specs = [self._sitl_spec(v) for v in launched]
+        ports = [s.tcp_port for s in specs]
+        while self.opt.port_base is None and len(set(ports)) < len(ports):
+            # Free ports are all picked before any SITL binds one: the OS may hand one out twice.
+            dup = next(k for k, p in enumerate(ports) if ports.index(p) != k)
+            specs[dup].tcp_port = ports[dup] = free_port()
+        groups = [list(range(k, min(k + per, len(specs)))) for k in range(0, len(specs), per)]
+        started = self.fleet.launch_groups([[specs[i] for i in g] for g in groups])
         conns: dict[str, str] = {}
-        for k in range(0, len(launched), per):
-            group = launched[k : k + per]
-            started = self.fleet.launch_group([self._sitl_spec(v) for v in group])
-            for v, conn in zip(group, started, strict=True):
-                conns[v.id] = conn
-                others = len(group) - 1
-                shared = f", shared with {others} other vehicle{'s' * (others > 1)}" if others else ""
-                self.event(v.id, "launch", f"SITL started (pid {self.fleet.pid(v.id)}{shared}) on {conn}")
+        for group, group_conns in zip(groups, started, strict=True):
+            others = len(group) - 1
+            shared = f", shared with {others} other vehicle{'s' * (others > 1)}" if others else ""
+            for i, conn in zip(group, group_conns, strict=True):
+                vid = launched[i].id
+                conns[vid] = conn
+                self.event(vid, "launch", f"SITL started (pid {self.fleet.pid(vid)}{shared}) on {conn}")
         return conns
 
     def _connection_for(self, v: RunVehicle, launched: dict[str, str]) -> str:

@@ -244,17 +244,33 @@ class Fleet:
 
     def launch(self, spec: SitlSpec, *, ready_timeout_s: float = 20.0) -> str:
         """Start one SITL and wait for its ready line; returns its connection string."""
-        who = f"SITL for vehicle {spec.vehicle_id!r}"
-        self._check_port(spec, who)
-        log = self._log_path(spec.vehicle_id)
-        return self._start(spec.argv(lifeline_fd=self._lifeline()), [spec], log, who, ready_timeout_s)[0]
+        return self.launch_group([spec], ready_timeout_s=ready_timeout_s)[0]
 
     def launch_group(self, specs: list[SitlSpec], *, ready_timeout_s: float = 20.0) -> list[str]:
-        """Start one SITL process hosting every vehicle of ``specs`` (``--fleet FILE``) and wait for
-        each vehicle's ready line; returns their connection strings in order. The specs must share
-        their clock arguments and whatever of their extra arguments a fleet file cannot hold."""
+        """Start one SITL process hosting every vehicle of ``specs`` (``--fleet FILE``; one vehicle: its
+        plain command line) and wait for each vehicle's ready line; returns their connection strings in
+        order. The specs must share their clock arguments and whatever of their extra arguments a fleet
+        file cannot hold."""
+        return self.launch_groups([specs], ready_timeout_s=ready_timeout_s)[0]
+
+    def launch_groups(
+        self, groups: list[list[SitlSpec]], *, ready_timeout_s: float = 20.0
+    ) -> list[list[str]]:
+        """Start every group's SITL process at once, then wait for their ready lines in turn, each
+        within ``ready_timeout_s`` of the previous one (the interpreters start in parallel instead of one
+        after another; a loaded machine still gives each the bound it had alone)."""
+        started = [self._spawn(specs) for specs in groups]
+        return [
+            self._wait_ready(*one, time.monotonic() + ready_timeout_s, ready_timeout_s) for one in started
+        ]
+
+    def _spawn(self, specs: list[SitlSpec]) -> tuple[subprocess.Popen, list[SitlSpec], Path, str]:
         if len(specs) == 1:
-            return [self.launch(specs[0], ready_timeout_s=ready_timeout_s)]
+            spec = specs[0]
+            who = f"SITL for vehicle {spec.vehicle_id!r}"
+            self._check_port(spec, who)
+            log = self._log_path(spec.vehicle_id)
+            return self._popen(spec.argv(lifeline_fd=self._lifeline()), specs, log), specs, log, who
         ids = [s.vehicle_id for s in specs]
         who = f"SITL for vehicles {', '.join(repr(i) for i in ids)}"
         for spec in specs:
@@ -276,11 +292,9 @@ class Fleet:
             "--physics-ms", str(SITL_PHYSICS_STEP_MS), "--state-dir", "", *first.clock_args,
             *commons[0], "--lifeline-fd", str(fd),
         ]
-        return self._start(argv, specs, log, who, ready_timeout_s)
+        return self._popen(argv, specs, log), specs, log, who
 
-    def _start(
-        self, argv: list[str], specs: list[SitlSpec], log: Path, who: str, ready_timeout_s: float
-    ) -> list[str]:
+    def _popen(self, argv: list[str], specs: list[SitlSpec], log: Path) -> subprocess.Popen:
         out = open(log, "wb")  # noqa: SIM115 - closed in stop()
         self._files.append(out)
         fd = self._lifeline()
@@ -299,7 +313,12 @@ class Fleet:
         )
         for spec in specs:
             self.procs[spec.vehicle_id] = proc
-        deadline = time.monotonic() + ready_timeout_s
+        return proc
+
+    @staticmethod
+    def _wait_ready(
+        proc: subprocess.Popen, specs: list[SitlSpec], log: Path, who: str, deadline: float, timeout_s: float
+    ) -> list[str]:
         expect = f" pid={proc.pid} "
         while time.monotonic() < deadline:
             # Its ready lines, complete (end in a newline), naming the PID this process started and
@@ -313,7 +332,7 @@ class Fleet:
                 raise LaunchError(f"{who} did not start: {reason} (log: {log})")
             time.sleep(0.02)
         raise LaunchError(
-            f"{who} printed no ready line within {ready_timeout_s:.0f} s (log: {log}); "
+            f"{who} printed no ready line within {timeout_s:.0f} s (log: {log}); "
             "the machine may be overloaded: retry, or run fewer vehicles"
         )
 
