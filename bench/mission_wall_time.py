@@ -1,7 +1,7 @@
 """Wall time of a whole mission in lockstep (issue 6, target 1), on demand; not a test.
 
     .venv/bin/python -m bench.mission_wall_time [--runs 3] [--mission FILE] [--profile] [--top 25]
-        [--layouts 1,2,4] [--no-record]
+        [--layouts 1,2,4] [--no-record] [--baseline DIR]
 
 Each run is ``groundstation run MISSION --lockstep --port-base auto --out DIR --quiet`` in a fresh
 process (as a user runs it); the wall time is the ground station's own figure (runinfo.json: from the
@@ -11,7 +11,9 @@ prints the top functions of each by own time (tottime) and cumulative time, and 
 process. The runs also check determinism: every run's timeseries.csv must be identical.
 ``--layouts 1,2,4`` runs each round once per ``--vehicles-per-sitl`` value, interleaved (so the
 machine's load falls on all of them alike), and prints each layout's median wall and CPU and its ratio
-to the first layout's.
+to the first layout's. ``--baseline DIR`` adds, in every round and first, a run of another source tree
+(e.g. ``git archive <commit> | tar -x -C DIR``: the code before a change) with the same interpreter,
+so before and after are measured side by side under the same load.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ def _run_once(
     minimal_streams: bool,
     duration_s: float | None,
     extra: list[str] | None = None,
+    tree: Path = REPO,
 ) -> dict:
     cmd = [sys.executable]
     env = dict(os.environ)
@@ -68,7 +71,7 @@ def _run_once(
     cmd += extra or []
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.monotonic()
-    proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+    proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=900)
     wall = time.monotonic() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
@@ -133,20 +136,24 @@ def main() -> None:
         help="--vehicles-per-sitl values to compare, interleaved in every round (e.g. 1,2,4)",
     )
     ap.add_argument("--no-record", action="store_true", help="pass --no-record (no Rerun recording)")
+    ap.add_argument("--baseline", type=Path, default=None, help="another source tree, run first each round")
     args = ap.parse_args()
     base = args.keep or Path(tempfile.mkdtemp(prefix="coopsim-wall-"))
-    layouts = [int(n) for n in args.layouts.split(",")] if args.layouts else [None]
+    layouts: list[int | str | None] = [int(n) for n in args.layouts.split(",")] if args.layouts else [None]
+    if args.baseline is not None:
+        layouts.insert(0, "base")
     results = []
-    by_layout: dict[int | None, list[dict]] = {n: [] for n in layouts}
+    by_layout: dict[int | str | None, list[dict]] = {n: [] for n in layouts}
     for i in range(args.runs):
         for n in layouts:
-            tag = f"run{i}" if n is None else f"run{i}-per{n}"
+            tag = f"run{i}" if n is None else f"run{i}-base" if n == "base" else f"run{i}-per{n}"
             out = base / tag
             prof = base / f"profile{i}" if args.profile else None
             extra = (["--no-record"] if args.no_record else []) + (
-                [] if n is None else ["--vehicles-per-sitl", str(n)]
+                [] if n in (None, "base") else ["--vehicles-per-sitl", str(n)]
             )
-            r = _run_once(args.mission, out, prof, args.minimal_streams, args.duration, extra)
+            tree = args.baseline if n == "base" else REPO
+            r = _run_once(args.mission, out, prof, args.minimal_streams, args.duration, extra, tree)
             results.append(r)
             by_layout[n].append(r)
             per_sitl = "  ".join(
@@ -183,7 +190,8 @@ def main() -> None:
             c = statistics.median(r["cpu_s"] for r in rs)
             loads = ", ".join(f"{r['load']:.1f}" for r in rs)
             print(
-                f"vehicles per SITL {n}: {rs[0]['sitl_processes']} processes  wall median {w:6.2f} s "
+                f"{'baseline tree' if n == 'base' else f'vehicles per SITL {n}'}: "
+                f"{rs[0]['sitl_processes']} processes  wall median {w:6.2f} s "
                 f"(x{rs[0]['sim_s'] / w:5.1f} real time, {w / w0:4.2f} of layout {layouts[0]})  CPU median "
                 f"{c:6.2f} s ({c / c0:4.2f})  "
                 f"SITL CPU {statistics.median(r['sitl_cpu_s'] for r in rs):.1f} s  "
