@@ -167,7 +167,10 @@ def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 
         if minimal:
             argv.append("--minimal-streams")
         client = subprocess.Popen(argv, cwd=REPO, stdin=subprocess.DEVNULL)
-        client.wait(timeout=seconds + 120.0 + 2.0 * n)
+        try:
+            client.wait(timeout=seconds + 120.0 + 2.0 * n)
+        except subprocess.TimeoutExpired:
+            pass  # the client fell behind (an overloaded machine): no client figures, the probe fails
         client_stats = json.loads(client_out.read_text()) if client_out.exists() else None
     finally:
         if client is not None and client.poll() is None:
