@@ -189,8 +189,9 @@ def main() -> None:
             w = statistics.median(r["wall_s"] for r in rs)
             c = statistics.median(r["cpu_s"] for r in rs)
             loads = ", ".join(f"{r['load']:.1f}" for r in rs)
+            label = "baseline tree" if n == "base" else "this tree" if n is None else f"vehicles per SITL {n}"
             print(
-                f"{'baseline tree' if n == 'base' else f'vehicles per SITL {n}'}: "
+                f"{label}: "
                 f"{rs[0]['sitl_processes']} processes  wall median {w:6.2f} s "
                 f"(x{rs[0]['sim_s'] / w:5.1f} real time, {w / w0:4.2f} of layout {layouts[0]})  CPU median "
                 f"{c:6.2f} s ({c / c0:4.2f})  "
