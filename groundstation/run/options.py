@@ -31,3 +31,4 @@ class RunOptions:
     bus_mode: str | None = None  # "peer" | "client" (through a router or a listening peer)
     bus_security: Any = None  # a coordination.security.BusSecurity (TLS, credentials)
     record: bool = True
+    vehicles_per_sitl: int | None = None  # None: the mission's, else the launcher's default
