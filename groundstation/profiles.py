@@ -10,7 +10,9 @@ classes is read from it, and nothing else compares class names:
 - the agent: the speed-reference rate limit, altitude hold and the latched yaw;
 - coordination: the speed loop's lag (the stability bound, the feed-forward's lead at segment switches);
 - the launcher: which part of the SITL's environment (``--current``, ``--wind``) the class feels;
-- the outputs: the hull marker in the recording, the altitude panel and the 3D figure (flying).
+- the outputs: the hull marker in the recording, the altitude panel and the 3D figure (flying);
+- safety (groundstation.safety): the collision radius (from the hull), the default separation margin,
+  and the limits the safety filter respects (acceleration, turn rate, whether it can back up).
 
 The class name is also the SITL's ``--vehicle`` and the key of the other layers' own profiles (the
 simulation's and the firmware's); the ground station reaches a vehicle only through MAVLink, so this is
@@ -72,6 +74,14 @@ class VehicleProfile:
     # where it is with nobody sending setpoints (ArduPilot's LOITER does on Rover and Copter; a boat in
     # HOLD would drift with the current).
     safe_mode: str = "LOITER"
+    # Safety (groundstation.safety). The default minimum separation of a pair is the sum of the two
+    # collision radii plus the larger of the two margins; the filter's limits: the largest acceleration
+    # a neighbour's constant-velocity prediction can be off by (its uncertainty grows as a t^2 / 2), the
+    # turn rate it may ask for (inf: any direction at once) and whether the class can move backwards.
+    separation_margin_m: float = 0.5
+    max_accel_mps2: float = 1.0
+    max_turn_rate_radps: float = math.inf
+    reverses: bool = True
 
     def __post_init__(self) -> None:
         if self.guidance_law not in GUIDANCE_LAWS:
@@ -88,6 +98,9 @@ class VehicleProfile:
         for name in ("max_speed_mps", "min_turn_diameter_m", "speed_ramp_mps2"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"profile {self.name!r}: {name} = {getattr(self, name)!r} must be > 0")
+        for name in ("separation_margin_m", "max_accel_mps2", "max_turn_rate_radps"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"profile {self.name!r}: {name} = {getattr(self, name)!r} must be > 0")
         for name in ("speed_time_constant_s", "speed_dead_time_s"):
             value = getattr(self, name)
             if not (value >= 0.0 and math.isfinite(value)):
@@ -100,6 +113,13 @@ class VehicleProfile:
     def speed_lag_s(self) -> float:
         """The speed loop's lag to a step (its time constant + dead time: the step response's area)."""
         return self.speed_time_constant_s + self.speed_dead_time_s
+
+    @property
+    def collision_radius_m(self) -> float:
+        """The radius of the circle about the vehicle's centre that holds its hull (or rotors), seen from
+        above: two vehicles closer than the sum of their radii touch."""
+        forward, left, _up = self.hull_half_sizes_m
+        return math.hypot(forward, left)
 
     @property
     def flies(self) -> bool:
@@ -170,6 +190,16 @@ ASV = register_profile(
         speed_time_constant_s=0.95,
         speed_dead_time_s=0.6,
         environment=("current",),
+        # Safety: 0.5 m of clear water between hulls at the minimum; the thrusters accelerate the hull at
+        # most ~0.6 m/s^2 (1 m/s in the 1.6 s t63 above); no reverse (eq. 63 never asks for it, report
+        # 6.1), and the hull moves along its heading: the filter gives it the velocity it can make within
+        # turn rate x speed lag of its heading (0.35 rad/s x 1.55 s = 31 deg) and turns it toward the
+        # rest (the differential thrusters pivot the hull; the 10 m minimum turn diameter of report 5.3
+        # is a rule for paths).
+        separation_margin_m=0.5,
+        max_accel_mps2=0.6,
+        max_turn_rate_radps=0.35,
+        reverses=False,
     )
 )
 
@@ -201,5 +231,11 @@ QUAD = register_profile(
         speed_time_constant_s=0.1,
         speed_dead_time_s=0.1,
         environment=("wind",),
+        # Safety: 0.5 m between rotor discs at the minimum; the firmware slews a velocity target at
+        # WP_ACCEL = 1.5 m/s^2 (autopilot/firmware/copter/__init__.py, as ArduPilot's guided velocity
+        # shaping); a multirotor can move in any direction at once.
+        separation_margin_m=0.5,
+        max_accel_mps2=1.5,
+        reverses=True,
     )
 )

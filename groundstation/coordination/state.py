@@ -4,7 +4,8 @@ Wire format (little-endian, schema 2): 61 bytes + vehicle id (+ 8 per optional f
 
     magic  "CS"          2 s
     schema u8            1
-    flags  u8            bit 0: north/east present, bit 1: speed present, bit 2: vn/ve present
+    flags  u8            bit 0: north/east present, bit 1: speed present, bit 2: vn/ve present,
+                         bit 3: down present
     seq    u32           sender's frame counter when the state was taken (one per control period from 0;
                          with event-triggered broadcasting some numbers are never sent)
     segment u32          path segment index the vehicle is on (gamma is per segment, eq. 71-72)
@@ -17,6 +18,7 @@ Wire format (little-endian, schema 2): 61 bytes + vehicle id (+ 8 per optional f
     [north_m, east_m]    2 x f64 (flag bit 0)
     [speed_mps]          f64     (flag bit 1)
     [vn_mps, ve_mps]     2 x f64 (flag bit 2): NED velocity, for the safety layer
+    [down_m]             f64     (flag bit 3): NED down, for the safety layer (3-D separation)
     id_len u8, vehicle_id utf-8
 
 Schema 1 (no theta, no z) is refused: a schema-1 sender's gamma_rate on a switch frame belonged to the
@@ -41,6 +43,7 @@ _NE = struct.Struct("<dd")
 _FLAG_NE = 0x01
 _FLAG_SPEED = 0x02
 _FLAG_VEL = 0x04
+_FLAG_DOWN = 0x08
 _U32_MAX = 2**32 - 1
 _ID_FORBIDDEN = set("/*$?#@ ")
 
@@ -78,7 +81,8 @@ class CoordState:
     gamma: path parameter on the current segment (eq. 71-72), gamma_rate: its time derivative (1/s) on
     that segment, sim_time_s: the sender's simulation time when the state was taken, seq: its frame
     counter. theta_s / theta_rate: progress on the fleet's schedule [s] and its rate; z: the law's
-    integrator state. Optional: north_m/east_m (NED position, both or neither), speed_mps, vn_mps/ve_mps.
+    integrator state. Optional: north_m/east_m (NED position, both or neither), speed_mps, vn_mps/ve_mps,
+    down_m (the last three for the safety layer, groundstation.safety).
     """
 
     vehicle_id: str
@@ -96,6 +100,7 @@ class CoordState:
     z: float = 0.0
     vn_mps: float | None = None
     ve_mps: float | None = None
+    down_m: float | None = None
 
     def __post_init__(self) -> None:
         check_key_chunk("CoordState.vehicle_id", self.vehicle_id)
@@ -111,6 +116,7 @@ class CoordState:
             _finite(name, getattr(self, name))
         _finite("vn_mps", self.vn_mps, optional=True)
         _finite("ve_mps", self.ve_mps, optional=True)
+        _finite("down_m", self.down_m, optional=True)
         if (self.north_m is None) != (self.east_m is None):
             raise CoordStateError("CoordState.north_m and east_m go together: give both or neither")
         if (self.vn_mps is None) != (self.ve_mps is None):
@@ -133,6 +139,9 @@ def encode(state: CoordState) -> bytes:
     if state.vn_mps is not None:
         flags |= _FLAG_VEL
         tail += _NE.pack(state.vn_mps, state.ve_mps)
+    if state.down_m is not None:
+        flags |= _FLAG_DOWN
+        tail += _F64.pack(state.down_m)
     vid = state.vehicle_id.encode()
     head = _HEAD.pack(
         _MAGIC,
@@ -168,10 +177,10 @@ def decode(payload: bytes) -> CoordState:
         raise CoordStateError(
             f"coordination-state schema {schema} is not supported; this build reads {SCHEMA}"
         )
-    if flags & ~(_FLAG_NE | _FLAG_SPEED | _FLAG_VEL):
+    if flags & ~(_FLAG_NE | _FLAG_SPEED | _FLAG_VEL | _FLAG_DOWN):
         raise CoordStateError(f"unknown flag bits 0x{flags:02x} in a schema-{SCHEMA} coordination state")
     pos = _HEAD.size
-    north = east = speed = vn = ve = None
+    north = east = speed = vn = ve = down = None
     try:
         if flags & _FLAG_NE:
             north, east = _NE.unpack_from(data, pos)
@@ -182,6 +191,9 @@ def decode(payload: bytes) -> CoordState:
         if flags & _FLAG_VEL:
             vn, ve = _NE.unpack_from(data, pos)
             pos += _NE.size
+        if flags & _FLAG_DOWN:
+            (down,) = _F64.unpack_from(data, pos)
+            pos += _F64.size
         id_len = data[pos]
     except (struct.error, IndexError):
         raise CoordStateError("coordination-state payload is truncated in its optional fields") from None
@@ -210,4 +222,5 @@ def decode(payload: bytes) -> CoordState:
         z=z,
         vn_mps=vn,
         ve_mps=ve,
+        down_m=down,
     )

@@ -1,6 +1,7 @@
 """Mission files (TOML) -> frozen dataclasses, validated with errors that name the field, the value and
 the fix. Every problem raises :class:`MissionError` (never a bare traceback from deep inside). The
-``[coordination]`` and ``[network]`` tables are read in ``coordination_table`` and ``network_table``.
+``[coordination]``, ``[network]`` and ``[safety]`` tables are read in ``coordination_table``,
+``network_table`` and ``safety_table``.
 
 The format is documented in ``docs/missions.md``; the shipped missions are in ``missions/``. What the
 reader allows is not listed here: the vehicle classes and their defaults come from
@@ -27,6 +28,7 @@ from groundstation.mission.coordination_table import read_coordination
 from groundstation.mission.loop import finish_coordination
 from groundstation.mission.network_table import read_network
 from groundstation.mission.path import Arc, Path, PathError
+from groundstation.mission.safety_table import read_safety
 from groundstation.mission.schema import (
     ArcSpec,
     ClockSpec,
@@ -396,6 +398,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
                 f'(found {sorted(counts)}); use "length" or give every vehicle the same number of segments'
             )
     network = read_network(top.table("network"), ids)
+    safety = read_safety(top.table("safety"))
     top.finish()
     schedule = build_schedule(vehicles, paths)
     topologies = [
@@ -423,6 +426,7 @@ def parse_mission(data: dict[str, Any], source: str = "<mission>") -> Mission:
         end_behaviour=end_behaviour,
         allow_small_arcs=allow_small_arcs,
         min_turn_diameter_m=types.MappingProxyType(limits),
+        safety=safety,
         _paths=types.MappingProxyType(paths),
         _schedule=schedule,
     )

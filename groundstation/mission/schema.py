@@ -23,6 +23,7 @@ from groundstation.guidance import Cole2018Gains, Guidance, IlosGains, LosGains,
 from groundstation.mission.builders import lawnmower, multi_lawnmower, racetrack
 from groundstation.mission.path import Arc, Line, Path, Segment
 from groundstation.profiles import VEHICLE_CLASSES, VehicleProfile, vehicle_profile
+from groundstation.safety.settings import SafetySettings
 
 
 def min_turn_diameters_m() -> dict[str, float]:
@@ -259,6 +260,7 @@ class Mission:
     min_turn_diameter_m: Mapping[str, float] = field(
         default_factory=lambda: types.MappingProxyType(min_turn_diameters_m())
     )
+    safety: SafetySettings = field(default_factory=SafetySettings)
     _paths: Mapping[str, Path] = field(default_factory=dict, repr=False, compare=False)
     _schedule: Schedule | None = field(default=None, repr=False, compare=False)
 
@@ -275,6 +277,11 @@ class Mission:
     @property
     def ids(self) -> tuple[str, ...]:
         return tuple(v.id for v in self.vehicles)
+
+    @property
+    def classes(self) -> dict[str, str]:
+        """{vehicle id: class}, in mission order."""
+        return {v.id: v.vehicle_class for v in self.vehicles}
 
     def guidance_for(self, vehicle_id: str) -> GuidanceSpec:
         return self.guidance[self.vehicle(vehicle_id).vehicle_class]

@@ -8,6 +8,9 @@ the recorder, the SITL launcher) and the readers (the report, the sweep, tests) 
   run-wide event;
 - ``summary.json``: a :class:`Summary`, keys sorted, strict JSON: a figure with nothing to measure (no arc
   to spread over, a vehicle never on a line) is ``null``, never NaN;
+- ``separation.csv``: header :data:`SEPARATION_FIELDS`, one row per pair that can collide per frame
+  (groundstation.safety.pairs: a surface / flying pair only while the flying one is low), the TRUE
+  separation from both vehicles' telemetry, 6 decimals; pairs named ``a-b`` in mission order;
 - ``paths.json``: ``{id: [[north_m, east_m, down_m], ...]}``, the planned path polyline per vehicle;
 - ``runinfo.json``: ``{"wall_time_s": ..., "sim_time_s": ...}``;
 - ``run.rrd``: the Rerun recording (:mod:`groundstation.outputs.recorder`);
@@ -22,6 +25,7 @@ TIMESERIES_CSV = "timeseries.csv"
 EVENTS_CSV = "events.csv"
 SUMMARY_JSON = "summary.json"
 PATHS_JSON = "paths.json"
+SEPARATION_CSV = "separation.csv"
 RUNINFO_JSON = "runinfo.json"
 RECORDING_RRD = "run.rrd"
 LOGS_DIR = "logs"
@@ -54,8 +58,11 @@ TIMESERIES_FIELDS: tuple[str, ...] = (
     "spread_true_s",
     "feed_forward_mps",
     "integral_z_s2",
+    # Safety (groundstation.safety.filter): how far the filter moved the velocity from guidance's.
+    "safety_dev_mps",
 )
 EVENTS_FIELDS: tuple[str, ...] = ("t_s", "vehicle", "kind", "text")
+SEPARATION_FIELDS: tuple[str, ...] = ("t_s", "pair", "separation_m")
 
 SUMMARY_SCHEMA = 2
 
@@ -92,6 +99,28 @@ class Messages(TypedDict):
     broadcast: str  # "periodic" | "event"
 
 
+class PairSeparation(TypedDict):
+    classes: str  # the class pair, "asv-quad"
+    min_separation_m: float | None  # the smallest TRUE separation (None: never in scope)
+    at_s: float | None
+    required_m: float  # the mission's minimum for the class pair
+    collision_m: float  # the collision distance (the two hulls' radii)
+    collisions: int  # times the pair came closer than collision_m (collision events)
+    violations: int  # times it came closer than required_m (separation events)
+
+
+class Separation(TypedDict):
+    """The TRUE separations of the run (groundstation.safety.monitor), overall and per pair."""
+
+    enabled: bool  # the mission's [safety] enabled
+    min_separation_m: float | None
+    pair: str | None
+    at_s: float | None
+    collisions: int
+    violations: int
+    pairs: dict[str, PairSeparation]
+
+
 class Summary(TypedDict):
     """summary.json (schema 2). ``vehicles``: per vehicle id, the fields of
     :class:`groundstation.outputs.metrics.VehicleMetrics` and ``class``; ``links``: per directed link
@@ -122,3 +151,5 @@ class Summary(TypedDict):
     rejected_states: list[dict[str, Any]]  # per sender and reason: sender, reason, count (the bus refused)
     unknown_vehicles: list[str]  # liveliness tokens on the mission's keys of ids the mission does not have
     links: dict[str, LinkSummary]
+    min_separation_m: float | None  # the smallest true separation of any pair (separation.min_...)
+    separation: Separation

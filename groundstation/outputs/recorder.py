@@ -233,6 +233,10 @@ class RunRecorder:
         self._colours = vehicle_colours(list(self.vehicles))
         self._buffers = {vid: _Buffer() for vid in self.vehicles}
         self._spread_t: list[float] = []  # the fleet's true spread, one value per frame
+        # Safety: each pair's true separation and each vehicle's filter deviation, since the last flush.
+        self._separation: dict[str, tuple[list[float], list[float]]] = {}
+        self._safety_dev: dict[str, tuple[list[float], list[float]]] = {}
+        self._file_safety: dict[str, dict[str, tuple[list[float], list[float]]]] = {}  # worker's, to the file
         self._spread: list[float] = []
         self._pose_index: dict[str, int] = {}
         self._t0: dict[str, float] = {}
@@ -355,6 +359,8 @@ class RunRecorder:
             plot("True progress spread [s]", "/metrics/spread_true_s"),
             plot("Correction speed v_corr [m/s]", "/metrics/v_corr_mps"),
             plot("Speed: reference vs measured [m/s]", "/metrics/speed_mps"),
+            plot("True separation per pair [m]", "/metrics/separation_m"),
+            plot("Safety filter: change of the velocity [m/s]", "/metrics/safety_dev_mps"),
         ]
         flying = [vclass for vid, vclass in self.vehicles.items() if self._flying[vid]]
         if flying:
@@ -486,6 +492,14 @@ class RunRecorder:
         self._spread_t.append(float(t_s))
         self._spread.append(float(spread_true_s))
 
+    def log_separation(self, t_s: float, separations_m: dict[str, float]) -> None:
+        """The true separation of every pair in scope this frame (``"a-b"`` -> m; buffered)."""
+        t = float(t_s)
+        for pair, d in separations_m.items():
+            ts, ds = self._separation.setdefault(pair, ([], []))
+            ts.append(t)
+            ds.append(float(d))
+
     def log_paths(self, paths: dict[str, list[tuple[float, float, float]]]) -> None:
         """Planned path polyline per vehicle, NED points ``(north_m, east_m, down_m)`` (static)."""
         strips: dict[str, list[tuple[float, float, float]]] = {}
@@ -558,6 +572,10 @@ class RunRecorder:
             pose = (xyz, q)
 
         self._t0.setdefault(vehicle, t)
+        if "safety_dev_mps" in row:
+            ts, ds = self._safety_dev.setdefault(vehicle, ([], []))
+            ts.append(t)
+            ds.append(_float(row, "safety_dev_mps", vehicle))
         buf.t.append(t)
         buf.cross_track.append(values[0])
         buf.gamma.append(values[1])
@@ -598,6 +616,10 @@ class RunRecorder:
             self._buffers[vid] = _Buffer()
         spread = (self._spread_t, self._spread)
         self._spread_t, self._spread = [], []
+        safety = {"separation_m": self._separation, "safety_dev_mps": self._safety_dev}
+        self._separation, self._safety_dev = {}, {}
+        if any(safety.values()) or to_file:
+            self._submit(lambda: self._send_safety(safety, to_file))
         if batches or to_file or spread[0]:
             self._submit(lambda: self._send_batches(batches, to_file, spread))
 
@@ -615,6 +637,36 @@ class RunRecorder:
             self._file_batch = {vid: _Buffer() for vid in self.vehicles}
             file_spread, self._file_spread = self._file_spread, ([], [])
             self._send(self.rec, pending, file_spread)
+
+    def _send_safety(
+        self, safety: dict[str, dict[str, tuple[list[float], list[float]]]], to_file: bool
+    ) -> None:
+        """The safety series: to the live stream at once, to the file gathered up to each sim-time flush
+        (as the samples: the same chunks in run.rrd whatever the viewer)."""
+        if self.live is not None:
+            self._send_series(self.live, safety)
+        for name, series in safety.items():
+            for key, (ts, values) in series.items():
+                t0, v0 = self._file_safety.setdefault(name, {}).setdefault(key, ([], []))
+                t0.extend(ts)
+                v0.extend(values)
+        if to_file:
+            pending, self._file_safety = self._file_safety, {}
+            self._send_series(self.rec, pending)
+
+    @staticmethod
+    def _send_series(
+        rec: rr.RecordingStream, safety: dict[str, dict[str, tuple[list[float], list[float]]]]
+    ) -> None:
+        for name, series in safety.items():
+            for key, (ts, values) in series.items():
+                if ts:
+                    rec.send_columns(
+                        f"metrics/{name}/{key}",
+                        indexes=[rr.TimeColumn(TIMELINE, duration=_sim_time_ns(ts))],
+                        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
+                        strict=True,
+                    )
 
     def _send(
         self,
@@ -677,9 +729,9 @@ class RunRecorder:
         lowered = kind.lower()
         level = (
             "ERROR"
-            if any(w in lowered for w in ("error", "fail", "crash"))
+            if any(w in lowered for w in ("error", "fail", "crash", "collision"))
             else "WARN"
-            if any(w in lowered for w in ("lost", "drop", "timeout", "warn", "abort"))
+            if any(w in lowered for w in ("lost", "drop", "timeout", "warn", "abort", "separation"))
             else "INFO"
         )
         who = f"[{vehicle}] " if vehicle else ""

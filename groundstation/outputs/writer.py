@@ -21,6 +21,8 @@ from groundstation.outputs.contract import (
     EVENTS_FIELDS,
     PATHS_JSON,
     RUNINFO_JSON,
+    SEPARATION_CSV,
+    SEPARATION_FIELDS,
     SUMMARY_JSON,
     SUMMARY_SCHEMA,
     TIMESERIES_CSV,
@@ -34,6 +36,7 @@ if TYPE_CHECKING:
     from groundstation.outputs.recorder import RunRecorder
     from groundstation.run.agent import Command, Observation
     from groundstation.run.frames import RunVehicle
+    from groundstation.safety.monitor import SeparationMonitor
 
 PATH_POINT_SPACING_M = 0.5  # planned-path polylines (recording, paths.json)
 
@@ -45,6 +48,7 @@ class ResultsWriter:
         self.rows: list[dict[str, Any]] = []
         self.events: list[tuple[float, str, str, str]] = []
         self.frames: list[metrics.FrameTruth] = []  # the fleet's true spread, frame by frame
+        self.separation: SeparationMonitor | None = None  # the true separations (the run sets it)
 
     def event(self, t_s: float, vehicle: str | None, kind: str, text: str) -> None:
         self.events.append((t_s, vehicle or "", kind, text))
@@ -114,6 +118,7 @@ class ResultsWriter:
             "spread_true_s": spread_true_s,
             "feed_forward_mps": cmd.feed_forward_mps,
             "integral_z_s2": agent.coordinator.law.z,
+            "safety_dev_mps": getattr(cmd, "safety_dev_mps", 0.0),
         }
         self.rows.append(row)
         if self.recorder is not None:
@@ -182,6 +187,18 @@ class ResultsWriter:
         reached_s = duration_s if sim_time_reached_s is None else sim_time_reached_s
         span = max(reached_s, 1e-9)
         settings = mission.coordination.settings
+        if self.separation is not None:
+            separation = self.separation.summary()
+        else:
+            separation = {
+                "enabled": mission.safety.enabled,
+                "min_separation_m": None,
+                "pair": None,
+                "at_s": None,
+                "collisions": 0,
+                "violations": 0,
+                "pairs": {},
+            }
         return metrics.strict_json(
             {
                 "schema": SUMMARY_SCHEMA,
@@ -222,11 +239,13 @@ class ResultsWriter:
                     f"{s}->{r}": {"sent": c.sent, "delivered": c.delivered, "dropped": c.dropped}
                     for (s, r), c in sorted(link_counters.items())
                 },
+                "min_separation_m": separation["min_separation_m"],
+                "separation": separation,
             }
         )
 
     def write(self, summary: Summary, polylines: Mapping[str, list[list[float]]]) -> None:
-        """timeseries.csv, events.csv, summary.json and paths.json."""
+        """timeseries.csv, events.csv, separation.csv, summary.json and paths.json."""
         out = self.out_dir
         out.mkdir(parents=True, exist_ok=True)
         with open(out / TIMESERIES_CSV, "w", newline="") as f:
@@ -239,6 +258,11 @@ class ResultsWriter:
             w.writerow(EVENTS_FIELDS)
             for t, vid, kind, text in self.events:
                 w.writerow((f"{t:.3f}", vid, kind, text))
+        with open(out / SEPARATION_CSV, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(SEPARATION_FIELDS)
+            for t, pair, d in self.separation.rows if self.separation is not None else ():
+                w.writerow((f"{round(t, 6):.6f}", pair, f"{d:.6f}"))
         text = json.dumps(metrics.strict_json(summary), indent=2, sort_keys=True, allow_nan=False)
         (out / SUMMARY_JSON).write_text(text)
         (out / PATHS_JSON).write_text(json.dumps(metrics.strict_json(polylines), indent=1, allow_nan=False))

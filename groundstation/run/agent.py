@@ -15,6 +15,13 @@ model (groundstation.run.transitions), so the loop's lag does not show up as a p
 switch, and shaped to the fleet's slowest speed loop, so that every vehicle follows the profile alike;
 with ``feed_forward = false`` it is the nominal speed (the report's form). The reference is rate
 limited both ways (the profile's ``speed_ramp_mps2``).
+
+Safety. With a safety filter (groundstation.safety.filter) the velocity of eq. 59 is the filter's
+nominal command: it returns the nearest command that keeps every neighbour heard on the bus at its
+distance, within the class's limits. Guidance and coordination run on untouched (the filter is after
+them), so when the conflict is over the nominal command is simply let through again: the vehicle
+rejoins its path by guidance and the schedule by the coordination law, which sees the delay as a
+progress error.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ from groundstation.guidance import Guidance, VehicleKinematics
 from groundstation.mission.path import Path, PathTracker, TrackState
 from groundstation.profiles import VehicleProfile
 from groundstation.run.transitions import SpeedLoop, plan
+from groundstation.safety.filter import SafetyFilter
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +77,7 @@ class VelocityCommand(Command):
     vn_mps: float
     ve_mps: float
     vd_mps: float
+    safety_dev_mps: float = 0.0  # how far the safety filter moved the velocity from guidance's [m/s]
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,13 +104,15 @@ class VehicleAgent:
         feed_forward: bool = False,
         segment_speeds_mps: tuple[float, ...] | None = None,
         match_speed_loop: tuple[float, float] | None = None,
+        safety: SafetyFilter | None = None,
     ) -> None:
         """``timetable``: the vehicle's part of the fleet's schedule (None: one built from its own path at
         its nominal speed); ``feed_forward``: fly the schedule's speed profile; ``segment_speeds_mps``:
         the nominal speed per segment without the profile (default: ``nominal_speed_mps`` everywhere);
         ``match_speed_loop``: (dead time, time constant) [s] of the fleet's slowest speed loop; the
         feed-forward is delayed and lagged by what this vehicle's own loop lacks of it, so every vehicle
-        follows a change of the speed profile (and the start from rest) alike."""
+        follows a change of the speed profile (and the start from rest) alike; ``safety``: the safety
+        filter between guidance and the setpoint (None: none)."""
         self.vehicle_id = vehicle_id
         self.profile = profile
         self.path = path
@@ -151,6 +162,7 @@ class VehicleAgent:
         self._latches_yaw = profile.latches_yaw
         self._latched_yaw_rad: float | None = None  # the yaw held for the whole mission (latches_yaw)
         self._speed_cmd_mps: float | None = None  # the ramped speed reference of the last period
+        self.safety = safety
 
     @property
     def finished(self) -> bool:
@@ -240,6 +252,7 @@ class VehicleAgent:
     def command(self, neighbour_states: Iterable[NeighbourState], dt_s: float) -> Command:
         assert self.track is not None and self.obs is not None, "observe() first"
         track, obs = self.track, self.obs
+        neighbour_states = list(neighbour_states)  # the coordinator's and the safety filter's
         u_ff = self.feed_forward_mps(dt_s)
         v_corr = self.coordinator.update(
             track.segment_index,
@@ -285,7 +298,24 @@ class VehicleAgent:
             err = self.down_ref_m - obs.down_m
             limit = flight.altitude_rate_limit_mps
             vd = max(-limit, min(limit, flight.altitude_gain_1ps * err))
-        return VelocityCommand(self._yaw(heading), heading, speed_ref, v_corr, eps, u_ff, vn, ve, vd)
+        dev = 0.0
+        if self.safety is not None:
+            res = self.safety.filter(
+                (obs.north_m, obs.east_m, obs.down_m),
+                (obs.vn_mps, obs.ve_mps),
+                obs.yaw_rad,
+                (vn, ve),
+                vd,
+                self.safety.neighbours(neighbour_states, obs.t_s),
+                dt_s,
+            )
+            if res.active:
+                vn, ve, dev = res.vn_mps, res.ve_mps, res.deviation_mps
+                if res.heading_rad is not None:
+                    heading = res.heading_rad
+                elif math.hypot(vn, ve) > 0.05:
+                    heading = math.atan2(ve, vn)
+        return VelocityCommand(self._yaw(heading), heading, speed_ref, v_corr, eps, u_ff, vn, ve, vd, dev)
 
     def _yaw(self, heading_rad: float) -> float:
         if self._latches_yaw and self._latched_yaw_rad is not None:

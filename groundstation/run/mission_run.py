@@ -44,6 +44,9 @@ from groundstation.run.bringup import BringUp
 from groundstation.run.frames import FrameClock, RunVehicle
 from groundstation.run.interrupts import Interrupts, RunInterrupted
 from groundstation.run.options import RunError, RunOptions
+from groundstation.safety.filter import SafetyFilter
+from groundstation.safety.monitor import SeparationMonitor
+from groundstation.safety.pairs import partners
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, mavlink
 
@@ -68,6 +71,11 @@ class MissionRun:
         # Every vehicle a vehicle coordinates with at some time: its bus agent hears and waits for all of
         # them every frame (so which states arrived never depends on timing when the topology changes).
         self.neighbours = mission.heard()
+        classes = mission.classes
+        safety = mission.safety
+        if safety.enabled:  # the safety filter hears every vehicle it could collide with, too
+            for vid, others in partners(classes).items():
+                self.neighbours[vid] = tuple(dict.fromkeys(self.neighbours[vid] + others))
         self.windows = mission.window_neighbours()
         self.static_neighbours = mission.neighbours()
         settings = mission.coordination.settings
@@ -90,6 +98,7 @@ class MissionRun:
                 coordinator,
                 spec.nominal_speed_mps,
                 altitude_m=spec.altitude_m,
+                safety=SafetyFilter(vid, classes, safety) if safety.enabled else None,
                 **mission.agent_options(vid),
             )
             self.vehicles[vid] = RunVehicle(spec, agent)
@@ -105,6 +114,9 @@ class MissionRun:
         self.writer = ResultsWriter(self.out_dir)
         self.interrupts = Interrupts()
         self.interrupted_by: str | None = None  # the signal's name once one has stopped the run
+        # The truth of separation, from the telemetry of the vehicles this process flies.
+        self.separation = SeparationMonitor({vid: classes[vid] for vid in self.vehicles}, safety)
+        self.writer.separation = self.separation
         self.clock = FrameClock(
             self.vehicles,
             dt_s=self.dt_s,
@@ -201,6 +213,7 @@ class MissionRun:
                 z=ns.z,
                 vn_mps=obs.vn_mps,
                 ve_mps=obs.ve_mps,
+                down_m=obs.down_m,
             )
             self.bus_agents[v.id].publish(state)
             self.last_sent[v.id] = k
@@ -254,6 +267,15 @@ class MissionRun:
         self.writer.record_frame(self.t_s, spread, following, captured)
         return eps, spread
 
+    def _record_separation(self, observations: dict[str, Observation]) -> None:
+        """Every pair's true separation this frame (from telemetry); collisions and separation losses
+        go to the event log (and Rerun)."""
+        positions = {vid: (o.north_m, o.east_m, o.down_m) for vid, o in observations.items()}
+        for ev in self.separation.update(self.t_s, positions):
+            self.event(ev.a, ev.kind, ev.text)
+        if self.recorder is not None:
+            self.recorder.log_separation(self.t_s, self.separation.latest)
+
     def fly(self) -> None:
         n_frames = int(round(self.duration_s / self.dt_s))
         lockstep = self.opt.clock == "lockstep"
@@ -274,6 +296,7 @@ class MissionRun:
                 v.agent.observe(obs)
                 self._publish(v, obs, k)
             eps_true, spread = self._record_truth(live)
+            self._record_separation(observations)
             if lockstep:
                 for v in live:
                     others = [n for n in self.neighbours[v.id] if self._peer_alive(n)]

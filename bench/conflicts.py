@@ -1,0 +1,94 @@
+"""Conflict missions (tests/generators/conflicts.py) through the full stack, with the safety filter on
+and off: prints, per geometry, class and loss, the minimum TRUE separation against the mission's
+minimum and the collision distance, whether every vehicle completed, and the time lost to the conflict
+(the last vehicle's finish with safety on minus the same mission's without safety, whose vehicles pass
+through each other). The table in docs/results.md ("Keeping vehicles apart").
+
+    .venv/bin/python -m bench.conflicts --seeds 1 --jobs 2
+    .venv/bin/python -m bench.conflicts --seeds 1-3 --kinds crossing,head_on --classes quad
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from bench.generated_missions import parse_seeds
+from groundstation.outputs.sweep import run_many
+from tests.generators.conflicts import KINDS, conflict
+
+LOSSES = {
+    "none": None,
+    "bernoulli50": {"kind": "bernoulli", "p": 0.5},
+    "ge30x20": {"kind": "gilbert_elliott", "mean_loss_rate": 0.3, "mean_burst_length": 20.0},
+}
+
+
+def _finish_s(summary: dict) -> float | None:
+    times = [
+        v["segment_completion_s"][-1] if v["segment_completion_s"] else None
+        for v in summary["vehicles"].values()
+    ]
+    return None if None in times else max(times)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="1")
+    ap.add_argument("--kinds", default=",".join(KINDS))
+    ap.add_argument("--classes", default="asv,quad")
+    ap.add_argument("--losses", default=",".join(LOSSES))
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    cases = [
+        (k, c, s, loss)
+        for s in parse_seeds(args.seeds)
+        for k in args.kinds.split(",")
+        for c in args.classes.split(",")
+        for loss in args.losses.split(",")
+    ]
+    offs = sorted({(k, c, s) for k, c, s, _ in cases})
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp)
+        work = [
+            (
+                f"{k}-{c}-{s}-{loss}",
+                conflict(k, c, s, loss=LOSSES[loss]),
+                str(base / f"{k}-{c}-{s}-{loss}"),
+                False,
+            )
+            for k, c, s, loss in cases
+        ] + [
+            (
+                f"{k}-{c}-{s}-off",
+                conflict(k, c, s, safety={"enabled": False}),
+                str(base / f"{k}-{c}-{s}-off"),
+                False,
+            )
+            for k, c, s in offs
+        ]
+        summaries = dict(
+            zip([w[0] for w in work], run_many(work, jobs=args.jobs, progress=True), strict=True)
+        )
+    print(
+        "| geometry | class | seed | loss | min separation on [m] | at [s] | minimum [m] | off [m] "
+        "| collision [m] | completed | time lost [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for k, c, s, loss in cases:
+        on, off = summaries[f"{k}-{c}-{s}-{loss}"], summaries[f"{k}-{c}-{s}-off"]
+        (p_on,) = on["separation"]["pairs"].values()
+        (p_off,) = off["separation"]["pairs"].values()
+        f_on, f_off = _finish_s(on), _finish_s(off)
+        lost = f"{f_on - f_off:.1f}" if f_on is not None and f_off is not None else "-"
+        print(
+            f"| {k} | {c} | {s} | {loss} | {p_on['min_separation_m']:.2f} | {p_on['at_s']:.1f} | "
+            f"{p_on['required_m']:.2f} | {p_off['min_separation_m']:.2f} | {p_on['collision_m']:.2f} | "
+            f"{'yes' if on['all_segments_completed'] else 'NO'} | {lost} |"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,33 @@
+"""The ``[safety]`` table as the run uses it (read and validated in groundstation.mission.safety_table).
+
+On by default: a user expects vehicles not to collide without asking. ``min_separation_m`` holds the
+mission's overrides per class pair (key :func:`groundstation.safety.pairs.pair_key`); a pair it leaves
+out gets the default sized from the two classes' profiles (groundstation.safety.pairs).
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    enabled: bool = True
+    # Barrier gain alpha [1/s] of h' >= -alpha h (docs/safety.md, eq. S2): the largest rate at which the
+    # barrier may shrink, relative to its value; 0.5 1/s lets a pair close at most at half the squared
+    # slack per second, slow enough for the ASV's 1.5 s speed lag.
+    alpha_1ps: float = 0.5
+    # The filter takes this share of each pair's barrier (the neighbour, running the same filter, the
+    # rest: eq. S3); 0.5 is the reciprocal split.
+    share: float = 0.5
+    # The deadlock breaker (S6): a nominal command heading within this angle of a conflicting neighbour
+    # is solved for as if it pointed this far to starboard of it, so two vehicles met head-on pass port
+    # to port (as COLREGs rule 14) instead of stopping nose to nose.
+    starboard_bias_deg: float = 50.0
+    # A flying vehicle higher than this above a surface vehicle cannot hit it (the pair is out of scope).
+    surface_clearance_m: float = 3.0
+    # Neighbours farther than (their required distance + this) are left out of the filter's problem.
+    horizon_m: float = 15.0
+    min_separation_m: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))

@@ -1,0 +1,250 @@
+"""The safety layer's maths (groundstation.safety, docs/safety.md): pair rules sized from the profiles,
+the true-separation monitor and its events, the CBF filter (feasibility, minimal deviation, limits, the
+age margin, the give-way rule), the [safety] table's errors and the wire's position fields.
+
+Tolerances: the filter's constraints are met to TOL_MPS (1e-6, the solver's own); "minimal deviation"
+is checked against a brute-force grid search of the same QP at 0.02 m/s spacing (so within 0.03 m/s)."""
+
+from __future__ import annotations
+
+import copy
+import math
+import random
+
+import pytest
+
+from groundstation.coordination.state import CoordState, decode, encode
+from groundstation.mission import MissionError, parse_mission
+from groundstation.profiles import vehicle_profile
+from groundstation.safety.filter import (
+    TOL_MPS,
+    Neighbour,
+    SafetyFilter,
+    constraints,
+    uncertainty_m,
+)
+from groundstation.safety.monitor import SeparationMonitor
+from groundstation.safety.pairs import pair_key, pair_rule, separation_m
+from groundstation.safety.settings import SafetySettings
+from tests.generators.conflicts import KINDS, conflict
+
+ASV, QUAD = vehicle_profile("asv"), vehicle_profile("quad")
+
+
+# ---------------------------------------------------------------------------------------------- pairs
+def test_pair_rules_are_sized_from_the_profiles():
+    r = pair_rule("asv", "asv")
+    assert r.key == "asv-asv" and not r.three_d and r.ceiling_m is None
+    assert r.collision_m == pytest.approx(2 * math.hypot(0.52, 0.25))  # MEDUSA hull circle, both boats
+    assert r.min_separation_m == pytest.approx(r.collision_m + 0.5)
+    q = pair_rule("quad", "quad")
+    assert q.three_d and q.collision_m == pytest.approx(2 * math.hypot(0.25, 0.25))
+    m = pair_rule("quad", "asv")
+    assert m.key == "asv-quad" == pair_key("quad", "asv") and m.ceiling_m == 3.0
+    assert m.collision_m == pytest.approx(ASV.collision_radius_m + QUAD.collision_radius_m)
+    over = pair_rule("asv", "asv", SafetySettings(min_separation_m={"asv-asv": 4.0}))
+    assert over.min_separation_m == 4.0
+
+
+def test_separation_metrics_per_class_pair():
+    asv, quad = pair_rule("asv", "asv"), pair_rule("asv", "quad")
+    # Surface pair: horizontal only (a wave's heave is not separation).
+    assert separation_m(asv, (0.0, 0.0, 0.0), (3.0, 4.0, 1.0)) == pytest.approx(5.0)
+    # Quad pair: 3-D.
+    qq = pair_rule("quad", "quad")
+    assert separation_m(qq, (0.0, 0.0, -5.0), (0.0, 0.0, -7.0)) == pytest.approx(2.0)
+    # ASV / quad: in scope only while the quad is below the clearance (3 m).
+    assert separation_m(quad, (0.0, 0.0, 0.0), (1.0, 0.0, -2.0)) == pytest.approx(math.sqrt(5.0))
+    assert separation_m(quad, (0.0, 0.0, 0.0), (1.0, 0.0, -3.5)) is None
+
+
+def test_monitor_min_time_and_events_with_hysteresis():
+    mon = SeparationMonitor({"a": "asv", "b": "asv"})
+    rule = pair_rule("asv", "asv")
+    path = [5.0, 2.0, 1.6, 1.0, 1.1, 1.18, 1.17, 2.0, 1.5, 3.0]  # separation per frame [m]
+    events = []
+    for k, d in enumerate(path):
+        events += mon.update(0.1 * k, {"a": (0.0, 0.0, 0.0), "b": (d, 0.0, 0.0)})
+    kinds = [e.kind for e in events]
+    # Below the minimum at 1.6 (once), below the collision distance at 1.0; 1.18 / 1.17 are within the
+    # 0.05 m hysteresis of 1.154, so no second collision; out to 2.0 and back to 1.5: a second violation.
+    assert kinds == ["separation", "collision", "separation"], events
+    s = mon.summary()
+    assert s["min_separation_m"] == pytest.approx(1.0) and s["at_s"] == pytest.approx(0.3)
+    assert s["collisions"] == 1 and s["violations"] == 2 and s["pair"] == "a-b"
+    assert s["pairs"]["a-b"]["required_m"] == pytest.approx(rule.min_separation_m)
+    assert len(mon.rows) == len(path)
+
+
+# --------------------------------------------------------------------------------------------- filter
+def _nb(vid, n, e, vn, ve, *, down=0.0, age=0.0, cls="asv", own="asv", settings=None):
+    p = vehicle_profile(cls)
+    return Neighbour(
+        vid, n, e, down, vn, ve, age, pair_rule(own, cls, settings), p.max_accel_mps2, p.max_speed_mps
+    )
+
+
+def _grid_qp(nominal, cs, radius, step=0.002):
+    """Brute force: the feasible grid point nearest ``nominal`` (disc limit only)."""
+    best, best_d = None, math.inf
+    n = int(radius / step)
+    for i in range(-n, n + 1):
+        for j in range(-n, n + 1):
+            u = (i * step, j * step)
+            if u[0] ** 2 + u[1] ** 2 > radius**2:
+                continue
+            if all(c.a_n * u[0] + c.a_e * u[1] >= c.b - 1e-9 for c in cs):
+                d = math.hypot(u[0] - nominal[0], u[1] - nominal[1])
+                if d < best_d:
+                    best, best_d = u, d
+    return best, best_d
+
+
+def test_filter_leaves_a_safe_command_alone():
+    f = SafetyFilter("q1", {"q1": "quad", "q2": "quad"})
+    far = [_nb("q2", 30.0, 0.0, -1.0, 0.0, cls="quad", own="quad", down=-5.0)]
+    r = f.filter((0.0, 0.0, -5.0), (1.0, 0.0), 0.0, (1.0, 0.0), 0.0, far)
+    assert not r.active and (r.vn_mps, r.ve_mps) == (1.0, 0.0) and r.deviation_mps == 0.0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_filter_is_feasible_and_minimal_against_brute_force(seed):
+    """Random quad conflicts, give-way off (so the QP is the plain minimal-deviation one): the result
+    meets every constraint and is as near the nominal command as the best grid point."""
+    rng = random.Random(seed)
+    settings = SafetySettings(starboard_bias_deg=0.0)
+    f = SafetyFilter("q0", {"q0": "quad", "q1": "quad", "q2": "quad"}, settings)
+    nbs = [
+        _nb(
+            f"q{k}",
+            rng.uniform(3.0, 5.0) * math.cos(a),
+            rng.uniform(3.0, 5.0) * math.sin(a),
+            rng.uniform(-1, 1),
+            rng.uniform(-1, 1),
+            cls="quad",
+            own="quad",
+            down=-5.0,
+            settings=settings,
+        )
+        for k, a in ((1, rng.uniform(-1.0, 1.0)), (2, rng.uniform(2.0, 4.0)))
+    ]
+    nominal = (rng.uniform(0.5, 2.0), rng.uniform(-1.0, 1.0))
+    r = f.filter((0.0, 0.0, -5.0), nominal, 0.0, nominal, 0.0, nbs)
+    cs = constraints((0.0, 0.0, -5.0), nominal, 0.0, nbs, f.limits, settings)
+    assert r.feasible
+    u = (r.vn_mps, r.ve_mps)
+    if not r.active:  # the nominal command met every constraint: it must be returned untouched
+        assert u == nominal and all(c.a_n * u[0] + c.a_e * u[1] >= c.b for c in cs)
+        return
+    assert all(c.a_n * u[0] + c.a_e * u[1] >= c.b - 10 * TOL_MPS for c in cs)
+    assert math.hypot(*u) <= QUAD.max_speed_mps + 1e-9
+    _best, best_d = _grid_qp(nominal, cs, QUAD.max_speed_mps, step=0.02)
+    assert r.deviation_mps <= best_d + 0.03  # within the grid's resolution (0.02 m/s spacing)
+
+
+def test_filter_respects_the_asv_limits_and_keeps_a_feasible_stop():
+    """Head-on at 5 m: the ASV may not reverse or turn faster than its limit: its velocity stays within
+    +-psi of its heading and within its top speed; stopping meets the constraint (h >= 0 there)."""
+    f = SafetyFilter("a1", {"a1": "asv", "a2": "asv"})
+    nb = [_nb("a2", 5.0, 0.0, -0.5, 0.0)]
+    r = f.filter((0.0, 0.0, 0.0), (0.5, 0.0), 0.0, (0.5, 0.0), 0.0, nb)
+    assert r.active and r.feasible
+    psi = min(math.pi / 2, ASV.max_turn_rate_radps * ASV.speed_lag_s)
+    speed = math.hypot(r.vn_mps, r.ve_mps)
+    assert speed <= ASV.max_speed_mps + 1e-9
+    if speed > 1e-6:
+        assert abs(math.atan2(r.ve_mps, r.vn_mps)) <= psi + 1e-6
+    assert r.vn_mps >= 0.0  # never backwards
+    # It gives way to starboard: the hull is told to turn right (heading > 0 from north), not to stop dead.
+    assert r.heading_rad is not None and 0.0 < r.heading_rad <= math.pi / 2
+
+
+def test_filter_pushes_out_a_pair_inside_its_minimum():
+    f = SafetyFilter("q1", {"q1": "quad", "q2": "quad"}, SafetySettings(starboard_bias_deg=0.0))
+    nb = [_nb("q2", 0.8, 0.0, 0.0, 0.0, cls="quad", own="quad", down=-5.0)]
+    r = f.filter((0.0, 0.0, -5.0), (0.0, 0.0), 0.0, (0.0, 0.0), 0.0, nb)
+    assert r.active and r.vn_mps < -0.01  # away from the neighbour ahead
+
+
+def test_uncertainty_grows_with_age_and_makes_the_filter_more_cautious():
+    assert uncertainty_m(0.0, 0.6, 1.0, 0.5) == 0.0
+    assert uncertainty_m(1.0, 0.6, 1.0, 0.5) == pytest.approx(0.3)  # a t^2 / 2
+    assert uncertainty_m(10.0, 0.6, 1.0, 0.5) == pytest.approx(15.0)  # (v_max + |v|) t
+    f = SafetyFilter("q1", {"q1": "quad", "q2": "quad"})
+    nominal = (1.0, 0.0)
+    speeds = []
+    for age in (0.0, 0.5, 1.0, 2.0):
+        # The state is ``age`` old; its position moved on at its velocity puts it 5 m ahead now.
+        nb = [_nb("q2", 5.0 + 0.5 * age, 0.0, -0.5, 0.0, cls="quad", own="quad", down=-5.0, age=age)]
+        r = f.filter((0.0, 0.0, -5.0), (1.0, 0.0), 0.0, nominal, 0.0, nb)
+        speeds.append(r.vn_mps)
+    # Older news, slower approach (never faster): loss makes the filter more cautious, never blind.
+    assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:], strict=False)), speeds
+    assert speeds[-1] < speeds[0] - 0.05, speeds
+
+
+def test_filter_reads_neighbours_from_bus_states_only_with_positions():
+    f = SafetyFilter("a1", {"a1": "asv", "a2": "asv", "q1": "quad"})
+    full = CoordState("a2", 0, 0.5, 0.0, 9.5, 95, north_m=1.0, east_m=2.0, vn_mps=0.1, ve_mps=0.0, down_m=0.0)
+    bare = CoordState("q1", 0, 0.5, 0.0, 10.0, 100)  # no position: cannot be used
+    nbs = f.neighbours([full, bare], 10.0)
+    assert [n.vehicle_id for n in nbs] == ["a2"] and nbs[0].age_s == pytest.approx(0.5)
+
+
+def test_wire_carries_down():
+    s = CoordState("q1", 0, 0.5, 0.0, 1.0, 1, north_m=1.0, east_m=2.0, vn_mps=0.1, ve_mps=0.2, down_m=-7.5)
+    back = decode(encode(s))
+    assert back == s and back.down_m == -7.5
+    assert len(encode(s)) == 61 + 2 + 16 + 16 + 8
+
+
+# ---------------------------------------------------------------------------------------------- table
+BASE = conflict("crossing", "asv", 1)
+
+
+def _err(safety) -> str:
+    data = copy.deepcopy(BASE)
+    data["safety"] = safety
+    with pytest.raises(MissionError) as info:
+        parse_mission(data, source="m.toml")
+    return str(info.value)
+
+
+def test_safety_is_on_by_default_with_profile_minimums():
+    m = parse_mission(copy.deepcopy(BASE), source="m.toml")
+    assert m.safety.enabled and m.safety.min_separation_m == {}
+    data = copy.deepcopy(BASE)
+    data["safety"] = {"enabled": False, "alpha_1ps": 1.0, "min_separation_m": {"asv-asv": 3.0}}
+    m = parse_mission(data, source="m.toml")
+    assert (
+        not m.safety.enabled and m.safety.alpha_1ps == 1.0 and m.safety.min_separation_m == {"asv-asv": 3.0}
+    )
+
+
+@pytest.mark.parametrize(
+    ("safety", "needles"),
+    [
+        ({"enabled": "yes"}, ["m.toml", "safety.enabled", "'yes'", "true or false"]),
+        ({"alpha_1ps": 0.0}, ["safety.alpha_1ps", "must be > 0"]),
+        ({"share": 1.5}, ["safety.share", "1.5", "<= 1"]),
+        (
+            {"min_separation_m": {"asv-asv": 0.5}},
+            ["safety.min_separation_m.asv-asv", "0.5 m", "collision distance 1.15 m", "at least 1.15"],
+        ),
+        ({"min_separation_m": {"boat-asv": 2.0}}, ["boat-asv", "not a class pair", '"asv-quad"']),
+        ({"min_separation_m": {"asv-quad": 2.0, "quad-asv": 2.0}}, ["quad-asv", "already given"]),
+        ({"min_separation_m": {"asv-asv": "2"}}, ["asv-asv", "expected a number", "string"]),
+        ({"enable": False}, ["safety.enable", "unknown key", "did you mean 'enabled'"]),
+    ],
+)
+def test_bad_safety_keys_name_file_field_value_and_fix(safety, needles):
+    text = _err(safety)
+    for needle in needles:
+        assert needle in text, (needle, text)
+
+
+def test_generator_makes_every_kind_for_both_classes():
+    for kind in KINDS:
+        for vclass in ("asv", "quad"):
+            m = parse_mission(conflict(kind, vclass, 3), source=kind)
+            assert len(m.vehicles) == 2 and {v.vehicle_class for v in m.vehicles} == {vclass}
