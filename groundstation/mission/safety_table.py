@@ -8,6 +8,8 @@ and the minimum separation per class pair. Part of :mod:`groundstation.mission.r
     starboard_bias_deg = 50.0   # give way to starboard in a head-on conflict (S6)
     surface_clearance_m = 3.0   # a flying vehicle above this cannot hit a surface one
     horizon_m = 15.0            # neighbours farther than their distance + this are left out
+    event_position_m = 0.1      # event-triggered broadcasting: also send when the position is off (S4e)
+    event_velocity_mps = 0.1    # ... or the velocity
 
     [safety.min_separation_m]   # per class pair, either order; default from the classes' profiles
     "asv-asv" = 2.5
@@ -37,6 +39,10 @@ def read_safety(t: Table | None) -> SafetySettings:
     )
     clearance = t.number("surface_clearance_m", base.surface_clearance_m, example="3.0", min_value=0.0)
     horizon = t.number("horizon_m", base.horizon_m, example="15.0", min_value=0.0)
+    position = t.number("event_position_m", base.event_position_m, example="0.1", above=0.0, max_value=100.0)
+    velocity = t.number(
+        "event_velocity_mps", base.event_velocity_mps, example="0.1", above=0.0, max_value=100.0
+    )
     minimums: dict[str, float] = {}
     mt = t.table("min_separation_m")
     if mt is not None:
@@ -74,5 +80,7 @@ def read_safety(t: Table | None) -> SafetySettings:
         starboard_bias_deg=bias,
         surface_clearance_m=clearance,
         horizon_m=horizon,
+        event_position_m=position,
+        event_velocity_mps=velocity,
         min_separation_m=types.MappingProxyType(minimums),
     )

@@ -98,7 +98,15 @@ class MissionRun:
                 coordinator,
                 spec.nominal_speed_mps,
                 altitude_m=spec.altitude_m,
-                safety=SafetyFilter(vid, classes, safety) if safety.enabled else None,
+                safety=SafetyFilter(
+                    vid,
+                    classes,
+                    safety,
+                    event_max_silence_s=settings.event_max_silence_s if self.event_triggered else None,
+                    dt_s=self.dt_s,
+                )
+                if safety.enabled
+                else None,
                 **mission.agent_options(vid),
             )
             self.vehicles[vid] = RunVehicle(spec, agent)
@@ -108,6 +116,10 @@ class MissionRun:
                     settings.event_max_silence_s,
                     settings.prediction_horizon_s,
                     mission.schedule.total_s,
+                    # With the safety filter on, the state also goes out when the neighbours' prediction
+                    # of the position would be off (docs/safety.md, S4e).
+                    position_m=safety.event_position_m if safety.enabled else None,
+                    velocity_mps=safety.event_velocity_mps if safety.enabled else None,
                 )
             self.last_sent[vid] = None
         self.polylines = path_polylines(self.vehicles.values())  # for the recording and paths.json
@@ -197,7 +209,9 @@ class MissionRun:
         agent = v.agent
         ns = agent.neighbour_state()
         trigger = self.triggers.get(v.id)
-        if trigger is None or trigger.due(self.t_s, ns.theta_s):
+        ned = (obs.north_m, obs.east_m, obs.down_m)
+        vel = (obs.vn_mps, obs.ve_mps)
+        if trigger is None or trigger.due(self.t_s, ns.theta_s, ned, vel):
             state = CoordState(
                 v.id,
                 ns.segment,
@@ -218,7 +232,7 @@ class MissionRun:
             self.bus_agents[v.id].publish(state)
             self.last_sent[v.id] = k
             if trigger is not None:
-                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate)
+                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate, ned, vel)
         if self.event_triggered:
             self.bus_agents[v.id].publish_frame(k, self.last_sent[v.id])
 

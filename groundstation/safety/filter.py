@@ -22,6 +22,15 @@ D_ij and the neighbour's position:
   prediction may be off by rho(age) = min(a_max age^2 / 2, (v_max + |v_j|) age) (S4), with a_max and
   v_max of the neighbour's class, counted while the pair closes (c > 0): loss makes the filter more
   cautious, never blind, without holding vehicles on parallel or parting tracks off their paths;
+- with event-triggered broadcasting a silent neighbour is the normal case, not an uncertain one: the
+  sender guarantees that, until its next state is due (``max_silence_s``), the receivers' prediction of
+  its position is off by at most ``event_position_m`` and of its velocity by at most
+  ``event_velocity_mps`` (groundstation.coordination.trigger). What it does not guarantee is the time
+  between the last moment the guarantee can be counted on and now, tau = max(L + dt, age - max_silence)
+  (L: the state's latency, the largest first-seen age of that neighbour's states; dt the guidance
+  period), over which the error grows at most as g(tau) = min(v_e tau + a_max tau^2 / 2,
+  (v_max + |v_j|) tau). So rho_e = min(rho(age), p_e + g(tau)) (S4e): a constant while states come on
+  time, and growth only once one is overdue (lost);
 - the vehicles respond to a velocity command with their speed loop's lag T, and the filter changes
   the command at most at the class's speed ramp a_r (S8): a closing pair needs T c + c^2 / (4 a_r)
   more room for a closing speed c (S5: the lag, then each vehicle braking its half of c);
@@ -104,6 +113,7 @@ class Neighbour:
     rule: PairRule
     max_accel_mps2: float  # the neighbour's class
     max_speed_mps: float
+    rho_m: float | None = None  # the prediction's error bound (S4e); None: from the age alone (S4)
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,6 +144,35 @@ def uncertainty_m(age_s: float, max_accel_mps2: float, max_speed_mps: float, spe
     return min(0.5 * max_accel_mps2 * age_s * age_s, (max_speed_mps + speed_mps) * age_s)
 
 
+@dataclass(frozen=True, slots=True)
+class EventGuarantee:
+    """What an event-triggered sender guarantees its receivers (groundstation.coordination.trigger)."""
+
+    max_silence_s: float  # a state at least this often
+    position_m: float  # the position predicted from the last state is off by at most this
+    velocity_mps: float  # and the velocity by at most this
+
+
+def event_uncertainty_m(
+    age_s: float,
+    guarantee: EventGuarantee,
+    latency_s: float,
+    max_accel_mps2: float,
+    max_speed_mps: float,
+    speed_mps: float,
+) -> float:
+    """(S4e): how far an event-triggered neighbour can be from its constant-velocity prediction after
+    ``age_s``: the sender's bound, plus the growth over the time the bound cannot be counted on (the
+    latency of the next state, or since the state became overdue). Never above (S4)."""
+    if age_s <= 0.0:
+        return 0.0
+    tau = max(latency_s, age_s - guarantee.max_silence_s)
+    grown = min(
+        guarantee.velocity_mps * tau + 0.5 * max_accel_mps2 * tau * tau, (max_speed_mps + speed_mps) * tau
+    )
+    return min(uncertainty_m(age_s, max_accel_mps2, max_speed_mps, speed_mps), guarantee.position_m + grown)
+
+
 def constraints(
     own_ned: tuple[float, float, float],
     own_vel_ne: tuple[float, float],
@@ -157,7 +196,9 @@ def constraints(
         d2 = dn * dn + de * de + dz * dz
         d = math.sqrt(d2)
         speed_j = math.hypot(nb.vn_mps, nb.ve_mps)
-        rho = uncertainty_m(nb.age_s, nb.max_accel_mps2, nb.max_speed_mps, speed_j)
+        rho = nb.rho_m
+        if rho is None:
+            rho = uncertainty_m(nb.age_s, nb.max_accel_mps2, nb.max_speed_mps, speed_j)
         if d > rule.min_separation_m + rho + settings.horizon_m:
             continue
         closing = 0.0
@@ -284,9 +325,23 @@ class SafetyFilter:
         vehicle_id: str,
         classes: Mapping[str, str],
         settings: SafetySettings | None = None,
+        *,
+        event_max_silence_s: float | None = None,
+        dt_s: float = 0.1,
     ) -> None:
+        """``event_max_silence_s``: the neighbours broadcast event-triggered with this maximum silence
+        (their guarantee is S4e); None: periodic (S4)."""
         self.vehicle_id = vehicle_id
         self.settings = settings or SafetySettings()
+        self.guarantee: EventGuarantee | None = None
+        if event_max_silence_s is not None:
+            self.guarantee = EventGuarantee(
+                event_max_silence_s, self.settings.event_position_m, self.settings.event_velocity_mps
+            )
+        self._dt_s = dt_s
+        # Per neighbour: the send time of the last state seen and the largest latency seen (S4e).
+        self._seen: dict[str, float] = {}
+        self._latency: dict[str, float] = {}
         own = classes[vehicle_id]
         self.limits = Limits.of(vehicle_profile(own))
         self._rules = {v: pair_rule(own, c, self.settings) for v, c in classes.items() if v != vehicle_id}
@@ -310,6 +365,17 @@ class SafetyFilter:
                 continue
             down = getattr(s, "down_m", None)
             accel, speed = self._bounds[vid]
+            age = t_s - s.sim_time_s
+            rho = None
+            if self.guarantee is not None:
+                rho = event_uncertainty_m(
+                    age,
+                    self.guarantee,
+                    self._latency_of(vid, s.sim_time_s, age),
+                    accel,
+                    speed,
+                    math.hypot(vn, s.ve_mps),
+                )
             out.append(
                 Neighbour(
                     vid,
@@ -318,13 +384,22 @@ class SafetyFilter:
                     0.0 if down is None else down,
                     vn,
                     s.ve_mps,
-                    t_s - s.sim_time_s,
+                    age,
                     rule,
                     accel,
                     speed,
+                    rho,
                 )
             )
         return out
+
+    def _latency_of(self, vid: str, sent_s: float, age_s: float) -> float:
+        """The latency to count for ``vid``'s next state (S4e): the largest age at which one of its
+        states was first seen, plus a guidance period (the sender checks its bound once a period)."""
+        if self._seen.get(vid) != sent_s:
+            self._seen[vid] = sent_s
+            self._latency[vid] = max(self._latency.get(vid, 0.0), age_s)
+        return self._latency[vid] + self._dt_s
 
     def filter(
         self,

@@ -30,4 +30,12 @@ class SafetySettings:
     surface_clearance_m: float = 3.0
     # Neighbours farther than (their required distance + this) are left out of the filter's problem.
     horizon_m: float = 15.0
+    # Event-triggered broadcasting (docs/safety.md, S4e): a vehicle also sends its state when its
+    # neighbours' constant-velocity prediction of its position would be off by more than event_position_m,
+    # or of its velocity by more than event_velocity_mps; the filter then counts that bound, not the
+    # state's age, until a state is overdue. 0.1 m is under a third of the slack the tightest generated
+    # lanes leave (2 m apart, 1.65 m ASV-ASV minimum); 0.1 m/s keeps the growth of a lost state's error
+    # from its first second to a tenth of a metre.
+    event_position_m: float = 0.1
+    event_velocity_mps: float = 0.1
     min_separation_m: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))

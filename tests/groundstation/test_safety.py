@@ -14,13 +14,16 @@ import random
 import pytest
 
 from groundstation.coordination.state import CoordState, decode, encode
+from groundstation.coordination.trigger import EventTrigger
 from groundstation.mission import MissionError, parse_mission
 from groundstation.profiles import vehicle_profile
 from groundstation.safety.filter import (
     TOL_MPS,
+    EventGuarantee,
     Neighbour,
     SafetyFilter,
     constraints,
+    event_uncertainty_m,
     uncertainty_m,
 )
 from groundstation.safety.monitor import SeparationMonitor
@@ -181,6 +184,105 @@ def test_uncertainty_grows_with_age_and_makes_the_filter_more_cautious():
     # Older news, slower approach (never faster): loss makes the filter more cautious, never blind.
     assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:], strict=False)), speeds
     assert speeds[-1] < speeds[0] - 0.05, speeds
+
+
+def test_event_trigger_sends_when_the_position_or_velocity_prediction_would_be_off():
+    trig = EventTrigger(0.05, 1.0, 1.0, position_m=0.1, velocity_mps=0.1)
+    trig.sent(0.0, 0.0, 1.0, (0.0, 0.0, -5.0), (1.0, 0.0))
+    # Progress on time in every case: only the motion decides.
+    assert not trig.due(0.5, 0.5, (0.5, 0.05, -5.0), (1.0, 0.05))  # 0.05 m, 0.05 m/s off: silent
+    assert trig.due(0.5, 0.5, (0.5, 0.15, -5.0), (1.0, 0.0))  # 0.15 m to the side
+    assert trig.due(0.5, 0.5, (0.5, 0.0, -5.15), (1.0, 0.0))  # 0.15 m down
+    assert trig.due(0.5, 0.5, (0.5, 0.0, -5.0), (0.85, 0.0))  # 0.15 m/s slower
+    plain = EventTrigger(0.05, 1.0, 1.0)  # safety off: progress only, as issue 10 built it
+    plain.sent(0.0, 0.0, 1.0, (0.0, 0.0, -5.0), (1.0, 0.0))
+    assert not plain.due(0.5, 0.5, (0.5, 3.0, -5.0), (0.0, 1.0))
+
+
+def _flight(rng: random.Random, a_max: float, v_max: float, t_end: float, dt: float = 0.01):
+    """A random flight within the class's bounds: the acceleration wanders inside |a| <= a_max, the
+    velocity is held within v_max (a clipped step never changes it by more than a_max dt)."""
+    p, v = [0.0, 0.0, -5.0], [rng.uniform(-1, 1) * v_max / 2, rng.uniform(-1, 1) * v_max / 2]
+    a = [0.0, 0.0]
+    out = []
+    for _ in range(int(round(t_end / dt)) + 1):
+        out.append((tuple(p), tuple(v)))
+        a = [x + rng.gauss(0.0, 0.4 * a_max) for x in a]
+        size = math.hypot(*a)
+        if size > a_max:
+            a = [x * a_max / size for x in a]
+        v_new = [v[0] + a[0] * dt, v[1] + a[1] * dt]
+        speed = math.hypot(*v_new)
+        if speed > v_max:
+            v_new = [x * v_max / speed for x in v_new]
+        # Trapezoidal: exact for a constant acceleration (no integration error above a t^2 / 2).
+        p = [p[0] + 0.5 * (v[0] + v_new[0]) * dt, p[1] + 0.5 * (v[1] + v_new[1]) * dt, p[2]]  # altitude held
+        v = v_new
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_event_bound_holds_for_a_random_flight_and_latency(seed):
+    """(S4e) on true quantities: a sender flies a random trajectory within its class's bounds and
+    broadcasts event-triggered; each state reaches the receiver after a random latency (0-200 ms, as the
+    generated missions' delay and jitter). At every frame the receiver's prediction of the sender is off
+    by no more than the filter's rho_e: the tolerance is 1e-9 m (rounding). Then the same flight with
+    every state of a 3 s burst lost: the bound grows once a state is overdue, and stays within S4."""
+    rng = random.Random(seed)
+    cls = rng.choice(("asv", "quad"))
+    prof = vehicle_profile(cls)
+    flight = _flight(rng, prof.max_accel_mps2, prof.max_speed_mps, 60.0)
+    delay = rng.uniform(0.0, 0.15)
+    for burst in (None, (20.0, 23.0)):
+        trig = EventTrigger(0.05, 1.0, 1.0, position_m=0.1, velocity_mps=0.1)
+        f = SafetyFilter("me", {"me": "asv", "nb": cls}, event_max_silence_s=1.0, dt_s=0.1)
+        in_flight: list[tuple[float, CoordState]] = []
+        latest: CoordState | None = None
+        growth_seen = False
+        for k in range(600):
+            t = 0.1 * k
+            p, v = flight[10 * k]
+            if trig.due(t, t, p, v):
+                trig.sent(t, t, 1.0, p, v)
+                state = CoordState(
+                    "nb", 0, 0.0, 0.0, t, k, north_m=p[0], east_m=p[1], vn_mps=v[0], ve_mps=v[1], down_m=p[2]
+                )
+                if burst is None or not burst[0] <= t < burst[1]:
+                    in_flight.append((t + delay + rng.uniform(0.0, 0.05), state))
+            for due_t, st in [x for x in in_flight if x[0] <= t + 1e-9]:
+                in_flight.remove((due_t, st))
+                if latest is None or st.sim_time_s > latest.sim_time_s:
+                    latest = st
+            if latest is None:
+                continue
+            (nb,) = f.neighbours([latest], t)
+            age = nb.age_s
+            err = math.sqrt(
+                (p[0] - nb.north_m - nb.vn_mps * age) ** 2
+                + (p[1] - nb.east_m - nb.ve_mps * age) ** 2
+                + (p[2] - nb.down_m) ** 2
+            )
+            s4 = uncertainty_m(age, prof.max_accel_mps2, prof.max_speed_mps, math.hypot(nb.vn_mps, nb.ve_mps))
+            assert nb.rho_m <= s4 + 1e-12  # never more cautious than the age alone makes it (S4)
+            if burst is None:
+                assert err <= nb.rho_m + 1e-9, (cls, t, age, err, nb.rho_m)
+                assert nb.rho_m <= 0.1 + 0.1 * 0.35 + 0.5 * prof.max_accel_mps2 * 0.35**2 + 1e-9
+            else:
+                growth_seen |= nb.rho_m > 0.3
+        if burst is not None:
+            assert growth_seen  # an overdue state: the margin grows (cautious, never blind)
+
+
+def test_event_margin_is_the_senders_bound_until_a_state_is_overdue():
+    g = EventGuarantee(1.0, 0.1, 0.1)
+    on_time = [event_uncertainty_m(a, g, 0.3, 1.5, 3.0, 1.0) for a in (0.2, 0.6, 0.9, 1.3)]
+    # While states can still be on time: the sender's 0.1 m plus the growth over the latency (0.3 s).
+    assert on_time[1:] == pytest.approx([0.1 + 0.1 * 0.3 + 0.75 * 0.09] * 3)
+    assert on_time[0] == pytest.approx(uncertainty_m(0.2, 1.5, 3.0, 1.0))  # S4 is smaller yet
+    # Overdue by 1 s: growth over that second.
+    assert event_uncertainty_m(2.0, g, 0.3, 1.5, 3.0, 1.0) == pytest.approx(0.1 + 0.1 + 0.75)
+    # The periodic margin (S4) at the same ages: what an event-triggered silence used to cost.
+    assert uncertainty_m(0.9, 1.5, 3.0, 1.0) > 3 * on_time[2]
 
 
 def test_filter_reads_neighbours_from_bus_states_only_with_positions():

@@ -7,7 +7,8 @@ Missions: tests/generators/conflicts.py, two vehicles of one class (ASVs, quadco
 PI consensus, in three of the issue's geometries: crossing paths timed to meet at the crossing, head-on
 lanes, a vehicle started on another's lane. Each with safety on, without loss and with loss (Bernoulli
 50 % for the ASVs, Gilbert-Elliott 30 % in 2 s bursts for the quadcopters, or the other way round by
-geometry), and once with ``[safety] enabled = false``.
+geometry), with event-triggered broadcasting under the other loss model, and once with
+``[safety] enabled = false``.
 
 With safety on: no lost vehicle, the minimum true separation of the pair >= the mission's minimum (no
 separation event), every vehicle completes its path, and once the conflict is over (20 s after the last
@@ -18,7 +19,7 @@ lane (it climbs away: measured 1.47 m against 1.21 m); in the crossing and head-
 the collision distance (a collision event), so these tests can fail. Overtaking on a shared lane is
 not here: docs/safety.md says why.
 
-Wall time ~2 min on 2 cores (18 runs of 50-150 s sim).
+Wall time ~3 min on 2 cores (24 runs of 50-150 s sim).
 """
 
 from __future__ import annotations
@@ -46,8 +47,21 @@ def _loss(kind: str, vclass: str) -> dict:
     return BERNOULLI if flip == 0 else BURSTS
 
 
-CASES = [(k, c, loss) for k in KINDS for c in CLASSES for loss in ("none", "loss")]
+CASES = [(k, c, loss) for k in KINDS for c in CLASSES for loss in ("none", "loss", "event")]
 OFF = [(k, c) for k in KINDS for c in CLASSES]
+
+
+def _mission(kind: str, vclass: str, loss: str) -> dict:
+    if loss == "none":
+        return conflict(kind, vclass, SEED)
+    if loss == "loss":
+        return conflict(kind, vclass, SEED, loss=_loss(kind, vclass))
+    # Event-triggered broadcasting under the other loss model (each geometry and class sees both with
+    # it too): a silent neighbour is the normal case there, the filter's margin the sender's bound (S4e).
+    other = BURSTS if _loss(kind, vclass) is BERNOULLI else BERNOULLI
+    m = conflict(kind, vclass, SEED, loss=other)
+    m["coordination"]["broadcast"] = "event"
+    return m
 
 
 @pytest.fixture(scope="module")
@@ -55,9 +69,7 @@ def runs(tmp_path_factory) -> dict:
     base = tmp_path_factory.mktemp("conflicts")
     missions = {}
     for kind, vclass, loss in CASES:
-        missions[(kind, vclass, loss)] = conflict(
-            kind, vclass, SEED, loss=None if loss == "none" else _loss(kind, vclass)
-        )
+        missions[(kind, vclass, loss)] = _mission(kind, vclass, loss)
     for kind, vclass in OFF:
         missions[(kind, vclass, "off")] = conflict(kind, vclass, SEED, safety={"enabled": False})
     keys = list(missions)
