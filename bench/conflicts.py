@@ -6,6 +6,7 @@ through each other). The table in docs/results.md ("Keeping vehicles apart").
 
     .venv/bin/python -m bench.conflicts --seeds 1 --jobs 2
     .venv/bin/python -m bench.conflicts --seeds 1-3 --kinds crossing,head_on --classes quad
+    .venv/bin/python -m bench.conflicts --broadcast event --losses bernoulli50,ge30x20
 """
 
 from __future__ import annotations
@@ -33,32 +34,40 @@ def _finish_s(summary: dict) -> float | None:
     return None if None in times else max(times)
 
 
+def _mission(kind: str, vclass: str, seed: int, loss: str, broadcast: str) -> dict:
+    m = conflict(kind, vclass, seed, loss=LOSSES[loss])
+    m["coordination"]["broadcast"] = broadcast
+    return m
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1")
     ap.add_argument("--kinds", default=",".join(KINDS))
     ap.add_argument("--classes", default="asv,quad")
     ap.add_argument("--losses", default=",".join(LOSSES))
+    ap.add_argument("--broadcast", default="periodic", help="periodic, event or both: periodic,event")
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args(argv)
     cases = [
-        (k, c, s, loss)
+        (k, c, s, loss, b)
         for s in parse_seeds(args.seeds)
         for k in args.kinds.split(",")
         for c in args.classes.split(",")
         for loss in args.losses.split(",")
+        for b in args.broadcast.split(",")
     ]
-    offs = sorted({(k, c, s) for k, c, s, _ in cases})
+    offs = sorted({(k, c, s) for k, c, s, _, _ in cases})
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp)
         work = [
             (
-                f"{k}-{c}-{s}-{loss}",
-                conflict(k, c, s, loss=LOSSES[loss]),
-                str(base / f"{k}-{c}-{s}-{loss}"),
+                f"{k}-{c}-{s}-{loss}-{b}",
+                _mission(k, c, s, loss, b),
+                str(base / f"{k}-{c}-{s}-{loss}-{b}"),
                 False,
             )
-            for k, c, s, loss in cases
+            for k, c, s, loss, b in cases
         ] + [
             (
                 f"{k}-{c}-{s}-off",
@@ -72,18 +81,18 @@ def main(argv: list[str] | None = None) -> int:
             zip([w[0] for w in work], run_many(work, jobs=args.jobs, progress=True), strict=True)
         )
     print(
-        "| geometry | class | seed | loss | min separation on [m] | at [s] | minimum [m] | off [m] "
-        "| collision [m] | completed | time lost [s] |"
+        "| geometry | class | seed | loss | broadcast | min separation on [m] | at [s] | minimum [m] "
+        "| off [m] | collision [m] | completed | time lost [s] |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for k, c, s, loss in cases:
-        on, off = summaries[f"{k}-{c}-{s}-{loss}"], summaries[f"{k}-{c}-{s}-off"]
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for k, c, s, loss, b in cases:
+        on, off = summaries[f"{k}-{c}-{s}-{loss}-{b}"], summaries[f"{k}-{c}-{s}-off"]
         (p_on,) = on["separation"]["pairs"].values()
         (p_off,) = off["separation"]["pairs"].values()
         f_on, f_off = _finish_s(on), _finish_s(off)
         lost = f"{f_on - f_off:.1f}" if f_on is not None and f_off is not None else "-"
         print(
-            f"| {k} | {c} | {s} | {loss} | {p_on['min_separation_m']:.2f} | {p_on['at_s']:.1f} | "
+            f"| {k} | {c} | {s} | {loss} | {b} | {p_on['min_separation_m']:.2f} | {p_on['at_s']:.1f} | "
             f"{p_on['required_m']:.2f} | {p_off['min_separation_m']:.2f} | {p_on['collision_m']:.2f} | "
             f"{'yes' if on['all_segments_completed'] else 'NO'} | {lost} |"
         )
