@@ -321,6 +321,9 @@ def test_safety_is_on_by_default_with_profile_minimums():
     assert (
         not m.safety.enabled and m.safety.alpha_1ps == 1.0 and m.safety.min_separation_m == {"asv-asv": 3.0}
     )
+    data["safety"] = {"event_position_m": 0.3, "event_velocity_mps": 0.2}
+    m = parse_mission(data, source="m.toml")
+    assert (m.safety.event_position_m, m.safety.event_velocity_mps) == (0.3, 0.2)
 
 
 @pytest.mark.parametrize(
@@ -329,6 +332,8 @@ def test_safety_is_on_by_default_with_profile_minimums():
         ({"enabled": "yes"}, ["m.toml", "safety.enabled", "'yes'", "true or false"]),
         ({"alpha_1ps": 0.0}, ["safety.alpha_1ps", "must be > 0"]),
         ({"share": 1.5}, ["safety.share", "1.5", "<= 1"]),
+        ({"event_position_m": 0.0}, ["safety.event_position_m", "must be > 0"]),
+        ({"event_velocity_mps": -1.0}, ["safety.event_velocity_mps", "-1", "must be > 0"]),
         (
             {"min_separation_m": {"asv-asv": 0.5}},
             ["safety.min_separation_m.asv-asv", "0.5 m", "collision distance 1.15 m", "at least 1.15"],
