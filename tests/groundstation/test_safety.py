@@ -169,6 +169,20 @@ def test_filter_pushes_out_a_pair_inside_its_minimum():
     assert r.active and r.vn_mps < -0.01  # away from the neighbour ahead
 
 
+@pytest.mark.parametrize("altitude_m", [1.0, 2.5, 3.5, 8.0])
+def test_a_quadcopter_gives_way_to_an_asv_only_below_the_surface_clearance(altitude_m):
+    """ASV-quad: in scope only while the quadcopter is below surface_clearance_m (3 m). A quadcopter
+    flying at an ASV 2 m ahead: below it, the filter slows or turns it (the 3-D distance counts the
+    height); above it, the command goes through untouched."""
+    f = SafetyFilter("q1", {"q1": "quad", "a1": "asv"}, SafetySettings(starboard_bias_deg=0.0))
+    nb = [_nb("a1", 2.0, 0.0, 0.0, 0.0, cls="asv", own="quad")]
+    r = f.filter((0.0, 0.0, -altitude_m), (1.0, 0.0), 0.0, (1.0, 0.0), 0.0, nb)
+    if altitude_m < pair_rule("quad", "asv").ceiling_m:
+        assert r.active and r.vn_mps < 1.0 - 0.05, r
+    else:
+        assert not r.active and (r.vn_mps, r.ve_mps) == (1.0, 0.0), r
+
+
 def test_uncertainty_grows_with_age_and_makes_the_filter_more_cautious():
     assert uncertainty_m(0.0, 0.6, 1.0, 0.5) == 0.0
     assert uncertainty_m(1.0, 0.6, 1.0, 0.5) == pytest.approx(0.3)  # a t^2 / 2
