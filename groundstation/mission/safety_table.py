@@ -10,6 +10,7 @@ and the minimum separation per class pair. Part of :mod:`groundstation.mission.r
     horizon_m = 15.0            # neighbours farther than their distance + this are left out
     event_position_m = 0.1      # event-triggered broadcasting: also send when the position is off (S4e)
     event_velocity_mps = 0.1    # ... or the velocity
+    event_near_m = 15.0         # ... and every period within the minimum + this of a partner (S4n)
 
     [safety.min_separation_m]   # per class pair, either order; default from the classes' profiles
     "asv-asv" = 2.5
@@ -40,6 +41,7 @@ def read_safety(t: Table | None) -> SafetySettings:
     clearance = t.number("surface_clearance_m", base.surface_clearance_m, example="3.0", min_value=0.0)
     horizon = t.number("horizon_m", base.horizon_m, example="15.0", min_value=0.0)
     position = t.number("event_position_m", base.event_position_m, example="0.1", above=0.0, max_value=100.0)
+    near = t.number("event_near_m", base.event_near_m, example="15.0", min_value=0.0, max_value=1000.0)
     velocity = t.number(
         "event_velocity_mps", base.event_velocity_mps, example="0.1", above=0.0, max_value=100.0
     )
@@ -82,5 +84,6 @@ def read_safety(t: Table | None) -> SafetySettings:
         horizon_m=horizon,
         event_position_m=position,
         event_velocity_mps=velocity,
+        event_near_m=near,
         min_separation_m=types.MappingProxyType(minimums),
     )

@@ -306,7 +306,7 @@ class VehicleAgent:
                 obs.yaw_rad,
                 (vn, ve),
                 vd,
-                self.safety.neighbours(neighbour_states, obs.t_s),
+                self.safety.neighbours(neighbour_states, obs.t_s, (obs.north_m, obs.east_m, obs.down_m)),
                 dt_s,
             )
             if res.active:

@@ -209,9 +209,13 @@ class MissionRun:
         agent = v.agent
         ns = agent.neighbour_state()
         trigger = self.triggers.get(v.id)
-        ned = (obs.north_m, obs.east_m, obs.down_m)
+        ned: tuple[float, float, float] | None = (obs.north_m, obs.east_m, obs.down_m)
         vel = (obs.vn_mps, obs.ve_mps)
-        if trigger is None or trigger.due(self.t_s, ns.theta_s, ned, vel):
+        safety = agent.safety
+        if safety is not None and not safety.in_range:
+            ned = None  # nobody's filter uses this vehicle's position: progress alone triggers (S4n)
+        near = safety is not None and safety.near  # near a partner: every period (S4n)
+        if trigger is None or near or trigger.due(self.t_s, ns.theta_s, ned, vel):
             state = CoordState(
                 v.id,
                 ns.segment,
@@ -232,7 +236,7 @@ class MissionRun:
             self.bus_agents[v.id].publish(state)
             self.last_sent[v.id] = k
             if trigger is not None:
-                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate, ned, vel)
+                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate, (obs.north_m, obs.east_m, obs.down_m), vel)
         if self.event_triggered:
             self.bus_agents[v.id].publish_frame(k, self.last_sent[v.id])
 

@@ -31,6 +31,10 @@ D_ij and the neighbour's position:
   period), over which the error grows at most as g(tau) = min(v_e tau + a_max tau^2 / 2,
   (v_max + |v_j|) tau). So rho_e = min(rho(age), p_e + g(tau)) (S4e): a constant while states come on
   time, and growth only once one is overdue (lost);
+- (S4n) near a partner the guidance rate again: a vehicle whose filter sees an in-scope neighbour within
+  its minimum + ``event_near_m`` sends every period (``near``), and a receiver counts (S4) for a
+  neighbour that near by its own view (valid whatever the sender did). Out of every neighbour's
+  horizon (``in_range`` False) a sender drops its position trigger: nobody's filter uses its position;
 - the vehicles respond to a velocity command with their speed loop's lag T, and the filter changes
   the command at most at the class's speed ramp a_r (S8): a closing pair needs T c + c^2 / (4 a_r)
   more room for a closing speed c (S5: the lag, then each vehicle braking its half of c);
@@ -339,6 +343,10 @@ class SafetyFilter:
                 event_max_silence_s, self.settings.event_position_m, self.settings.event_velocity_mps
             )
         self._dt_s = dt_s
+        # Set by each filter() call, read by the sender's trigger (S4n): an in-scope neighbour within
+        # the minimum + event_near_m, and any in the filter's problem (within its horizon).
+        self.near = False
+        self.in_range = False
         # Per neighbour: the send time of the last state seen and the largest latency seen (S4e).
         self._seen: dict[str, float] = {}
         self._latency: dict[str, float] = {}
@@ -352,9 +360,12 @@ class SafetyFilter:
         self._offset = (0.0, 0.0)  # the last change made to the nominal command (rate limit, S8)
         self._out: tuple[float, float] | None = None  # the last velocity sent
 
-    def neighbours(self, states: Iterable[object], t_s: float) -> list[Neighbour]:
+    def neighbours(
+        self, states: Iterable[object], t_s: float, own_ned: tuple[float, float, float] | None = None
+    ) -> list[Neighbour]:
         """The neighbours known from bus states (``CoordState``: those carrying position, velocity and
-        down; a state without them cannot be used and is left out)."""
+        down; a state without them cannot be used and is left out). ``own_ned``: this vehicle's
+        position, for the near rule (S4n); None: every neighbour counted as apart."""
         out = []
         for s in states:
             vid = getattr(s, "vehicle_id", None)
@@ -367,7 +378,8 @@ class SafetyFilter:
             accel, speed = self._bounds[vid]
             age = t_s - s.sim_time_s
             rho = None
-            if self.guarantee is not None:
+            near = own_ned is not None and self._near(own_ned, north, s.east_m, down, vn, s.ve_mps, age, rule)
+            if self.guarantee is not None and not near:
                 rho = event_uncertainty_m(
                     age,
                     self.guarantee,
@@ -393,6 +405,17 @@ class SafetyFilter:
             )
         return out
 
+    def _near(self, own_ned, north, east, down, vn, ve, age_s, rule: PairRule) -> bool:
+        """(S4n): whether the neighbour, at its predicted position, is in scope and within the pair's
+        minimum + event_near_m."""
+        pn, pe = north + vn * max(age_s, 0.0), east + ve * max(age_s, 0.0)
+        d_down = 0.0 if down is None else down
+        if rule.ceiling_m is not None and min(own_ned[2], d_down) < -rule.ceiling_m:
+            return False
+        dz = own_ned[2] - d_down if rule.three_d else 0.0
+        d = math.sqrt((own_ned[0] - pn) ** 2 + (own_ned[1] - pe) ** 2 + dz * dz)
+        return d < rule.min_separation_m + self.settings.event_near_m
+
     def _latency_of(self, vid: str, sent_s: float, age_s: float) -> float:
         """The latency to count for ``vid``'s next state (S4e): the largest age at which one of its
         states was first seen, plus a guidance period (the sender checks its bound once a period)."""
@@ -411,7 +434,13 @@ class SafetyFilter:
         neighbours: Iterable[Neighbour],
         dt_s: float = 0.1,
     ) -> FilterResult:
+        neighbours = list(neighbours)
         cs = constraints(own_ned, own_vel_ne, vd_mps, neighbours, self.limits, self.settings)
+        self.in_range = bool(cs)
+        self.near = any(
+            self._near(own_ned, nb.north_m, nb.east_m, nb.down_m, nb.vn_mps, nb.ve_mps, nb.age_s, nb.rule)
+            for nb in neighbours
+        )
         worst = max(cs, key=lambda c: c.b - (c.a_n * nominal_ne[0] + c.a_e * nominal_ne[1]), default=None)
         if worst is None or _violation(cs, nominal_ne) <= 0.0:
             self._giving_way.clear()

@@ -38,4 +38,11 @@ class SafetySettings:
     # from its first second to a tenth of a metre.
     event_position_m: float = 0.1
     event_velocity_mps: float = 0.1
+    # Event-triggered broadcasting yields to the guidance rate near a partner (S4n): a vehicle within
+    # its minimum + event_near_m of one (by its own filter's view) sends every period, and a receiver
+    # counts the age (S4) for a neighbour that near, as with periodic broadcasting. Under heavy loss a
+    # neighbour heard once a second at best is not enough (measured at 90 % Bernoulli on the generated
+    # family: 5 m still let the margin grow over pairs 6.6 m apart, |v_corr| 7 % of U), so the default
+    # is the filter's horizon: within it, every period.
+    event_near_m: float = 15.0
     min_separation_m: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))

@@ -299,6 +299,24 @@ def test_event_margin_is_the_senders_bound_until_a_state_is_overdue():
     assert uncertainty_m(0.9, 1.5, 3.0, 1.0) > 3 * on_time[2]
 
 
+def test_near_a_partner_the_age_counts_again_and_the_sender_says_so():
+    """(S4n): within the pair's minimum + event_near_m (here 5 m) a receiver counts the age (S4, valid
+    whatever the sender did) and the sender's filter reports ``near`` (it then sends every period);
+    farther, the sender's bound (S4e); out of every horizon, ``in_range`` False (no position trigger)."""
+    f = SafetyFilter(
+        "a1", {"a1": "asv", "a2": "asv"}, SafetySettings(event_near_m=5.0), event_max_silence_s=1.0
+    )
+    minimum = pair_rule("asv", "asv").min_separation_m
+    for gap, near, in_range in ((3.0, True, True), (8.0, False, True), (40.0, False, False)):
+        st = CoordState(
+            "a2", 0, 0.5, 0.0, 9.2, 92, north_m=minimum + gap, east_m=0.0, vn_mps=0.0, ve_mps=0.0, down_m=0.0
+        )
+        (nb,) = f.neighbours([st], 10.0, (0.0, 0.0, 0.0))
+        assert (nb.rho_m is None) == near, (gap, nb)
+        f.filter((0.0, 0.0, 0.0), (0.3, 0.0), 0.0, (0.3, 0.0), 0.0, [nb])
+        assert (f.near, f.in_range) == (near, in_range), gap
+
+
 def test_filter_reads_neighbours_from_bus_states_only_with_positions():
     f = SafetyFilter("a1", {"a1": "asv", "a2": "asv", "q1": "quad"})
     full = CoordState("a2", 0, 0.5, 0.0, 9.5, 95, north_m=1.0, east_m=2.0, vn_mps=0.1, ve_mps=0.0, down_m=0.0)
@@ -348,6 +366,7 @@ def test_safety_is_on_by_default_with_profile_minimums():
         ({"share": 1.5}, ["safety.share", "1.5", "<= 1"]),
         ({"event_position_m": 0.0}, ["safety.event_position_m", "must be > 0"]),
         ({"event_velocity_mps": -1.0}, ["safety.event_velocity_mps", "-1", "must be > 0"]),
+        ({"event_near_m": -1.0}, ["safety.event_near_m", "-1", ">= 0"]),
         (
             {"min_separation_m": {"asv-asv": 0.5}},
             ["safety.min_separation_m.asv-asv", "0.5 m", "collision distance 1.15 m", "at least 1.15"],
