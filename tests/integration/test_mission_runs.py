@@ -197,6 +197,10 @@ def test_environment_links_outages_topology_changes_and_event_triggered_sending(
             "links": [{"from": "asv1", "to": "quad1", "both_ways": True, "delay_ms": 200.0}],
             "outages": [{"start_s": 20.0, "end_s": 40.0, "vehicles": ["asv2"]}],
         },
+        # Lanes 4 m apart are within the safety filter's horizon, where event-triggered vehicles send
+        # every period (docs/safety.md, S4n); 0 keeps event-triggered sending (with its position
+        # trigger, S4e) down to the pairs' minimums, which this mission is about.
+        "safety": {"event_near_m": 0.0},
         "vehicles": [
             {
                 "id": "asv1",
