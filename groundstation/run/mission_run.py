@@ -45,6 +45,9 @@ from groundstation.run.bringup import BringUp
 from groundstation.run.frames import FrameClock, RunVehicle
 from groundstation.run.interrupts import Interrupts, RunInterrupted
 from groundstation.run.options import RunError, RunOptions
+from groundstation.safety.filter import SafetyFilter
+from groundstation.safety.monitor import SeparationMonitor
+from groundstation.safety.pairs import partners
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, mavlink
 
@@ -71,6 +74,11 @@ class MissionRun:
         # Every vehicle a vehicle coordinates with at some time: its bus agent hears and waits for all of
         # them every frame (so which states arrived never depends on timing when the topology changes).
         self.neighbours = mission.heard()
+        classes = mission.classes
+        safety = mission.safety
+        if safety.enabled:  # the safety filter hears every vehicle it could collide with, too
+            for vid, others in partners(classes).items():
+                self.neighbours[vid] = tuple(dict.fromkeys(self.neighbours[vid] + others))
         self.windows = mission.window_neighbours()
         self.static_neighbours = mission.neighbours()
         settings = mission.coordination.settings
@@ -93,6 +101,15 @@ class MissionRun:
                 coordinator,
                 spec.nominal_speed_mps,
                 altitude_m=spec.altitude_m,
+                safety=SafetyFilter(
+                    vid,
+                    classes,
+                    safety,
+                    event_max_silence_s=settings.event_max_silence_s if self.event_triggered else None,
+                    dt_s=self.dt_s,
+                )
+                if safety.enabled
+                else None,
                 **mission.agent_options(vid),
             )
             self.vehicles[vid] = RunVehicle(spec, agent)
@@ -102,13 +119,20 @@ class MissionRun:
                     settings.event_max_silence_s,
                     settings.prediction_horizon_s,
                     mission.schedule.total_s,
-                    agent.progress_model,
+                    model=agent.progress_model,
+                    # With the safety filter on, the state also goes out when the neighbours' prediction
+                    # of the position would be off (docs/safety.md, S4e).
+                    position_m=safety.event_position_m if safety.enabled else None,
+                    velocity_mps=safety.event_velocity_mps if safety.enabled else None,
                 )
             self.last_sent[vid] = None
         self.polylines = path_polylines(self.vehicles.values())  # for the recording and paths.json
         self.writer = ResultsWriter(self.out_dir)
         self.interrupts = Interrupts()
         self.interrupted_by: str | None = None  # the signal's name once one has stopped the run
+        # The truth of separation, from the telemetry of the vehicles this process flies.
+        self.separation = SeparationMonitor({vid: classes[vid] for vid in self.vehicles}, safety)
+        self.writer.separation = self.separation
         self.clock = FrameClock(
             self.vehicles,
             dt_s=self.dt_s,
@@ -205,7 +229,13 @@ class MissionRun:
         agent = v.agent
         ns = agent.neighbour_state()
         trigger = self.triggers.get(v.id)
-        if trigger is None or trigger.due(self.t_s, ns.theta_s):
+        ned: tuple[float, float, float] | None = (obs.north_m, obs.east_m, obs.down_m)
+        vel = (obs.vn_mps, obs.ve_mps)
+        safety = agent.safety
+        if safety is not None and not safety.in_range:
+            ned = None  # nobody's filter uses this vehicle's position: progress alone triggers (S4n)
+        near = safety is not None and safety.near  # near a partner: every period (S4n)
+        if trigger is None or near or trigger.due(self.t_s, ns.theta_s, ned, vel):
             state = CoordState(
                 v.id,
                 ns.segment,
@@ -221,11 +251,12 @@ class MissionRun:
                 z=ns.z,
                 vn_mps=obs.vn_mps,
                 ve_mps=obs.ve_mps,
+                down_m=obs.down_m,
             )
             self.bus_agents[v.id].publish(state)
             self.last_sent[v.id] = k
             if trigger is not None:
-                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate)
+                trigger.sent(self.t_s, ns.theta_s, ns.theta_rate, (obs.north_m, obs.east_m, obs.down_m), vel)
         if self.event_triggered:
             self.bus_agents[v.id].publish_frame(k, self.last_sent[v.id])
 
@@ -274,6 +305,15 @@ class MissionRun:
         self.writer.record_frame(self.t_s, spread, following, captured)
         return eps, spread
 
+    def _record_separation(self, observations: dict[str, Observation]) -> None:
+        """Every pair's true separation this frame (from telemetry); collisions and separation losses
+        go to the event log (and Rerun)."""
+        positions = {vid: (o.north_m, o.east_m, o.down_m) for vid, o in observations.items()}
+        for ev in self.separation.update(self.t_s, positions):
+            self.event(ev.a, ev.kind, ev.text)
+        if self.recorder is not None:
+            self.recorder.log_separation(self.t_s, self.separation.latest)
+
     def fly(self) -> None:
         n_frames = int(round(self.duration_s / self.dt_s))
         lockstep = self.opt.clock == "lockstep"
@@ -296,6 +336,7 @@ class MissionRun:
             eps_true, spread = self._record_truth(live)
             if self.opt.only is not None:
                 self._watch_presence()
+            self._record_separation(observations)
             if lockstep:
                 for v in live:
                     # Frame 0 also waits for agents in other processes to finish their bring-up.

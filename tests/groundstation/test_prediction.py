@@ -99,7 +99,7 @@ def test_event_trigger_runs_the_receivers_predictor_with_the_senders_model():
     tt = Schedule({"v": [20.0, 5.0, 40.0]}, {"v": [0.5, 0.1, 0.5]})["v"]
     loop, _, _ = matched_loop(0.6, 0.95, 1.0, 1.0, None)
     _, model = plan_profile(loop, tt)
-    with_model = EventTrigger(0.01, 600.0, 0.0, math.inf, model)
+    with_model = EventTrigger(0.01, 600.0, 0.0, math.inf, model=model)
     without = EventTrigger(0.01, 600.0, 0.0)
     sends = {"model": 0, "plain": 0}
     for trigger, key in ((with_model, "model"), (without, "plain")):

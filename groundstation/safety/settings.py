@@ -1,0 +1,48 @@
+"""The ``[safety]`` table as the run uses it (read and validated in groundstation.mission.safety_table).
+
+On by default: a user expects vehicles not to collide without asking. ``min_separation_m`` holds the
+mission's overrides per class pair (key :func:`groundstation.safety.pairs.pair_key`); a pair it leaves
+out gets the default sized from the two classes' profiles (groundstation.safety.pairs).
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    enabled: bool = True
+    # Barrier gain alpha [1/s] of h' >= -alpha h (docs/safety.md, eq. S2): the largest rate at which the
+    # barrier may shrink, relative to its value; 0.5 1/s lets a pair close at most at half the squared
+    # slack per second, slow enough for the ASV's 1.5 s speed lag.
+    alpha_1ps: float = 0.5
+    # The filter takes this share of each pair's barrier (the neighbour, running the same filter, the
+    # rest: eq. S3); 0.5 is the reciprocal split.
+    share: float = 0.5
+    # The deadlock breaker (S6): a nominal command heading within this angle of a conflicting neighbour
+    # is solved for as if it pointed this far to starboard of it, so two vehicles met head-on pass port
+    # to port (as COLREGs rule 14) instead of stopping nose to nose.
+    starboard_bias_deg: float = 50.0
+    # A flying vehicle higher than this above a surface vehicle cannot hit it (the pair is out of scope).
+    surface_clearance_m: float = 3.0
+    # Neighbours farther than (their required distance + this) are left out of the filter's problem.
+    horizon_m: float = 15.0
+    # Event-triggered broadcasting (docs/safety.md, S4e): a vehicle also sends its state when its
+    # neighbours' constant-velocity prediction of its position would be off by more than event_position_m,
+    # or of its velocity by more than event_velocity_mps; the filter then counts that bound, not the
+    # state's age, until a state is overdue. 0.1 m is under a third of the slack the tightest generated
+    # lanes leave (2 m apart, 1.65 m ASV-ASV minimum); 0.1 m/s keeps the growth of a lost state's error
+    # from its first second to a tenth of a metre.
+    event_position_m: float = 0.1
+    event_velocity_mps: float = 0.1
+    # Event-triggered broadcasting yields to the guidance rate near a partner (S4n): a vehicle within
+    # its minimum + event_near_m of one (by its own filter's view) sends every period, and a receiver
+    # counts the age (S4) for a neighbour that near, as with periodic broadcasting. Under heavy loss a
+    # neighbour heard once a second at best is not enough (measured at 90 % Bernoulli on the generated
+    # family: 5 m still let the margin grow over pairs 6.6 m apart, |v_corr| 7 % of U), so the default
+    # is the filter's horizon: within it, every period.
+    event_near_m: float = 15.0
+    min_separation_m: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))
