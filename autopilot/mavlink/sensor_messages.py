@@ -52,10 +52,10 @@ def isa(alt_m: float) -> tuple[float, float]:
     return p, t
 
 
-def _to_body(
+def to_body(
     n: float, e: float, d: float, roll: float, pitch: float, yaw: float
 ) -> tuple[float, float, float]:
-    """A NED vector in the body frame (ZYX Euler angles)."""
+    """A NED vector in the body frame (R^T v, ZYX Euler angles); the simulated sensors use it too."""
     cr, sr, cp = math.cos(roll), math.sin(roll), math.cos(pitch)
     sp, cy, sy = math.sin(pitch), math.cos(yaw), math.sin(yaw)
     x = cp * cy * n + cp * sy * e - sp * d
@@ -81,10 +81,10 @@ class SensorMessages:
             a = ((n.vn_mps - last[1]) / dt, (n.ve_mps - last[2]) / dt, (n.vd_mps - last[3]) / dt)
         self._last_velocity = (n.time_s, n.vn_mps, n.ve_mps, n.vd_mps)
         att = (n.roll_rad, n.pitch_rad, n.yaw_rad)
-        f = _to_body(a[0], a[1], a[2] - GRAVITY_MPS2, *att)
+        f = to_body(a[0], a[1], a[2] - GRAVITY_MPS2, *att)
         acc = tuple(_i16(v * 1000.0 / GRAVITY_MPS2) for v in f)
         gyro = tuple(_i16(v * 1000.0) for v in (n.p_radps, n.q_radps, n.r_radps))
-        mag = tuple(_i16(v) for v in _to_body(*EARTH_FIELD_MGAUSS, *att))
+        mag = tuple(_i16(v) for v in to_body(*EARTH_FIELD_MGAUSS, *att))
         _, alt = self._alt()
         return acc, gyro, mag, _i16(isa(alt)[1] * 100)  # type: ignore[return-value]
 

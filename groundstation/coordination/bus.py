@@ -45,7 +45,7 @@ import threading
 import time
 import weakref
 from collections import deque
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -147,22 +147,41 @@ class BusConfig:
             raise BusError("BusConfig.mode 'client' needs at least one connect endpoint (a peer or router)")
 
     def zenoh_config(self) -> zenoh.Config:
-        c = zenoh.Config()
-        settings: list[tuple[str, Any]] = [
-            ("mode", self.mode),
-            ("scouting/multicast/enabled", False),
-            ("scouting/gossip/enabled", self.gossip),
-            ("transport/shared_memory/enabled", False),
-            ("transport/link/tx/lease", self.lease_ms),
-            ("listen/endpoints", list(self.listen)),
-            ("connect/endpoints", list(self.connect)),
-            ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}),
-        ]
-        if self.security is not None:
-            settings += self.security.zenoh_settings()
-        for key, value in settings:
-            c.insert_json5(key, json.dumps(value))
-        return c
+        return zenoh_config(
+            session_settings(self.mode, self.gossip, self.lease_ms, self.listen, self.connect, self.security)
+        )
+
+
+def session_settings(
+    mode: str,
+    gossip: bool,
+    lease_ms: int,
+    listen: Sequence[str],
+    connect: Sequence[str],
+    security: BusSecurity | None,
+) -> list[tuple[str, Any]]:
+    """The Zenoh settings every session of ours has (peer, client or router): no multicast scouting, no
+    shared memory, the lease, the endpoints, a reconnect that finds a restarted router again, security."""
+    settings: list[tuple[str, Any]] = [
+        ("mode", mode),
+        ("scouting/multicast/enabled", False),
+        ("scouting/gossip/enabled", gossip),
+        ("transport/shared_memory/enabled", False),
+        ("transport/link/tx/lease", lease_ms),
+        ("listen/endpoints", list(listen)),
+        ("connect/endpoints", list(connect)),
+        ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}),
+    ]
+    if security is not None:
+        settings += security.zenoh_settings()
+    return settings
+
+
+def zenoh_config(settings: list[tuple[str, Any]]) -> zenoh.Config:
+    c = zenoh.Config()
+    for key, value in settings:
+        c.insert_json5(key, json.dumps(value))
+    return c
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,13 @@ mission's access control (coordination/security.py): only each vehicle's identit
 
 from __future__ import annotations
 
-import json
 import signal
 import threading
 from dataclasses import dataclass
-from typing import Any
 
 import zenoh
 
-from groundstation.coordination.bus import BusError
+from groundstation.coordination.bus import BusError, session_settings, zenoh_config
 from groundstation.coordination.security import BusSecurity, access_control
 
 
@@ -64,25 +62,10 @@ class RouterConfig:
                 )
 
     def zenoh_config(self) -> zenoh.Config:
-        c = zenoh.Config()
-        settings: list[tuple[str, Any]] = [
-            ("mode", "router"),
-            ("scouting/multicast/enabled", False),
-            ("scouting/gossip/enabled", False),
-            ("transport/shared_memory/enabled", False),
-            ("transport/link/tx/lease", self.lease_ms),
-            ("listen/endpoints", list(self.listen)),
-            ("connect/endpoints", list(self.connect)),
-            # A linked router that restarts is found again (and this one may start first).
-            ("connect/retry", {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}),
-        ]
-        if self.security is not None:
-            settings += self.security.zenoh_settings()
+        settings = session_settings("router", False, self.lease_ms, self.listen, self.connect, self.security)
         if self.mission is not None:
             settings.append(("access_control", access_control(self.mission, self.vehicles, by=self.acl_by)))
-        for key, value in settings:
-            c.insert_json5(key, json.dumps(value))
-        return c
+        return zenoh_config(settings)
 
 
 class Router:

@@ -11,23 +11,12 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.samples import ImuSample
+from autopilot.mavlink.sensor_messages import to_body
 from autopilot.nav import NavState
 from sitl.sensors.noise import Normals
 from sitl.sensors.params import ImuParams
 
 GRAVITY_MPS2 = 9.80665
-
-
-def to_body(
-    n: float, e: float, d: float, roll: float, pitch: float, yaw: float
-) -> tuple[float, float, float]:
-    """A NED vector in the body frame (R^T v, ZYX Euler angles)."""
-    cr, sr, cp = math.cos(roll), math.sin(roll), math.cos(pitch)
-    sp, cy, sy = math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    x = cp * cy * n + cp * sy * e - sp * d
-    y = (sr * sp * cy - cr * sy) * n + (sr * sp * sy + cr * cy) * e + sr * cp * d
-    z = (cr * sp * cy + sr * sy) * n + (cr * sp * sy - sr * cy) * e + cr * cp * d
-    return x, y, z
 
 
 def _wrap_pi(a: float) -> float:
