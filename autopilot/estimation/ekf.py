@@ -31,6 +31,7 @@ import numpy as np
 from autopilot.estimation.params import EkfNoise
 from autopilot.estimation.samples import GnssFix, SensorFrame
 from autopilot.nav import NavState
+from autopilot.pid import wrap_pi
 
 GRAVITY_MPS2 = 9.80665
 # EKF3 falls back to no aiding (AID_NONE) and drops its position and velocity flags "within about
@@ -108,6 +109,7 @@ def quat_euler(q: tuple) -> tuple[float, float, float]:
 
 
 def quat_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of ZYX Euler angles (also what ATTITUDE_QUATERNION and SIM_STATE send)."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
@@ -115,8 +117,6 @@ def quat_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float
             cr * cp * sy - sr * sp * cy)
 
 
-def wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class ErrorStateEkf:

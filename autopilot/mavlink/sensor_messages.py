@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.estimation.ekf import Aiding
+from autopilot.estimation.ekf import Aiding, quat_from_euler
 from autopilot.geodetic import ned_to_geodetic
 from autopilot.mavlink.fields import _boot_ms, _deg7, _finite_or, _i16, _i32, _u16
 
@@ -134,7 +134,7 @@ class SensorMessages:
         if n is None:
             return mav.sim_state_encode(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                                         lat, lon, alt, 0.0, 0.0, 0.0, 0.0, 0.0, _deg7(lat), _deg7(lon))
-        q = _quaternion(n.roll_rad, n.pitch_rad, n.yaw_rad)
+        q = quat_from_euler(n.roll_rad, n.pitch_rad, n.yaw_rad)
         return mav.sim_state_encode(*q, n.roll_rad, n.pitch_rad, n.yaw_rad, 0.0, 0.0, 0.0, n.p_radps,
                                     n.q_radps, n.r_radps, lat, lon, alt, 0.0, 0.0, n.vn_mps, n.ve_mps,
                                     n.vd_mps, _deg7(lat), _deg7(lon))
@@ -190,12 +190,3 @@ def ekf_flags(ekf: Any, now_s: float) -> int:
     if ekf.glitching:
         flags |= mavlink.EKF_GPS_GLITCHING
     return flags
-
-
-def _quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of ZYX Euler angles."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy)
