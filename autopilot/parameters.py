@@ -173,10 +173,8 @@ class ParameterTable:
         """Call ``callback(name, si_value)`` after any parameter starting with ``prefix`` changes."""
         self._watchers.append((prefix, callback))
 
-    def set_default(self, name: str, value: float) -> SetResult:
-        """ArduPilot SITL's ``--defaults``: ``value`` (wire) becomes the parameter's default, so the
-        state file, which keeps what differs from the defaults, does not store it and a saved value
-        still overrides it. Refused and constrained as ``set``."""
+    def _check(self, name: str, value: float) -> tuple[int, ParamSpec, float, str] | SetResult:
+        """(index, spec, the wire value it becomes, a note if constrained), or the refusal."""
         i = self._index.get(name)
         if i is None:
             return SetResult(False, f"unknown parameter {name!r}")
@@ -184,11 +182,21 @@ class ParameterTable:
         reason = spec.check(value)
         if reason is not None:
             return SetResult(False, reason)
-        was_default = self._wire[i] == float(spec.default)
         wire = spec.coerce(float(value))
         note = ""
         if wire != spec.stored(float(value)):
             note = f"{name} {value:g} outside {spec.min:g}..{spec.max:g}, set to {wire:g}"
+        return i, spec, wire, note
+
+    def set_default(self, name: str, value: float) -> SetResult:
+        """ArduPilot SITL's ``--defaults``: ``value`` (wire) becomes the parameter's default, so the
+        state file, which keeps what differs from the defaults, does not store it and a saved value
+        still overrides it. Refused and constrained as ``set``."""
+        checked = self._check(name, value)
+        if isinstance(checked, SetResult):
+            return checked
+        i, spec, wire, note = checked
+        was_default = self._wire[i] == float(spec.default)
         result = self.set(name, value) if was_default else SetResult(True, note)
         if result.accepted:
             self._specs[i] = dataclasses.replace(spec, default=wire)
@@ -197,18 +205,10 @@ class ParameterTable:
     def set(self, name: str, value: float) -> SetResult:
         """Set ``name`` to the wire value ``value``. Refused (old value kept) when unknown, not
         finite, or refused by its owner; constrained to the range otherwise."""
-        i = self._index.get(name)
-        if i is None:
-            return SetResult(False, f"unknown parameter {name!r}")
-        spec = self._specs[i]
-        reason = spec.check(value)
-        if reason is not None:
-            return SetResult(False, reason)
-        typed = spec.stored(float(value))
-        wire = max(spec.min, min(spec.max, typed))
-        note = ""
-        if wire != typed:
-            note = f"{name} {value:g} outside {spec.min:g}..{spec.max:g}, set to {wire:g}"
+        checked = self._check(name, value)
+        if isinstance(checked, SetResult):
+            return checked
+        i, spec, wire, note = checked
         old_wire, old_si = self._wire[i], self._values[i]
         self._wire[i] = wire
         si = self._values[i] = spec.to_si(wire)

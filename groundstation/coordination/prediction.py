@@ -97,8 +97,9 @@ class ProgressModel:
         c = theta - E(c) would not converge where a steep speed step makes |E'| > 1."""
         if not self.switches:
             return theta_s
-        c = theta_s - self.deviation(theta_s)
-        if self.deviation(c) == self.deviation(theta_s):
+        e_theta = self.deviation(theta_s)
+        c = theta_s - e_theta
+        if self.deviation(c) == e_theta:
             return c  # theta and c in one stretch where E is constant (away from every switch): exact
         lo, hi = theta_s - self._bound_s, theta_s + self._bound_s
         for _ in range(_CLOCK_BISECTIONS):
