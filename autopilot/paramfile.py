@@ -107,12 +107,39 @@ def load(cls: type[T], params_dir: Path, name: str) -> T:
 
 
 def load_file(cls: type[T], path: Path) -> T:
-    """Load one parameter file into ``cls``; top-level ``schema`` and ``description`` are metadata."""
+    """Load one parameter file into ``cls``; top-level ``schema``, ``description`` and ``source`` are
+    metadata. ``extends = "<name>"`` starts from set ``<name>`` of the same folder and overrides it key by
+    key (tables merge), so a variant states only what it changes."""
+    return from_mapping(cls, _read_set(path, ()), path.name)
+
+
+def _read_set(path: Path, seen: tuple[str, ...]) -> dict[str, Any]:
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ParamError(f"{path}: not valid TOML ({exc})") from exc
-    data.pop("schema", None)
-    data.pop("description", None)
-    data.pop("source", None)
-    return from_mapping(cls, data, path.name)
+    for key in ("schema", "description", "source"):
+        data.pop(key, None)
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ParamError(f"{path.name}.extends: expected the name of a parameter set, got {base!r}")
+    if base in seen or base == path.stem:
+        chain = " -> ".join((*seen, path.stem, base))
+        raise ParamError(f"{path.name}.extends: {base!r} extends itself ({chain}); break the cycle")
+    base_path = path.with_name(f"{base}.toml")
+    if not base_path.is_file():
+        raise ParamError(
+            f"{path.name}.extends: parameter set {base!r} not found; available: "
+            f"{', '.join(available(path.parent))}"
+        )
+    return _merged(_read_set(base_path, (*seen, path.stem)), data)
+
+
+def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        both_tables = isinstance(value, dict) and isinstance(out.get(key), dict)
+        out[key] = _merged(out[key], value) if both_tables else value
+    return out

@@ -218,7 +218,7 @@ QUAD = register_profile(
         min_turn_diameter_m=3.0,  # report section 5.3
         guidance_law="cole2018",
         guidance_gains=Cole2018Gains(k_p_e=2.0, k_i_e=1.0, curvature_ff_time_s=0.15),
-        params="quad-cole2018",
+        params="quad",
         flight=Flight(),
         # Report section 4.4.4: the quadcopter flies with a fixed yaw reference (45 deg; its code used
         # 30 deg) and reaches any direction of travel through eq. 59, so all the yaw must do is stay

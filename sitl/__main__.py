@@ -149,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--params",
         metavar="NAME",
-        help="parameter set (asv: medusa, medusa-cole2018; quad: "
+        help="parameter set (asv: medusa, medusa-cole2018; quad: quad, "
         "quad-cole2018), used for both the physics and the controller gains",
     )
     p.add_argument(

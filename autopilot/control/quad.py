@@ -101,7 +101,7 @@ class QuadConfig:
     gains: QuadGains
 
 
-def load_config(name: str = "quad-cole2018") -> QuadConfig:
+def load_config(name: str = "quad") -> QuadConfig:
     """Load ``autopilot/params/<name>.toml``."""
     return paramfile.load(QuadConfig, PARAMS_DIR, name)
 

@@ -176,7 +176,7 @@ def _environment(env: Environment) -> dict[str, object]:
 register(
     SimProfile(
         vehicle_class="quad",
-        default_params="quad-cole2018",
+        default_params="quad",
         factory=SimQuad.from_params,
         actuator_count=4,  # rotor speeds [w1..w4] rad/s
         idle_command=0.0,

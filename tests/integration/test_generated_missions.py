@@ -43,16 +43,6 @@ FORCED = {
     214: {"kind": "gilbert_elliott", "mean_loss_rate": 0.3, "mean_burst_length": 20.0},
 }
 SEEDS = NATURAL + tuple(FORCED)
-# Known failure, not a tolerance: on seed 203 the quadcopter chatters across its path near the start of
-# its first two segments (the heading reference flips between +-90 deg of the path for 0.3 m of
-# cross-track) and its velocity loop overshoots the 0.3-0.9 m/s reference by up to 7 m/s (1415 frames
-# more than 1 m/s over it on the code of a0abad7, where the run still finished inside its duration by
-# luck). The same mission at a 20 Hz guidance rate completes (quad arc RMS 0.000 m, converged at 31.5 s,
-# |v_corr| 2.5 % of U): the report's K_Pe = 10 path loop is past its margin with one 0.1 s frame of delay.
-# Lockstep makes it deterministic, so the mark is strict: the day it passes, the mark goes.
-KNOWN_FAILURES = {
-    203: "quadcopter path-following chatter at short segment starts, velocity overshoot (issue 10 note)"
-}
 
 
 def _at_the_bound() -> dict:
@@ -111,15 +101,7 @@ def runs(tmp_path_factory) -> dict:
 
 
 @pytest.mark.timeout(1500)
-@pytest.mark.parametrize(
-    "seed",
-    [
-        pytest.param(s, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[s]))
-        if s in KNOWN_FAILURES
-        else s
-        for s in SEEDS
-    ],
-)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_generated_mission_meets_the_targets(runs, seed):
     mission, summary = runs[seed]
     row = verdict(mission, summary)

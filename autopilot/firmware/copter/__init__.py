@@ -448,7 +448,7 @@ PROFILE = FirmwareProfile(
     vehicle_class="quad",
     firmware=CopterFirmware,
     modes=CopterMode,
-    default_params="quad-cole2018",
+    default_params="quad",
     build=_build,
 )
 register(PROFILE)
