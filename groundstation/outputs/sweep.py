@@ -32,7 +32,9 @@ import sys
 import threading
 import time
 import tomllib
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -295,21 +297,57 @@ def run_sweep(
 
 
 def run_many(
-    work: list[tuple[str, dict, str, bool]], jobs: int | None = None, *, progress: bool = True
+    work: list[tuple[str, dict, str, bool]],
+    jobs: int | None = None,
+    *,
+    progress: bool = True,
+    runner: Callable[[tuple[str, dict, str, bool]], dict] | None = None,
 ) -> list[dict]:
-    """Run (source, mission data, out dir, record) items in spawned worker processes; summaries in order."""
+    """Run (source, mission data, out dir, record) items in spawned worker processes; summaries in order.
+
+    A worker that dies (killed, out of memory) breaks the whole pool, taking the runs beside it down too;
+    those runs are then repeated one at a time, each in a fresh worker, so only the run whose own worker
+    dies again is lost, as a row saying so. Never a hang: ``multiprocessing.Pool`` waited forever for a
+    dead worker's result."""
+    run = runner or _run_point
     n_jobs = max(1, min(jobs or (os.cpu_count() or 1), len(work)))
     summaries: list[dict] = [{}] * len(work)
     t0 = time.monotonic()
-    ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(n_jobs, initializer=_follow_parent, initargs=(os.getpid(),)) as pool:
-        for done, (k, summary) in enumerate(_imap_indexed(pool, work), start=1):
-            summaries[k] = summary
-            if progress:
-                _progress(done, len(work), time.monotonic() - t0)
+    done = 0
+
+    def finished(k: int, summary: dict) -> None:
+        nonlocal done
+        summaries[k] = summary
+        done += 1
+        if progress:
+            _progress(done, len(work), time.monotonic() - t0)
+
+    broken = _run_pool(run, work, list(range(len(work))), n_jobs, finished)
+    for k in broken:  # one at a time: whichever worker dies now is this run's own
+        if _run_pool(run, work, [k], 1, finished):
+            finished(k, {"error": f"run {k} ({work[k][0]}): its worker process died twice; see its "
+                                  f"out dir {work[k][2]} and rerun it alone"})
     if progress:
         print(file=sys.stderr)
     return summaries
+
+
+def _run_pool(run, work: list, indices: list[int], n_jobs: int, finished) -> list[int]:  # noqa: ANN001
+    """Run ``work[k]`` for k in ``indices``; the indices whose runs a dead worker took down."""
+    ctx = multiprocessing.get_context("spawn")
+    broken: list[int] = []
+    with ProcessPoolExecutor(n_jobs, mp_context=ctx, initializer=_follow_parent,
+                             initargs=(os.getpid(),)) as pool:
+        futures = {pool.submit(run, work[k]): k for k in indices}
+        for f in as_completed(futures):
+            k = futures[f]
+            try:
+                summary = f.result()
+            except BrokenProcessPool:
+                broken.append(k)
+                continue
+            finished(k, summary)
+    return sorted(broken)
 
 
 def _follow_parent(parent_pid: int) -> None:
@@ -322,17 +360,6 @@ def _follow_parent(parent_pid: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="follow-parent", daemon=True).start()
-
-
-def _imap_indexed(pool, work: list) -> Iterable[tuple[int, dict]]:
-    results = [pool.apply_async(_run_point, (w,)) for w in work]
-    pending = set(range(len(results)))
-    while pending:
-        for k in sorted(pending):
-            if results[k].ready():
-                pending.discard(k)
-                yield k, results[k].get()
-        time.sleep(0.05)
 
 
 def _progress(done: int, total: int, elapsed_s: float) -> None:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import csv
+import os
 
 import pytest
 
-from groundstation.outputs.sweep import SweepError, load_spec, points, run_sweep, set_dotted
+from groundstation.outputs.sweep import SweepError, load_spec, points, run_many, run_sweep, set_dotted
 from tests.support import REPO
 
 
@@ -50,3 +51,21 @@ def test_small_grid_runs_in_parallel_and_tabulates(tmp_path):
     assert float(table[0]["dropped_pct"]) == 0.0
     assert 35.0 < float(table[1]["dropped_pct"]) < 65.0  # 300 states per link, Bernoulli(0.5)
     assert "| network.loss |" in (tmp_path / "out" / "results.md").read_text()
+
+
+def _dies_on_die(item: tuple[str, dict, str, bool]) -> dict:
+    """A runner for run_many in a spawned worker: the run named "die" kills its own worker process."""
+    if item[0] == "die":
+        os._exit(3)
+    return {"ran": item[0], "pid": os.getpid()}
+
+
+@pytest.mark.timeout(120)
+def test_a_dying_worker_loses_only_its_own_run_and_never_hangs(tmp_path) -> None:
+    """multiprocessing.Pool waited forever for a dead worker; run_many repeats the runs the dead worker's
+    pool took down, each alone, and reports the one whose worker dies again."""
+    names = ["a", "b", "die", "c", "d"]
+    work = [(n, {}, str(tmp_path / n), False) for n in names]
+    rows = run_many(work, jobs=2, progress=False, runner=_dies_on_die)
+    assert [r.get("ran") for r in rows] == ["a", "b", None, "c", "d"]
+    assert "worker process died twice" in rows[2]["error"] and "die" in rows[2]["error"]
