@@ -16,12 +16,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-from autopilot.firmware import make_firmware
 from autopilot.geodetic import Home
 from groundstation.coordination import Coordinator, make_coordination_law
 from groundstation.guidance import gains_from_mapping, make_guidance
@@ -30,8 +26,7 @@ from groundstation.mission.path import Arc
 from groundstation.outputs import metrics
 from groundstation.profiles import vehicle_profile
 from groundstation.run.agent import HoldCommand, Observation, VehicleAgent
-from groundstation.vehicles.link import MASK_POSITION_YAW, MASK_VELOCITY_YAW
-from sitl.vehicles import make_vehicle
+from sitl.rig import Rig
 
 PHYSICS_DT_S = 0.01
 
@@ -60,41 +55,16 @@ def run_vehicle(
     vclass = spec.vehicle_class
     h = mission.home
     home = Home(h.lat_deg, h.lon_deg, h.alt_m)
-    sim = make_vehicle(vclass, spec.params, physics_dt_s=PHYSICS_DT_S, yaw_rad=spec.start.yaw_rad)
-    fw = make_firmware(vclass, spec.params, home)
     dt = 1.0 / mission.guidance_rate_hz
-    steps = int(round(dt / PHYSICS_DT_S))
-    nav = sim.nav()
-    fw.observe(nav)
-
-    def frame() -> None:
-        nonlocal nav
-        for _ in range(steps):
-            sim.step(fw.update(nav, PHYSICS_DT_S))
-            nav = sim.nav()
-        fw.observe(nav)
-
-    def setpoint(mask: int, pos: tuple[float, float, float], vel: tuple[float, float, float],
-                 yaw: float) -> None:
-        fw.setpoint_local(mavlink.MAV_FRAME_LOCAL_NED, mask, pos, vel, yaw, 0.0)
-
-    # Bring-up as the run does it: wait for the EKF, GUIDED, arm, take off (flying classes).
-    for _ in range(int(60.0 / dt)):
-        frame()
-        if fw.ekf_ready:
-            break
-    fw.set_mode(fw.guided_mode)
-    if fw.arm() != mavlink.MAV_RESULT_ACCEPTED:
-        raise RuntimeError(f"{vehicle_id}: arm refused: {fw.prearm_failures()}")
+    rig = Rig(vclass, spec.params, home=home, physics_dt_s=PHYSICS_DT_S, frame_s=dt,
+              yaw_rad=spec.start.yaw_rad)
+    frame = rig.frame
     profile = vehicle_profile(vclass)
+    # Bring-up as the run does it: wait for the EKF, GUIDED, arm, take off (flying classes).
     if profile.flight is not None:
-        alt = spec.altitude_m or profile.flight.default_altitude_m
-        fw.command(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, alt))
-        for _ in range(int(120.0 / dt)):
-            if abs(-nav.down_m - alt) <= profile.flight.takeoff_tolerance_m:
-                break
-            frame()
+        rig.bring_up(spec.altitude_m or profile.flight.default_altitude_m, profile.flight.takeoff_tolerance_m)
     else:
+        rig.bring_up(None)
         frame()
     n0, e0 = spec.start.north_m, spec.start.east_m
     path = mission.paths()[vehicle_id]
@@ -110,6 +80,7 @@ def run_vehicle(
     n_frames = int(round((duration_s or mission.duration_s) / dt))
     for k in range(n_frames + 1):
         t = k * dt
+        nav = rig.nav
         obs = Observation(t, nav.north_m + n0, nav.east_m + e0, nav.down_m, nav.vn_mps, nav.ve_mps,
                           nav.yaw_rad)
         track = agent.observe(obs)
@@ -122,9 +93,9 @@ def run_vehicle(
             break
         if isinstance(cmd, HoldCommand):
             hold_at = (cmd.north_m - n0, cmd.east_m - e0, cmd.down_m)
-            setpoint(MASK_POSITION_YAW, hold_at, (0.0, 0.0, 0.0), cmd.yaw_rad)
+            rig.position(*hold_at, yaw_rad=cmd.yaw_rad)
         else:
-            setpoint(MASK_VELOCITY_YAW, (0.0, 0.0, 0.0), (cmd.vn_mps, cmd.ve_mps, cmd.vd_mps), cmd.yaw_rad)
+            rig.velocity(cmd.vn_mps, cmd.ve_mps, cmd.vd_mps, cmd.yaw_rad)
         frame()
     return metrics.vehicle_metrics(samples), rows
 

@@ -12,13 +12,9 @@ from __future__ import annotations
 
 import math
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-from autopilot.firmware import make_firmware
 from autopilot.geodetic import Home
 from groundstation.profiles import vehicle_profile
-from groundstation.vehicles.link import MASK_VELOCITY_YAW
-from sitl.vehicles import make_vehicle
+from sitl.rig import Rig
 
 PHYSICS_DT_S = 0.01
 FRAME_S = 0.1
@@ -27,34 +23,14 @@ STEPS = ((0.25, 0.35), (0.35, 0.25), (0.5, 0.6), (0.25, 0.5), (0.5, 0.09), (0.09
 
 def step_response(vclass: str, params: str, u0: float, u1: float, altitude_m: float = 10.0) -> list[float]:
     """Speed over ground [m/s] each frame after the setpoint steps from ``u0`` to ``u1`` (north)."""
-    sim = make_vehicle(vclass, params, physics_dt_s=PHYSICS_DT_S, yaw_rad=0.0)
-    fw = make_firmware(vclass, params, Home(38.6936, -9.2232, 0.0))
-    nav = sim.nav()
-    fw.observe(nav)
-
-    def frame() -> None:
-        nonlocal nav
-        for _ in range(int(round(FRAME_S / PHYSICS_DT_S))):
-            sim.step(fw.update(nav, PHYSICS_DT_S))
-            nav = sim.nav()
-        fw.observe(nav)
-
-    for _ in range(600):
-        frame()
-        if fw.ekf_ready:
-            break
-    fw.set_mode(fw.guided_mode)
-    if fw.arm() != mavlink.MAV_RESULT_ACCEPTED:
-        raise RuntimeError(f"{vclass}: arm refused: {fw.prearm_failures()}")
-    if vehicle_profile(vclass).flight is not None:
-        fw.command(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, altitude_m))
-        for _ in range(1200):
-            if abs(-nav.down_m - altitude_m) < 0.3:
-                break
-            frame()
+    rig = Rig(vclass, params, home=Home(38.6936, -9.2232, 0.0), physics_dt_s=PHYSICS_DT_S, frame_s=FRAME_S,
+              yaw_rad=0.0)
+    flight = vehicle_profile(vclass).flight
+    rig.bring_up(altitude_m if flight is not None else None, tolerance_m=0.3)
+    frame = rig.frame
 
     def setpoint(u: float) -> None:
-        fw.setpoint_local(mavlink.MAV_FRAME_LOCAL_NED, MASK_VELOCITY_YAW, (0, 0, 0), (u, 0, 0), 0.0, 0.0)
+        rig.velocity(u, 0.0)
 
     for k in range(300):  # up to u0 gently, then 20 s there
         setpoint(min(u0, 0.02 * k))
@@ -66,7 +42,7 @@ def step_response(vclass: str, params: str, u0: float, u1: float, altitude_m: fl
     for _ in range(300):
         setpoint(u1)
         frame()
-        out.append(math.hypot(nav.vn_mps, nav.ve_mps))
+        out.append(math.hypot(rig.nav.vn_mps, rig.nav.ve_mps))
     return out
 
 

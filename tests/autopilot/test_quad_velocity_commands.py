@@ -16,15 +16,12 @@ import math
 import random
 
 import pytest
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from autopilot import paramfile
-from autopilot.firmware import make_firmware
 from autopilot.geodetic import Home
-from groundstation.vehicles.link import MASK_VELOCITY_YAW
 from sitl import PARAMS_DIR
 from sitl.models.quad import QuadParams
-from sitl.vehicles import make_vehicle
+from sitl.rig import Rig
 
 PHYSICS_DT_S = 0.01
 FRAME_S = 0.1  # the ground station's 10 Hz guidance period
@@ -37,35 +34,14 @@ OVERSHOOT_BOUND_MPS = 0.6
 
 
 def _fly(params: str | None, command, seconds: float, yaw_follows: bool) -> float:
-    sim = make_vehicle("quad", params, physics_dt_s=PHYSICS_DT_S)
-    fw = make_firmware("quad", params, Home(38.69, -9.22, 0.0))
-    nav = sim.nav()
-    fw.observe(nav)
-    steps = round(FRAME_S / PHYSICS_DT_S)
-
-    def frame() -> None:
-        nonlocal nav
-        for _ in range(steps):
-            sim.step(fw.update(nav, PHYSICS_DT_S))
-            nav = sim.nav()
-        fw.observe(nav)
-
-    for _ in range(600):
-        frame()
-        if fw.ekf_ready:
-            break
-    fw.set_mode(fw.guided_mode)
-    assert fw.arm() == mavlink.MAV_RESULT_ACCEPTED
-    fw.command(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, 8.0))
-    for _ in range(400):
-        frame()
+    rig = Rig("quad", params, home=Home(38.69, -9.22, 0.0), physics_dt_s=PHYSICS_DT_S, frame_s=FRAME_S)
+    rig.bring_up(altitude_m=8.0)
     top = 0.0
     for k in range(round(seconds / FRAME_S)):
         vn, ve = command(k * FRAME_S)
-        yaw = math.atan2(ve, vn) if yaw_follows and math.hypot(vn, ve) > 0.05 else 0.0
-        fw.setpoint_local(mavlink.MAV_FRAME_LOCAL_NED, MASK_VELOCITY_YAW, (0, 0, 0), (vn, ve, 0.0), yaw, 0.0)
-        frame()
-        top = max(top, math.hypot(nav.vn_mps, nav.ve_mps))
+        rig.velocity(vn, ve, yaw_rad=math.atan2(ve, vn) if yaw_follows and math.hypot(vn, ve) > 0.05 else 0.0)
+        rig.frame()
+        top = max(top, math.hypot(rig.nav.vn_mps, rig.nav.ve_mps))
     return top
 
 
