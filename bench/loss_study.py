@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from bench.generated_missions import SPREAD_TARGET_S, V_CORR_TARGET_PCT, describe_loss, verdict  # noqa: E402
+from groundstation.mission.presets import preset_names  # noqa: E402
 from groundstation.outputs.sweep import run_many  # noqa: E402
 from tests.generators.missions import generate  # noqa: E402
 
@@ -52,7 +53,7 @@ COLUMNS = (
 )
 
 
-def _work(runs: Path) -> tuple[list[tuple], list[tuple[str, dict]]]:
+def _work(runs: Path, environment: str = "ideal") -> tuple[list[tuple], list[tuple[str, dict]]]:
     work, labels = [], []
     for loss in LOSSES:
         for broadcast in ("periodic", "event"):
@@ -61,6 +62,8 @@ def _work(runs: Path) -> tuple[list[tuple], list[tuple[str, dict]]]:
             for seed in SEEDS:
                 m = generate(seed, loss=loss)
                 m["coordination"]["broadcast"] = broadcast
+                if environment != "ideal":  # the mission's [environment] preset (docs/environment.md)
+                    m["environment"] = {"preset": environment}
                 # A mission name is a Zenoh key chunk: letters, digits, "_" and "-" only.
                 level = "".join(c if c.isalnum() else "_" for c in describe_loss(loss))
                 m["name"] = f"{m['name']}-{broadcast}-{level}"
@@ -97,7 +100,7 @@ def _rows(labels: list[tuple[str, dict]], summaries: list[dict]) -> list[dict]:
     return rows
 
 
-def _figure(rows: list[dict], path: Path) -> None:
+def _figure(rows: list[dict], path: Path, environment: str = "ideal") -> None:
     losses = [describe_loss(loss) for loss in LOSSES]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
     for broadcast, marker in (("periodic", "o"), ("event", "s")):
@@ -134,6 +137,7 @@ def _figure(rows: list[dict], path: Path) -> None:
         ax.legend(fontsize=7)
     fig.suptitle(
         f"Generated cooperative missions (seeds {', '.join(map(str, SEEDS))}): coordination against loss"
+        + ("" if environment == "ideal" else f", environment {environment}")
     )
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -150,8 +154,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=Path, default=REPO / "runs" / "loss-study")
     ap.add_argument("--docs", type=Path, default=REPO / "docs")
     ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument(
+        "--environment",
+        default="ideal",
+        choices=preset_names(),
+        help="every run under this [environment] preset (docs/environment.md); not ideal: the files get "
+        "the preset's name (loss-study-PRESET.md, figures/loss-study-PRESET.png, runs/loss-study-PRESET)",
+    )
     ap.add_argument("--from-csv", action="store_true", help="redraw from RUNS/results.csv without running")
     args = ap.parse_args(argv)
+    suffix = "" if args.environment == "ideal" else f"-{args.environment}"
+    if suffix and args.runs == REPO / "runs" / "loss-study":
+        args.runs = REPO / "runs" / f"loss-study{suffix}"
     csv_path = args.runs / "results.csv"
     wall = None
     if args.from_csv:
@@ -161,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
                 for r in csv.DictReader(f)
             ]
     else:
-        work, labels = _work(args.runs)
+        work, labels = _work(args.runs, args.environment)
         t0 = time.monotonic()
         rows = _rows(labels, run_many(work, args.jobs))
         wall = time.monotonic() - t0
@@ -172,16 +186,24 @@ def main(argv: list[str] | None = None) -> int:
             w.writerows(rows)
     figures = args.docs / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    png = figures / "loss-study.png"
-    _figure(rows, png)
-    doc = (args.docs / "loss-study.md").read_text() if (args.docs / "loss-study.md").exists() else ""
+    png = figures / f"loss-study{suffix}.png"
+    _figure(rows, png, args.environment)
+    doc_path = args.docs / f"loss-study{suffix}.md"
+    doc = doc_path.read_text() if doc_path.exists() else ""
     notes = doc.split("<!-- notes -->", 1)[1] if "<!-- notes -->" in doc else "\n"
     md = [
-        "# Packet-loss study",
+        "# Packet-loss study" + (f" under the `{args.environment}` environment" if suffix else ""),
         "",
         f"Generated cooperative missions (tests/generators/missions.py, seeds {', '.join(map(str, SEEDS))}: "
         "2-6 ASVs and quadcopters on concentric lanes, uncoordinated starts, their own delays, topologies, "
-        "currents and wind), the same seeds at every loss level, each run in lockstep through SITL "
+        "currents and wind"
+        + (
+            f"; every run also under the `{args.environment}` [environment] preset: its sensors, EKF, wind, "
+            "current and waves, docs/environment.md"
+            if suffix
+            else ""
+        )
+        + "), the same seeds at every loss level, each run in lockstep through SITL "
         "processes, MAVLink and the Zenoh bus with the default coordination (docs/coordination.md). The "
         "loss model acts per directed link at the bus (seeded). Figures are true ones, measured from every "
         "vehicle's own telemetry: the worst and median of the runs' true progress spread after "
@@ -192,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         + (f"; {len(rows)} rows from {sum(r['runs'] for r in rows)} runs in {wall:.0f} s" if wall else "")
         + ").",
         "",
-        "![loss study](figures/loss-study.png)",
+        f"![loss study](figures/loss-study{suffix}.png)",
         "",
         "| " + " | ".join(COLUMNS) + " |",
         "|" + "---|" * len(COLUMNS),
@@ -200,8 +222,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         md.append("| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |")
     md += ["", "<!-- notes -->" + notes.rstrip("\n")]
-    (args.docs / "loss-study.md").write_text("\n".join(md) + "\n")
-    print(f"wrote {args.docs / 'loss-study.md'} and {png}")
+    doc_path.write_text("\n".join(md) + "\n")
+    print(f"wrote {doc_path} and {png}")
     return 0
 
 

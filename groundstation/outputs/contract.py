@@ -11,6 +11,11 @@ the recorder, the SITL launcher) and the readers (the report, the sweep, tests) 
 - ``separation.csv``: header :data:`SEPARATION_FIELDS`, one row per pair that can collide per frame
   (groundstation.safety.pairs: a surface / flying pair only while the flying one is low), the TRUE
   separation from both vehicles' telemetry, 6 decimals; pairs named ``a-b`` in mission order;
+- ``truth.csv``: header :data:`TRUTH_FIELDS`, only when a vehicle navigates on an estimate (its SITL's
+  AHRS_EKF_TYPE 3): one row per such vehicle per guidance period, the simulator's TRUE state (SIM_STATE,
+  groundstation.vehicles.truth) in the mission's NED frame, the true cross-track error, gamma and theta on
+  the segment its agent follows, and the estimate's error (timeseries.csv's estimate minus the truth);
+  6 decimals. Without it timeseries.csv's position is the truth (AHRS_EKF_TYPE 10);
 - ``paths.json``: ``{id: [[north_m, east_m, down_m], ...]}``, the planned path polyline per vehicle;
 - ``runinfo.json``: ``{"wall_time_s": ..., "sim_time_s": ...}``;
 - ``run.rrd``: the Rerun recording (:mod:`groundstation.outputs.recorder`);
@@ -28,6 +33,7 @@ EVENTS_CSV = "events.csv"
 SUMMARY_JSON = "summary.json"
 PATHS_JSON = "paths.json"
 SEPARATION_CSV = "separation.csv"
+TRUTH_CSV = "truth.csv"
 RUNINFO_JSON = "runinfo.json"
 RECORDING_RRD = "run.rrd"
 LOGS_DIR = "logs"
@@ -66,6 +72,28 @@ TIMESERIES_FIELDS: tuple[str, ...] = (
 )
 EVENTS_FIELDS: tuple[str, ...] = ("t_s", "vehicle", "kind", "text")
 SEPARATION_FIELDS: tuple[str, ...] = ("t_s", "pair", "separation_m")
+TRUTH_FIELDS: tuple[str, ...] = (
+    "t_s",
+    "vehicle",
+    "north_m",
+    "east_m",
+    "down_m",
+    "vn_mps",
+    "ve_mps",
+    "vd_mps",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "cross_track_m",
+    "gamma",
+    "theta_s",
+    # The estimate (what the vehicle reported, timeseries.csv) minus the truth.
+    "error_north_m",
+    "error_east_m",
+    "error_down_m",
+    "error_yaw_rad",
+    "error_horizontal_m",
+)
 
 SUMMARY_SCHEMA = 2
 

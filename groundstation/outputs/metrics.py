@@ -5,9 +5,12 @@ report's Tables 9-10 and Figs. 18/20 quote them; completion times and their spre
 vehicles are the report's measure of coordination (Figs. 31/33: "within a 2 s margin", "0.05 s").
 
 Truth. Every frame the ground station takes every live vehicle's theta [s] on the fleet's schedule from
-its own telemetry (not from what the agents heard): the true spread is max - min theta over the live
-vehicles, and a vehicle's true eps is its theta minus the mean of its N_i's true thetas now (as eq. 73,
-with ``include_self`` as the mission's). The summary's coordination figures come from these:
+its own telemetry (not from what the agents heard), from the simulator's true state (SIM_STATE,
+:class:`TrueFrame`) when the vehicle navigates on an estimate (then the cross-track statistics and the
+separations are the true ones too, and the estimate's figures go to the vehicle's ``extra``): the true
+spread is max - min theta over the live vehicles, and a vehicle's true eps is its theta minus the mean of
+its N_i's true thetas now (as eq. 73, with ``include_self`` as the mission's). The summary's
+coordination figures come from these:
 
 - time to converge: once every vehicle has captured its path (|e| <= CAPTURE_M on a line or arc:
   coordination cannot hold while a vehicle is still turning onto its path), the start of the first
@@ -41,6 +44,29 @@ class Sample:
     eps: float
     theta_s: float = 0.0  # true progress on the schedule [s]
     eps_true_s: float = 0.0  # true coordination error [s]
+    # With the simulator's truth (TrueFrame): cross_track_m is the true one, this what the vehicle's
+    # estimate gave (NaN without truth: then the estimate is the truth, AHRS_EKF_TYPE 10).
+    cross_track_estimate_m: float = math.nan
+    estimate_error_m: float = math.nan  # horizontal distance estimate - truth [m]
+
+
+@dataclass(frozen=True, slots=True)
+class TrueFrame:
+    """One vehicle's true state in one frame (the simulator's SIM_STATE, in the mission's NED frame) and
+    the truth metrics from it: the cross-track error and theta on the segment its agent follows."""
+
+    north_m: float
+    east_m: float
+    down_m: float
+    vn_mps: float
+    ve_mps: float
+    vd_mps: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    cross_track_m: float
+    gamma: float
+    theta_s: float
 
 
 @dataclass
@@ -94,6 +120,22 @@ def vehicle_metrics(samples: Sequence[Sample], *, settle_s: float = 0.0) -> Vehi
     e_line = [s.cross_track_m for s in following if s.segment_kind == "line"]
     e_arc = [s.cross_track_m for s in following if s.segment_kind == "arc"]
     done = completion_times(samples)
+    extra: dict[str, float] = {}
+    est = [s for s in following if math.isfinite(s.cross_track_estimate_m)]
+    if est:  # the truth was there: what the estimate alone would have given, and its error
+        e_est_arc = [s.cross_track_estimate_m for s in est if s.segment_kind == "arc"]
+        e_est_line = [s.cross_track_estimate_m for s in est if s.segment_kind == "line"]
+        errors = [s.estimate_error_m for s in samples if math.isfinite(s.estimate_error_m)]
+        extra = {
+            "rms_cross_track_estimate_m": _rms([s.cross_track_estimate_m for s in est]),
+            "rms_cross_track_estimate_line_m": _rms(e_est_line),
+            "max_cross_track_estimate_line_m": _max_abs(e_est_line),
+            "rms_cross_track_estimate_arc_m": _rms(e_est_arc),
+            "max_cross_track_estimate_arc_m": _max_abs(e_est_arc),
+            "rms_estimate_error_m": _rms(errors),
+            "max_estimate_error_m": _max_abs(errors),
+            "truth_frames": float(len(errors)),
+        }
     return VehicleMetrics(
         rms_cross_track_m=_rms(e_all),
         max_cross_track_m=_max_abs(e_all),
@@ -106,6 +148,7 @@ def vehicle_metrics(samples: Sequence[Sample], *, settle_s: float = 0.0) -> Vehi
         max_abs_v_corr_mps=_max_abs([s.v_corr_mps for s in samples]),
         segment_completion_s=done,
         completed_segments=len(done),
+        extra=extra,
     )
 
 

@@ -17,6 +17,10 @@ Entities (``<id>`` = vehicle id):
 - coordination truth beside belief: ``/metrics/eps_s/<id>/belief`` (what the agent computed, in seconds
   of schedule) and ``.../truth`` (against its neighbours' true progress now), and the fleet's true
   progress spread ``/metrics/spread_true_s`` (groundstation.outputs.metrics);
+- the simulator's truth, for a vehicle navigating on an estimate (truth.csv): ``/metrics/truth/<id>/
+  cross_track_m`` (beside the estimate's ``/metrics/cross_track_m/<id>``), ``.../error_horizontal_m``,
+  ``.../error_down_m``, ``.../error_yaw_rad`` (estimate minus truth) and the true ``north_m``, ``east_m``,
+  ``down_m``;
 - ``/events``: TextLog.
 
 Everything temporal is on the ``sim_time`` duration timeline (seconds); the wall-clock ``log_time`` is off.
@@ -75,6 +79,9 @@ _MIN_ARROW_M = 2.0
 PATH_RADIUS_UI = float(rr.components.Radius.ui_points(0.75))
 TRAIL_RADIUS_UI = float(rr.components.Radius.ui_points(2.25))
 _SERVER_START_TIMEOUT_S = 15.0
+# truth.csv quantities recorded as /metrics/truth/<id>/<quantity> (RunRecorder.log_truth).
+TRUTH_SERIES = ("cross_track_m", "error_horizontal_m", "error_down_m", "error_yaw_rad", "north_m", "east_m",
+                "down_m")
 
 
 def enu_flu_quaternion_xyzw(
@@ -236,6 +243,7 @@ class RunRecorder:
         # Safety: each pair's true separation and each vehicle's filter deviation, since the last flush.
         self._separation: dict[str, tuple[list[float], list[float]]] = {}
         self._safety_dev: dict[str, tuple[list[float], list[float]]] = {}
+        self._truth: dict[str, tuple[list[float], list[float]]] = {}  # "<id>/<quantity>" -> series
         self._file_safety: dict[str, dict[str, tuple[list[float], list[float]]]] = {}  # worker's, to the file
         self._spread: list[float] = []
         self._pose_index: dict[str, int] = {}
@@ -500,6 +508,15 @@ class RunRecorder:
             ts.append(t)
             ds.append(float(d))
 
+    def log_truth(self, t_s: float, vehicle: str, row: dict[str, Any]) -> None:
+        """The simulator's truth for one vehicle in one frame (``row`` holds the truth.csv fields):
+        ``/metrics/truth/<id>/<quantity>`` beside the estimate's ``/metrics/cross_track_m/<id>``; buffered."""
+        t = float(t_s)
+        for name in TRUTH_SERIES:
+            ts, vs = self._truth.setdefault(f"{vehicle}/{name}", ([], []))
+            ts.append(t)
+            vs.append(_float(row, name, vehicle))
+
     def log_paths(self, paths: dict[str, list[tuple[float, float, float]]]) -> None:
         """Planned path polyline per vehicle, NED points ``(north_m, east_m, down_m)`` (static)."""
         strips: dict[str, list[tuple[float, float, float]]] = {}
@@ -616,8 +633,8 @@ class RunRecorder:
             self._buffers[vid] = _Buffer()
         spread = (self._spread_t, self._spread)
         self._spread_t, self._spread = [], []
-        safety = {"separation_m": self._separation, "safety_dev_mps": self._safety_dev}
-        self._separation, self._safety_dev = {}, {}
+        safety = {"separation_m": self._separation, "safety_dev_mps": self._safety_dev, "truth": self._truth}
+        self._separation, self._safety_dev, self._truth = {}, {}, {}
         if any(safety.values()) or to_file:
             self._submit(lambda: self._send_safety(safety, to_file))
         if batches or to_file or spread[0]:

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from groundstation.angles import wrap_pi
 from groundstation.mission import Mission
 from groundstation.mission.path import Arc
 from groundstation.outputs import metrics
@@ -27,6 +29,8 @@ from groundstation.outputs.contract import (
     SUMMARY_SCHEMA,
     TIMESERIES_CSV,
     TIMESERIES_FIELDS,
+    TRUTH_CSV,
+    TRUTH_FIELDS,
     Summary,
 )
 
@@ -49,6 +53,7 @@ class ResultsWriter:
         self.events: list[tuple[float, str, str, str]] = []
         self.frames: list[metrics.FrameTruth] = []  # the fleet's true spread, frame by frame
         self.separation: SeparationMonitor | None = None  # the true separations (the run sets it)
+        self.truth_rows: list[dict[str, Any]] = []  # truth.csv: vehicles with the simulator's truth only
 
     def event(self, t_s: float, vehicle: str | None, kind: str, text: str) -> None:
         self.events.append((t_s, vehicle or "", kind, text))
@@ -73,16 +78,18 @@ class ResultsWriter:
         cmd: Command,
         eps_true_s: float = 0.0,
         spread_true_s: float = 0.0,
+        truth: metrics.TrueFrame | None = None,
     ) -> str:
-        """One vehicle's frame: its metrics sample and its timeseries row (belief and truth side by side);
-        returns the kind of segment it is on ("line", "arc", or "end" once past the end of its path)."""
+        """One vehicle's frame: its metrics sample and its timeseries row (belief and truth side by side;
+        with the simulator's ``truth``, a truth.csv row beside the estimate too); returns the kind of
+        segment it is on ("line", "arc", or "end" once past the end of its path)."""
         agent = v.agent
         track = agent.track
         assert track is not None
         seg = agent.path[track.segment_index]
         kind = "end" if track.finished else ("arc" if isinstance(seg, Arc) else "line")
-        v.samples.append(
-            metrics.Sample(
+        if truth is None:
+            sample = metrics.Sample(
                 t_s,
                 track.segment_index,
                 kind,
@@ -92,7 +99,45 @@ class ResultsWriter:
                 agent.theta_s,
                 eps_true_s,
             )
-        )
+        else:
+            error_m = math.hypot(obs.north_m - truth.north_m, obs.east_m - truth.east_m)
+            sample = metrics.Sample(
+                t_s,
+                track.segment_index,
+                kind,
+                truth.cross_track_m,
+                cmd.v_corr_mps,
+                cmd.eps,
+                truth.theta_s,
+                eps_true_s,
+                track.cross_track_error_m,
+                error_m,
+            )
+            truth_row = {
+                "t_s": round(t_s, 6),
+                "vehicle": v.id,
+                "north_m": truth.north_m,
+                "east_m": truth.east_m,
+                "down_m": truth.down_m,
+                "vn_mps": truth.vn_mps,
+                "ve_mps": truth.ve_mps,
+                "vd_mps": truth.vd_mps,
+                "roll_rad": truth.roll_rad,
+                "pitch_rad": truth.pitch_rad,
+                "yaw_rad": truth.yaw_rad,
+                "cross_track_m": truth.cross_track_m,
+                "gamma": truth.gamma,
+                "theta_s": truth.theta_s,
+                "error_north_m": obs.north_m - truth.north_m,
+                "error_east_m": obs.east_m - truth.east_m,
+                "error_down_m": obs.down_m - truth.down_m,
+                "error_yaw_rad": wrap_pi(obs.yaw_rad - truth.yaw_rad),
+                "error_horizontal_m": error_m,
+            }
+            self.truth_rows.append(truth_row)
+            if self.recorder is not None:
+                self.recorder.log_truth(t_s, v.id, truth_row)
+        v.samples.append(sample)
         tel = v.mav.telemetry
         row = {
             "t_s": round(t_s, 6),
@@ -245,7 +290,8 @@ class ResultsWriter:
         )
 
     def write(self, summary: Summary, polylines: Mapping[str, list[list[float]]]) -> None:
-        """timeseries.csv, events.csv, separation.csv, summary.json and paths.json."""
+        """timeseries.csv, events.csv, separation.csv, summary.json, paths.json and (with the simulator's
+        truth) truth.csv."""
         out = self.out_dir
         out.mkdir(parents=True, exist_ok=True)
         with open(out / TIMESERIES_CSV, "w", newline="") as f:
@@ -263,6 +309,12 @@ class ResultsWriter:
             w.writerow(SEPARATION_FIELDS)
             for t, pair, d in self.separation.rows if self.separation is not None else ():
                 w.writerow((f"{round(t, 6):.6f}", pair, f"{d:.6f}"))
+        if self.truth_rows:  # none when no vehicle navigates on an estimate (the ideal preset)
+            with open(out / TRUTH_CSV, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=TRUTH_FIELDS)
+                w.writeheader()
+                for row in self.truth_rows:
+                    w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
         text = json.dumps(metrics.strict_json(summary), indent=2, sort_keys=True, allow_nan=False)
         (out / SUMMARY_JSON).write_text(text)
         (out / PATHS_JSON).write_text(json.dumps(metrics.strict_json(polylines), indent=1, allow_nan=False))

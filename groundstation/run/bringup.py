@@ -23,6 +23,7 @@ from groundstation.run.frames import FrameClock, RunVehicle
 from groundstation.run.options import RunError, RunOptions
 from groundstation.vehicles.fleet import Fleet, SitlSpec, home_of
 from groundstation.vehicles.link import LinkError, VehicleLink, ground_station_streams
+from groundstation.vehicles.truth import wants_truth
 
 ARM_WITHIN_S = 60.0  # sim time
 # Launched vehicles per SITL process (docs/performance.md, "Vehicles per SITL process": measured).
@@ -137,11 +138,17 @@ class BringUp:
         for v in self.vehicles.values():
             conn = self._connection_for(v, launched)
             v.link = VehicleLink(conn)
+        h = self.mission.home
+        for v in self.vehicles.values():
+            lat, lon = home_of(h.lat_deg, h.lon_deg, v.spec.start.north_m, v.spec.start.east_m)
+            v.home = (round(lat, 9), round(lon, 9), round(h.alt_m, 3))  # as the SITL's --home has it
+            v.truth_wanted = wants_truth(self.mission.sitl_defaults(v.id))
         for v in self.vehicles.values():
             v.mav.wait_heartbeat(20.0)
-            # Only the streams the loop reads (position, attitude, landed state): less to encode,
-            # send and parse every frame; the numbers are unchanged.
-            v.mav.use_streams(ground_station_streams(self.clock.dt_s))
+            # Only the streams the loop reads (position, attitude, landed state, and the simulator's truth
+            # for a vehicle on its EKF): less to encode, send and parse every frame; the numbers are
+            # unchanged.
+            v.mav.use_streams(ground_station_streams(self.clock.dt_s, truth=v.truth_wanted))
             self.event(v.id, "connect", f"connected (sysid {v.mav.target_system})")
 
     # ----------------------------------------------------------------- arm

@@ -19,6 +19,7 @@ from groundstation.run.agent import VehicleAgent
 from groundstation.run.interrupts import Interrupts
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, VehicleLink
+from groundstation.vehicles.truth import TruthState, geodetic_to_local
 
 TELEMETRY_TIMEOUT_S = 5.0  # wall seconds without the frame's telemetry before a vehicle counts as lost
 
@@ -33,6 +34,10 @@ class RunVehicle:
     samples: list[metrics.Sample] = field(default_factory=list)
     lost_at_s: float | None = None
     sent_at_ms: int = -1  # time_boot_ms of the frame the last setpoint was sent in
+    # The simulator's truth (SIM_STATE, groundstation.vehicles.truth): asked for when the vehicle
+    # navigates on an estimate; ``home`` = (lat_deg, lon_deg, alt_m) of its local origin, as its SITL got it.
+    truth_wanted: bool = False
+    home: tuple[float, float, float] | None = None
     # Mission-frame NED position of the vehicle's local origin (its own home, where it starts).
     origin_north_m: float = field(init=False)
     origin_east_m: float = field(init=False)
@@ -54,6 +59,29 @@ class RunVehicle:
     @property
     def live(self) -> bool:
         return self.lost_at_s is None and self.link is not None
+
+    def truth(self) -> TruthState | None:
+        """The true state of the frame the last LOCAL_POSITION_NED belongs to, in the vehicle's local
+        NED frame; None when not asked for, or when no SIM_STATE came with that frame."""
+        if not self.truth_wanted or self.home is None or self.link is None:
+            return None
+        tel = self.link.telemetry
+        if tel.truth_time_boot_ms != tel.time_boot_ms or tel.time_boot_ms < 0:
+            return None
+        north, east, down = geodetic_to_local(
+            self.home, tel.truth_lat_deg, tel.truth_lon_deg, tel.truth_alt_m
+        )
+        return TruthState(
+            north,
+            east,
+            down,
+            tel.truth_vn_mps,
+            tel.truth_ve_mps,
+            tel.truth_vd_mps,
+            tel.truth_roll_rad,
+            tel.truth_pitch_rad,
+            tel.truth_yaw_rad,
+        )
 
 
 class FrameClock:

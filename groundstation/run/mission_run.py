@@ -197,6 +197,31 @@ class MissionRun:
             tel.yaw_rad,
         )
 
+    def _true_frame(self, v: RunVehicle, obs: Observation) -> metrics.TrueFrame | None:
+        """The vehicle's true state this frame in the mission frame (None without the simulator's truth)
+        and the truth metrics on the segment its agent follows (after ``observe``)."""
+        t = v.truth()
+        track = v.agent.track
+        if t is None or track is None:
+            return None
+        north, east = t.north_m + v.origin_north_m, t.east_m + v.origin_east_m
+        k = track.segment_index
+        proj = v.agent.path[k].project(north, east)
+        return metrics.TrueFrame(
+            north,
+            east,
+            t.down_m,
+            t.vn_mps,
+            t.ve_mps,
+            t.vd_mps,
+            t.roll_rad,
+            t.pitch_rad,
+            t.yaw_rad,
+            proj.cross_track_error_m,
+            proj.gamma,
+            v.agent.timetable.theta(k, proj.gamma_raw, track.finished),
+        )
+
     def _command_sender(self, v: RunVehicle, cmd: Command) -> Callable[[], None]:
         link = v.mav
         if isinstance(cmd, HoldCommand):  # the hold point is in the mission frame, the vehicle's is local
@@ -290,25 +315,37 @@ class MissionRun:
                 return table
         return self.static_neighbours
 
-    def _record_truth(self, live: list[RunVehicle]) -> tuple[dict[str, float], float]:
-        """Every live vehicle's true eps [s] and the fleet's true spread, from their own telemetry."""
-        thetas = {v.id: v.agent.theta_s for v in live}
+    def _record_truth(
+        self, live: list[RunVehicle], truths: dict[str, metrics.TrueFrame | None]
+    ) -> tuple[dict[str, float], float]:
+        """Every live vehicle's true eps [s] and the fleet's true spread, from their own telemetry (the
+        simulator's truth where there is one)."""
+        thetas = {
+            v.id: v.agent.theta_s if truths.get(v.id) is None else truths[v.id].theta_s for v in live
+        }
         eps, spread = metrics.true_progress(
             thetas, self._neighbours_now(), self.mission.coordination.settings.include_self
         )
         following = any(not v.agent.finished for v in live)
-        captured = all(
-            v.agent.finished
-            or (v.agent.track is not None and abs(v.agent.track.cross_track_error_m) <= metrics.CAPTURE_M)
-            for v in live
-        )
+        captured = all(v.agent.finished or self._captured(v, truths.get(v.id)) for v in live)
         self.writer.record_frame(self.t_s, spread, following, captured)
         return eps, spread
 
-    def _record_separation(self, observations: dict[str, Observation]) -> None:
-        """Every pair's true separation this frame (from telemetry); collisions and separation losses
-        go to the event log (and Rerun)."""
-        positions = {vid: (o.north_m, o.east_m, o.down_m) for vid, o in observations.items()}
+    @staticmethod
+    def _captured(v: RunVehicle, truth: metrics.TrueFrame | None) -> bool:
+        if truth is not None:
+            return abs(truth.cross_track_m) <= metrics.CAPTURE_M
+        return v.agent.track is not None and abs(v.agent.track.cross_track_error_m) <= metrics.CAPTURE_M
+
+    def _record_separation(
+        self, observations: dict[str, Observation], truths: dict[str, metrics.TrueFrame | None]
+    ) -> None:
+        """Every pair's true separation this frame (from telemetry: the simulator's truth where there is
+        one); collisions and separation losses go to the event log (and Rerun)."""
+        positions = {}
+        for vid, o in observations.items():
+            t = truths.get(vid)
+            positions[vid] = (o.north_m, o.east_m, o.down_m) if t is None else (t.north_m, t.east_m, t.down_m)
         for ev in self.separation.update(self.t_s, positions):
             self.event(ev.a, ev.kind, ev.text)
         if self.recorder is not None:
@@ -328,15 +365,17 @@ class MissionRun:
             if not live:
                 raise RunError("every vehicle was lost")
             observations: dict[str, Observation] = {}
+            truths: dict[str, metrics.TrueFrame | None] = {}
             for v in live:
                 obs = self._observation(v)
                 observations[v.id] = obs
                 v.agent.observe(obs)
+                truths[v.id] = self._true_frame(v, obs)
                 self._publish(v, obs, k)
-            eps_true, spread = self._record_truth(live)
+            eps_true, spread = self._record_truth(live, truths)
             if self.opt.only is not None:
                 self._watch_presence()
-            self._record_separation(observations)
+            self._record_separation(observations, truths)
             if lockstep:
                 for v in live:
                     # Frame 0 also waits for agents in other processes to finish their bring-up.
@@ -362,7 +401,9 @@ class MissionRun:
                 # others wait for a vehicle that is not coming.
                 states = [s for vid, (s, _vis) in heard.items() if self._peer_alive(vid)]
                 cmd = v.agent.command(states, self.dt_s)
-                kind = self.writer.record(self.t_s, v, observations[v.id], cmd, eps_true[v.id], spread)
+                kind = self.writer.record(
+                    self.t_s, v, observations[v.id], cmd, eps_true[v.id], spread, truths[v.id]
+                )
                 if v.agent.track is not None and v.agent.track.switched:
                     self.event(v.id, "segment", f"segment {v.agent.track.segment_index} ({kind})")
                 senders[v.id] = self._command_sender(v, cmd)

@@ -66,18 +66,20 @@ class OnboardRun(MissionRun):
             if not live:
                 raise RunError("every vehicle was lost")
             observations = {}
+            truths = {}
             for v in live:
                 observations[v.id] = obs = self._observation(v)
                 v.agent.observe(obs)
+                truths[v.id] = self._true_frame(v, obs)
             # The truth is measured as in a ground-station run (each vehicle's theta on the schedule, from
             # its own telemetry), so the two runs' spreads compare.
-            eps_true, spread = self._record_truth(live)
+            eps_true, spread = self._record_truth(live, truths)
             senders = {}
             for v in live:
                 obs = observations[v.id]
                 nominal = v.spec.nominal_speed_mps
                 cmd = Command(obs.yaw_rad, math.nan, nominal, 0.0, 0.0, nominal)
-                kind = self.writer.record(self.t_s, v, obs, cmd, eps_true[v.id], spread)
+                kind = self.writer.record(self.t_s, v, obs, cmd, eps_true[v.id], spread, truths[v.id])
                 if v.agent.track is not None and v.agent.track.switched:
                     self.event(v.id, "segment", f"segment {v.agent.track.segment_index} ({kind})")
                 senders[v.id] = v.mav.send_tick

@@ -62,11 +62,14 @@ UNUSED_STREAMS = (
 )
 
 
-def ground_station_streams(frame_s: float) -> dict[str, float]:
+def ground_station_streams(frame_s: float, *, truth: bool = False) -> dict[str, float]:
     """Stream intervals [s] for a ground station running one guidance frame every ``frame_s``:
-    position and attitude once a frame, landed state once a second, the rest off."""
+    position and attitude once a frame, landed state once a second, the rest off; with ``truth`` also
+    the simulator's SIM_STATE once a frame (groundstation.vehicles.truth)."""
     intervals = {"LOCAL_POSITION_NED": frame_s, "ATTITUDE": frame_s, "EXTENDED_SYS_STATE": 1.0}
     intervals.update({name: -1.0 for name in UNUSED_STREAMS})
+    if truth:
+        intervals["SIM_STATE"] = frame_s
     return intervals
 
 
@@ -105,6 +108,10 @@ class VehicleTelemetry:
     truth_roll_rad: float = math.nan
     truth_pitch_rad: float = math.nan
     truth_yaw_rad: float = math.nan
+    # time_boot_ms of the LOCAL_POSITION_NED that came after the last SIM_STATE (-1: none yet): SIM_STATE
+    # has no time stamp of its own; a SITL sends it before the LOCAL_POSITION_NED of the same instant.
+    truth_time_boot_ms: int = -1
+    truth_pending: bool = False
     statustext: list[tuple[int, str]] = field(default_factory=list)
 
     @property
@@ -168,6 +175,8 @@ class VehicleLink:
             tel.time_boot_ms = msg.time_boot_ms
             tel.north_m, tel.east_m, tel.down_m = msg.x, msg.y, msg.z
             tel.vn_mps, tel.ve_mps, tel.vd_mps = msg.vx, msg.vy, msg.vz
+            if tel.truth_pending:
+                tel.truth_time_boot_ms, tel.truth_pending = msg.time_boot_ms, False
         elif t == "ATTITUDE":
             tel.roll_rad, tel.pitch_rad, tel.yaw_rad = msg.roll, msg.pitch, msg.yaw
         elif t == "SIM_STATE":
@@ -175,6 +184,7 @@ class VehicleLink:
             tel.truth_alt_m = msg.alt
             tel.truth_vn_mps, tel.truth_ve_mps, tel.truth_vd_mps = msg.vn, msg.ve, msg.vd
             tel.truth_roll_rad, tel.truth_pitch_rad, tel.truth_yaw_rad = msg.roll, msg.pitch, msg.yaw
+            tel.truth_pending = True
         elif t == "EXTENDED_SYS_STATE":
             tel.landed_state = msg.landed_state
         elif t == "COMMAND_ACK":
