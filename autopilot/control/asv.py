@@ -20,16 +20,32 @@ toggling between neighbouring commands away.
 The ground speed is signed by the direction of travel along the heading: eq. 54's magnitude
 alone cannot tell forward from astern, and a PI on it would drive a reversing vehicle ever faster
 astern (the report's Fig. 8 shows the reversal at the end of its speed test).
+
+What the speed loop measures (``speed_measurement``, CS_SPD_MEAS): eq. 54's signed magnitude |V| (0, the
+report's, the default), or ArduPilot Rover's forward speed, the ground velocity's component along the
+heading (1, AR_AttitudeControl::get_forward_speed). The magnitude is biased by any zero-mean part of the
+velocity, E|V| > |E V|: first-order wave motion (orbital velocities of 0.1-0.2 m/s RMS in sea state 2) or
+estimator noise make |V| read high and the loop slow the boat down, by 15-40 % of a 0.25 m/s cruise. The
+forward speed is linear in the velocity, so those average out of it; only the mean drift is tracked.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 from autopilot.nav import NavState
 from autopilot.paramfile import ParamError
 from autopilot.pid import Pid, PidGains
+
+
+class SpeedMeasurement(IntEnum):
+    """What the speed loop measures (CS_SPD_MEAS)."""
+
+    SIGNED_MAGNITUDE = 0  # eq. 54: |V| signed by the direction of travel along the heading (the report)
+    FORWARD = 1  # ArduPilot Rover: the ground velocity along the heading
 
 
 @dataclass(frozen=True)
@@ -51,8 +67,16 @@ class AsvGains:
     # Surge mass incl. added mass (m_u) for the acceleration feed-forward m_u * d(ref)/dt [kg];
     # used only with the reference filter (an unfiltered step has no finite derivative).
     ff_mass_kg: float = 0.0
+    # What the speed loop measures: a SpeedMeasurement (module docstring).
+    speed_measurement: int = SpeedMeasurement.SIGNED_MAGNITUDE.value
+    # Time constant of a first-order filter on the NED velocity the speed is measured from [s]; 0 = none.
+    # Keeps wave-frequency velocity (and the heading's answer to it) out of the measured speed.
+    speed_velocity_filter_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.speed_measurement not in tuple(SpeedMeasurement):
+            choices = ", ".join(f"{m.value} ({m.name.lower()})" for m in SpeedMeasurement)
+            raise ParamError(f"speed_measurement: must be one of {choices}, got {self.speed_measurement!r}")
         for name in ("speed_max_mps", "arm_m", "thrust_max_n"):
             if getattr(self, name) <= 0.0:
                 raise ParamError(f"{name}: must be > 0, got {getattr(self, name)!r}")
@@ -63,6 +87,7 @@ class AsvGains:
             "command_dead_zone_pct",
             "speed_ref_filter_s",
             "ff_mass_kg",
+            "speed_velocity_filter_s",
         ):
             if getattr(self, name) < 0.0:
                 raise ParamError(f"{name}: must be >= 0 (a drag magnitude), got {getattr(self, name)!r}")
@@ -96,8 +121,12 @@ def mix(u1_nm: float, u2_n: float, *, arm_m: float, thrust_max_n: float) -> tupl
 
 def signed_ground_speed_mps(nav: NavState) -> float:
     """Eq. 54's |V| with the sign of the velocity's component along the heading."""
-    along = nav.vn_mps * math.cos(nav.yaw_rad) + nav.ve_mps * math.sin(nav.yaw_rad)
-    return math.copysign(nav.ground_speed_mps, along)
+    return math.copysign(nav.ground_speed_mps, forward_speed_mps(nav))
+
+
+def forward_speed_mps(nav: NavState) -> float:
+    """The ground velocity's component along the heading [m/s] (ArduPilot Rover's forward speed)."""
+    return nav.vn_mps * math.cos(nav.yaw_rad) + nav.ve_mps * math.sin(nav.yaw_rad)
 
 
 class AsvController:
@@ -116,6 +145,18 @@ class AsvController:
                 for _ in range(2)
             ]
         self._speed_ref_mps: float | None = None
+        self._velocity_ne: tuple[float, float] | None = None  # the filtered NED velocity [m/s]
+
+    def _filtered_velocity(self, nav: NavState, dt_s: float) -> NavState:
+        """``nav`` with its horizontal velocity through the first-order speed_velocity_filter_s."""
+        if self._velocity_ne is None:
+            self._velocity_ne = (nav.vn_mps, nav.ve_mps)
+        a = 1.0 - math.exp(-dt_s / self.gains.speed_velocity_filter_s)
+        vn, ve = self._velocity_ne
+        vn += a * (nav.vn_mps - vn)
+        ve += a * (nav.ve_mps - ve)
+        self._velocity_ne = (vn, ve)
+        return dataclasses.replace(nav, vn_mps=vn, ve_mps=ve)
 
     @classmethod
     def from_params(cls, name: str = "medusa") -> AsvController:
@@ -140,6 +181,7 @@ class AsvController:
             for qz in self._quantisers:
                 qz.reset()
         self._speed_ref_mps = None
+        self._velocity_ne = None
 
     def update(
         self, nav: NavState, heading_ref_rad: float, speed_ref_mps: float, dt_s: float
@@ -152,7 +194,12 @@ class AsvController:
         if not math.isfinite(speed_ref_mps):
             speed_ref_mps = 0.0
         speed_ref_mps = min(max(speed_ref_mps, 0.0), g.speed_max_mps)
-        speed_mps = signed_ground_speed_mps(nav)
+        if g.speed_velocity_filter_s > 0.0 and dt_s > 0.0:
+            nav = self._filtered_velocity(nav, dt_s)
+        if g.speed_measurement == SpeedMeasurement.FORWARD:
+            speed_mps = forward_speed_mps(nav)
+        else:
+            speed_mps = signed_ground_speed_mps(nav)
         accel_ff_n = 0.0
         if g.speed_ref_filter_s > 0.0 and dt_s > 0.0:
             if self._speed_ref_mps is None:  # start the filter from where the vehicle is

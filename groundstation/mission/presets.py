@@ -22,13 +22,18 @@ ENGINE_MUL_PARAM = "SIM_ENGINE_MUL"
 ENGINE_FAIL_PARAM = "SIM_ENGINE_FAIL"
 
 
+# A preset's tables: the disturbances, the sensors and estimator, and the firmware settings a vehicle needs
+# outside the ideal case (environment_presets.toml's header).
+PRESET_PARTS = ("disturbances", "sensors", "firmware")
+
+
 class PresetError(ValueError):
     pass
 
 
 @cache
 def presets() -> Mapping[str, Mapping[str, float]]:
-    """{preset: {parameter: value}}, disturbances and sensors together, in file order."""
+    """{preset: {parameter: value}}, disturbances, sensors and firmware together, in file order."""
     try:
         data = tomllib.loads(PRESETS_FILE.read_text(encoding="utf-8"))
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -36,7 +41,7 @@ def presets() -> Mapping[str, Mapping[str, float]]:
     out: dict[str, Mapping[str, float]] = {}
     for name, table in data.items():
         values: dict[str, float] = {}
-        for part in ("disturbances", "sensors"):
+        for part in PRESET_PARTS:
             for key, value in table.get(part, {}).items():
                 check = param_problem(key, value)
                 if check:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from autopilot import PARAMS_DIR, paramfile
@@ -173,3 +175,41 @@ def test_command_quantiser_delivers_the_wanted_mean_thrust(wanted_n: float) -> N
     assert all(s == round(s) and (s == 0.0 or abs(s) >= 9.0) for s in sent)
     mean_n = sum(pct_to_thrust(s, 36.0) for s in sent) / len(sent)
     assert abs(mean_n - wanted_n) < 0.01 * abs(wanted_n)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_forward_speed_is_unbiased_by_zero_mean_velocity(seed: int) -> None:
+    """CS_SPD_MEAS: with a zero-mean oscillation on the velocity (wave orbital velocities, estimator noise)
+    the forward speed (ArduPilot's) averages to the drift along the heading; eq. 54's |V| reads high. Cases
+    drawn at random: drift 0.1-0.5 m/s, heading anywhere, oscillation amplitude 0.1-0.3 m/s from any
+    direction over whole periods."""
+    from autopilot.control.asv import forward_speed_mps, signed_ground_speed_mps
+
+    rng = np.random.default_rng(seed)
+    drift, amp = rng.uniform(0.1, 0.5), rng.uniform(0.1, 0.3)
+    yaw, wave_dir = rng.uniform(-math.pi, math.pi, size=2)
+    n = 1000  # samples over 10 whole periods: the oscillation's mean is 0 to rounding
+    fwd, mag = [], []
+    for k in range(n):
+        w = amp * math.sin(2.0 * math.pi * 10.0 * k / n)
+        vn = drift * math.cos(yaw) + w * math.cos(wave_dir)
+        nav = nav_at(yaw, vn, drift * math.sin(yaw) + w * math.sin(wave_dir))
+        fwd.append(forward_speed_mps(nav))
+        mag.append(signed_ground_speed_mps(nav))
+    assert abs(sum(fwd) / n - drift) < 1e-9  # linear: exact up to rounding
+    # |V| >= |drift + w . h|, and the oscillation across the heading only adds to it: high whenever there
+    # is any across the heading (mean |V| - drift ~ across^2 / (4 |V|) > 0).
+    across = amp * abs(math.sin(wave_dir - yaw))
+    assert sum(mag) / n > drift + (1e-4 if across > 0.05 else -1e-9)
+
+
+def test_speed_measurement_parameter_is_checked() -> None:
+    gains = paramfile.load(AsvGains, PARAMS_DIR, "medusa")
+    assert gains.speed_measurement == 0  # the report's eq. 54 by default: the ideal case is unchanged
+    with pytest.raises(ParamError, match="speed_measurement: must be one of 0 .*, 1 .*got 2"):
+        dataclasses.replace(gains, speed_measurement=2)
+    fwd = AsvController(dataclasses.replace(gains, speed_measurement=1))
+    mag = AsvController(gains)
+    # Along the heading the two measure the same: the same command.
+    nav = nav_at(0.3, 0.4 * math.cos(0.3), 0.4 * math.sin(0.3))
+    assert fwd.update(nav, 0.3, 0.5, 0.1) == mag.update(nav, 0.3, 0.5, 0.1)

@@ -70,6 +70,8 @@ _ALIASES = {
     "speed_ref_filter_s": "SPD_FILT",
     "ff_mass_kg": "FF_MASS",
     "command_dead_zone_pct": "CMD_DZ",
+    "speed_measurement": "SPD_MEAS",
+    "speed_velocity_filter_s": "SPD_VFILT",
 }
 GAINS_PREFIX = PROJECT_PREFIX[:-1]  # the heading and speed loops are ours, not ArduPilot's ATC_*
 
