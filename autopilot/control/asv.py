@@ -31,7 +31,6 @@ forward speed is linear in the velocity, so those average out of it; only the me
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -69,9 +68,6 @@ class AsvGains:
     ff_mass_kg: float = 0.0
     # What the speed loop measures: a SpeedMeasurement (module docstring).
     speed_measurement: int = SpeedMeasurement.SIGNED_MAGNITUDE.value
-    # Time constant of a first-order filter on the NED velocity the speed is measured from [s]; 0 = none.
-    # Keeps wave-frequency velocity (and the heading's answer to it) out of the measured speed.
-    speed_velocity_filter_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.speed_measurement not in tuple(SpeedMeasurement):
@@ -87,7 +83,6 @@ class AsvGains:
             "command_dead_zone_pct",
             "speed_ref_filter_s",
             "ff_mass_kg",
-            "speed_velocity_filter_s",
         ):
             if getattr(self, name) < 0.0:
                 raise ParamError(f"{name}: must be >= 0 (a drag magnitude), got {getattr(self, name)!r}")
@@ -145,19 +140,6 @@ class AsvController:
                 for _ in range(2)
             ]
         self._speed_ref_mps: float | None = None
-        self._velocity_ne: tuple[float, float] | None = None  # the filtered NED velocity [m/s]
-
-    def _filtered_velocity(self, nav: NavState, dt_s: float) -> NavState:
-        """``nav`` with its horizontal velocity through the first-order speed_velocity_filter_s."""
-        if self._velocity_ne is None:
-            self._velocity_ne = (nav.vn_mps, nav.ve_mps)
-        a = 1.0 - math.exp(-dt_s / self.gains.speed_velocity_filter_s)
-        vn, ve = self._velocity_ne
-        vn += a * (nav.vn_mps - vn)
-        ve += a * (nav.ve_mps - ve)
-        self._velocity_ne = (vn, ve)
-        return dataclasses.replace(nav, vn_mps=vn, ve_mps=ve)
-
     @classmethod
     def from_params(cls, name: str = "medusa") -> AsvController:
         from autopilot import PARAMS_DIR, paramfile
@@ -181,7 +163,6 @@ class AsvController:
             for qz in self._quantisers:
                 qz.reset()
         self._speed_ref_mps = None
-        self._velocity_ne = None
 
     def update(
         self, nav: NavState, heading_ref_rad: float, speed_ref_mps: float, dt_s: float
@@ -194,8 +175,6 @@ class AsvController:
         if not math.isfinite(speed_ref_mps):
             speed_ref_mps = 0.0
         speed_ref_mps = min(max(speed_ref_mps, 0.0), g.speed_max_mps)
-        if g.speed_velocity_filter_s > 0.0 and dt_s > 0.0:
-            nav = self._filtered_velocity(nav, dt_s)
         if g.speed_measurement == SpeedMeasurement.FORWARD:
             speed_mps = forward_speed_mps(nav)
         else:

@@ -71,7 +71,6 @@ _ALIASES = {
     "ff_mass_kg": "FF_MASS",
     "command_dead_zone_pct": "CMD_DZ",
     "speed_measurement": "SPD_MEAS",
-    "speed_velocity_filter_s": "SPD_VFILT",
 }
 GAINS_PREFIX = PROJECT_PREFIX[:-1]  # the heading and speed loops are ours, not ArduPilot's ATC_*
 
