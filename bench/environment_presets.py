@@ -49,8 +49,18 @@ def _worst_extra(summary: dict, key: str) -> float | None:
     return max(values) if values else None
 
 
+# The report's arc tests overlay independent single-vehicle runs on one start point: the safety filter (on
+# by default, docs/safety.md) would push them apart, so they run with it off, as the report ran each alone.
+SAFETY_OFF = ("table9_asv_arcs", "table10_quad_arcs")
+
+
 def _run(mission: str, preset: str, out: Path) -> tuple[dict | None, float, str]:
     mission_file = REPO / "missions" / f"{mission}.toml"
+    if mission in SAFETY_OFF:
+        out.mkdir(parents=True, exist_ok=True)
+        copy = out / f"{mission}.toml"
+        copy.write_text(mission_file.read_text() + "\n[safety]\nenabled = false\n")
+        mission_file = copy
     cmd = [str(Path(sys.executable).with_name("groundstation")), "run", str(mission_file),
            "--lockstep", "--no-record", "--quiet", "--port-base", "auto", "--environment", preset,
            "--out", str(out)]
@@ -178,7 +188,9 @@ def _section(table: list[tuple[str, ...]], figures: list[tuple[str, str]], wall_
         "estimate is the truth. true spread: the largest progress spread after convergence "
         "(docs/coordination.md; "
         "`-` when the fleet never held 0.25 s for 10 s); estimate error: the RMS horizontal distance between "
-        "the vehicle's estimate and its true position (worst vehicle). Under moderate and rough the GNSS is "
+        "the vehicle's estimate and its true position (worst vehicle). Tables 9 and 10 run with the safety "
+        "filter off (their vehicles are independent tests sharing one start point). Under moderate and "
+        "rough the GNSS is "
         "the standard grade (2.1 m bias random walk): the vehicles follow their paths as their estimate sees "
         "them, metres off in truth, as a real vehicle on an uncorrected GNSS does.",
         "",
