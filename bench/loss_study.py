@@ -53,13 +53,20 @@ COLUMNS = (
 )
 
 
-def _work(runs: Path, environment: str = "ideal") -> tuple[list[tuple], list[tuple[str, dict]]]:
+def _work(
+    runs: Path,
+    environment: str = "ideal",
+    levels: tuple[str, ...] | None = None,
+    seeds: tuple[int, ...] = SEEDS,
+) -> tuple[list[tuple], list[tuple[str, dict]]]:
     work, labels = [], []
     for loss in LOSSES:
+        if levels is not None and describe_loss(loss) not in levels:
+            continue
         for broadcast in ("periodic", "event"):
             if broadcast == "event" and describe_loss(loss) not in EVENT_AT:
                 continue
-            for seed in SEEDS:
+            for seed in seeds:
                 m = generate(seed, loss=loss)
                 m["coordination"]["broadcast"] = broadcast
                 if environment != "ideal":  # the mission's [environment] preset (docs/environment.md)
@@ -100,8 +107,9 @@ def _rows(labels: list[tuple[str, dict]], summaries: list[dict]) -> list[dict]:
     return rows
 
 
-def _figure(rows: list[dict], path: Path, environment: str = "ideal") -> None:
-    losses = [describe_loss(loss) for loss in LOSSES]
+def _figure(rows: list[dict], path: Path, environment: str = "ideal", seeds: tuple[int, ...] = SEEDS) -> None:
+    present = {r["loss"] for r in rows}
+    losses = [describe_loss(loss) for loss in LOSSES if describe_loss(loss) in present]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
     for broadcast, marker in (("periodic", "o"), ("event", "s")):
         sub = {r["loss"]: r for r in rows if r["broadcast"] == broadcast}
@@ -136,7 +144,7 @@ def _figure(rows: list[dict], path: Path, environment: str = "ideal") -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(
-        f"Generated cooperative missions (seeds {', '.join(map(str, SEEDS))}): coordination against loss"
+        f"Generated cooperative missions (seeds {', '.join(map(str, seeds))}): coordination against loss"
         + ("" if environment == "ideal" else f", environment {environment}")
     )
     fig.savefig(path, dpi=110)
@@ -161,6 +169,9 @@ def main(argv: list[str] | None = None) -> int:
         help="every run under this [environment] preset (docs/environment.md); not ideal: the files get "
         "the preset's name (loss-study-PRESET.md, figures/loss-study-PRESET.png, runs/loss-study-PRESET)",
     )
+    ap.add_argument("--levels", nargs="+", default=None, metavar="LABEL",
+                    help='only these loss levels, by label ("none", "B 0.50", "GE 0.30/20"; default: all)')
+    ap.add_argument("--seeds", nargs="+", type=int, default=list(SEEDS), help="generator seeds")
     ap.add_argument("--from-csv", action="store_true", help="redraw from RUNS/results.csv without running")
     args = ap.parse_args(argv)
     suffix = "" if args.environment == "ideal" else f"-{args.environment}"
@@ -175,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
                 for r in csv.DictReader(f)
             ]
     else:
-        work, labels = _work(args.runs, args.environment)
+        levels = tuple(args.levels) if args.levels else None
+        work, labels = _work(args.runs, args.environment, levels, tuple(args.seeds))
         t0 = time.monotonic()
         rows = _rows(labels, run_many(work, args.jobs))
         wall = time.monotonic() - t0
@@ -187,14 +199,15 @@ def main(argv: list[str] | None = None) -> int:
     figures = args.docs / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     png = figures / f"loss-study{suffix}.png"
-    _figure(rows, png, args.environment)
+    _figure(rows, png, args.environment, tuple(args.seeds))
     doc_path = args.docs / f"loss-study{suffix}.md"
     doc = doc_path.read_text() if doc_path.exists() else ""
     notes = doc.split("<!-- notes -->", 1)[1] if "<!-- notes -->" in doc else "\n"
     md = [
         "# Packet-loss study" + (f" under the `{args.environment}` environment" if suffix else ""),
         "",
-        f"Generated cooperative missions (tests/generators/missions.py, seeds {', '.join(map(str, SEEDS))}: "
+        "Generated cooperative missions (tests/generators/missions.py, seeds "
+        f"{', '.join(map(str, args.seeds))}: "
         "2-6 ASVs and quadcopters on concentric lanes, uncoordinated starts, their own delays, topologies, "
         "currents and wind"
         + (
