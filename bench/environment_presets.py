@@ -36,6 +36,7 @@ RESULTS = REPO / "docs" / "results.md"
 FIGURES = REPO / "docs" / "figures"
 BEGIN = "<!-- environment-presets: written by bench/environment_presets.py -->"
 END = "<!-- end of environment-presets -->"
+SETTLE_S = 10.0  # the start from rest, left out of the settled arc maximum [s]
 FIGURE_MISSION = "asv2_quad2_lawnmower_modified"  # the estimate-vs-truth figures: the demo's fleet
 
 
@@ -101,16 +102,38 @@ def step_cost(presets: list[str]) -> None:
         print(f"disturbance sample per physics step, preset {name:<9} {per:7.2f} us (active: {d.active})")
 
 
-COLUMNS = ("mission", "preset", "class", "rms arc [m]", "max arc [m]", "rms line [m]", "max line [m]",
-           "all segments", "arc spread [s]", "true spread [s]", "estimate error RMS [m]")
+COLUMNS = ("mission", "preset", "class", "rms arc [m]", "max arc [m]", f"max arc after {SETTLE_S:g} s [m]",
+           "rms line [m]", "max line [m]", "all segments", "arc spread [s]", "true spread [s]",
+           "estimate error RMS [m]")
 
 
-def _rows(mission: str, preset: str, summary: dict) -> list[tuple[str, ...]]:
+def _settled_arc_max(run_dir: Path) -> dict[str, float]:
+    """Per vehicle class, the largest |cross-track| on an arc after the first SETTLE_S of the mission (the
+    true one where truth.csv has it): the arcs without the start from rest, where a vehicle that drifted
+    before it could arm (the EKF aligning) begins off its path."""
+    series = _read_csv(run_dir / "timeseries.csv")
+    truth_csv = run_dir / "truth.csv"
+    truth = {(r["t_s"], r["vehicle"]): r for r in _read_csv(truth_csv)} if truth_csv.exists() else {}
+    paths = json.loads((run_dir / "summary.json").read_text())  # its completion table: the arcs
+    arcs = {row["segment"] for row in paths["completion"] if row["kind"] == "arc"}
+    out: dict[str, float] = {}
+    for r in series:
+        if float(r["t_s"]) < SETTLE_S or float(r["gamma"]) >= 1.0 or int(r["segment"]) not in arcs:
+            continue
+        t = truth.get((r["t_s"], r["vehicle"]))
+        e = abs(float((t or r)["cross_track_m"]))
+        out[r["vclass"]] = max(out.get(r["vclass"], 0.0), e)
+    return out
+
+
+def _rows(mission: str, preset: str, summary: dict, run_dir: Path) -> list[tuple[str, ...]]:
     """One table row per vehicle class of the run."""
     rows = []
+    settled = _settled_arc_max(run_dir) if (run_dir / "timeseries.csv").exists() else {}
     for vclass in sorted({v["class"] for v in summary["vehicles"].values()}):
         worst = [_fmt(_worst(summary, vclass, f"{m}_cross_track_{k}_m")) for k in ("arc", "line")
                  for m in ("rms", "max")]
+        worst.insert(2, _fmt(settled.get(vclass)))
         done = "yes" if summary.get("all_segments_completed") else "NO"
         completed = min(v["completed_segments"] for v in summary["vehicles"].values())
         if done == "NO":
@@ -172,8 +195,50 @@ def truth_figure(run_dir: Path, path: Path, title: str) -> bool:
     return True
 
 
+def _arc_tables(results: dict, presets: list[str], out: Path) -> list[str]:
+    """Tables 9 and 10 per arc diameter: the report's (ideal) RMS / max beside ours under every preset, and
+    the max after the start (SETTLE_S), all TRUE figures."""
+    from bench.reproduce import TABLE9, TABLE10, _diameters, _load
+
+    lines: list[str] = []
+    for mission, report, title in (("table9_asv_arcs", TABLE9, "Table 9, ASV"),
+                                   ("table10_quad_arcs", TABLE10, "Table 10, quadcopter")):
+        if not any(results.get((mission, p), (None,))[0] for p in presets):
+            continue
+        head = ["d_arc [m]", "report RMS / max"] + [f"{p} RMS / max (after {SETTLE_S:g} s)" for p in presets]
+        lines += ["", f"{title} arcs at 0.5 m/s, cross-track [m]:", "", "| " + " | ".join(head) + " |",
+                  "|" + "---|" * len(head)]
+        diameters = _diameters(_load(mission))
+        for vid, d in sorted(diameters.items(), key=lambda kv: -kv[1]):
+            rep = report.get(d, (math.nan, math.nan))
+            cells = [f"{d:g}", f"{rep[1]:.4f} / {rep[0]:.4f}"]
+            for p in presets:
+                summary = results.get((mission, p), (None,))[0]
+                if summary is None:
+                    cells.append("-")
+                    continue
+                v = summary["vehicles"][vid]
+                after = _settled_vehicle_max(out / mission / p, vid)
+                cells.append(f"{_fmt(v['rms_cross_track_arc_m'])} / {_fmt(v['max_cross_track_arc_m'])} "
+                             f"({_fmt(after)})")
+            lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _settled_vehicle_max(run_dir: Path, vid: str) -> float | None:
+    """One vehicle's largest |cross-track| on its (one) arc after SETTLE_S (true where truth.csv has it)."""
+    if not (run_dir / "timeseries.csv").exists():
+        return None
+    truth_csv = run_dir / "truth.csv"
+    truth = {r["t_s"]: r for r in _read_csv(truth_csv) if r["vehicle"] == vid} if truth_csv.exists() else {}
+    series = _read_csv(run_dir / "timeseries.csv")
+    values = [abs(float(truth.get(r["t_s"], r)["cross_track_m"])) for r in series
+              if r["vehicle"] == vid and float(r["t_s"]) >= SETTLE_S and float(r["gamma"]) < 1.0]
+    return max(values) if values else None
+
+
 def _section(table: list[tuple[str, ...]], figures: list[tuple[str, str]], wall_s: float | None,
-             runs: int) -> str:
+             runs: int, arc_tables: list[str] = ()) -> str:
     lines = [
         BEGIN,
         "## Under the environment presets (issue 15)",
@@ -198,6 +263,7 @@ def _section(table: list[tuple[str, ...]], figures: list[tuple[str, str]], wall_
         "|" + "---|" * len(COLUMNS),
     ]
     lines += ["| " + " | ".join(row) + " |" for row in table]
+    lines += list(arc_tables)
     for name, caption in figures:
         lines += ["", f"![{caption}](figures/{name})", "", caption]
     lines += ["", END]
@@ -246,9 +312,9 @@ def main() -> int:
         summary, run_wall, error = results[(m, p)]
         if summary is None:
             print(f"{m} | {p} | failed: {error}")
-            table.append((m, p, "-", *(["-"] * 4), f"failed: {error}", "-", "-", "-"))
+            table.append((m, p, "-", *(["-"] * 5), f"failed: {error}", "-", "-", "-"))
             continue
-        for row in _rows(m, p, summary):
+        for row in _rows(m, p, summary, args.out / m / p):
             table.append(row)
             print(" | ".join(row) + f" | {run_wall:.0f}")
     if args.write_docs:
@@ -260,7 +326,7 @@ def main() -> int:
                        "beside its estimate, and the estimate's horizontal error.")
             if truth_figure(args.out / FIGURE_MISSION / p, FIGURES / name, f"{FIGURE_MISSION}, {p}"):
                 figures.append((name, caption))
-        write_docs(_section(table, figures, wall, len(work)))
+        write_docs(_section(table, figures, wall, len(work), _arc_tables(results, args.presets, args.out)))
         print(f"wrote {RESULTS} and {len(figures)} figures in {FIGURES}")
     return 0
 
