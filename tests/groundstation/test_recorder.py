@@ -397,3 +397,23 @@ def test_web_viewer_served_on_loopback_and_stopped(tmp_path):
     assert server.poll() is not None  # close() stopped the server it started
     chunks, _ = _read(tmp_path / "run.rrd")
     assert len(_temporal(chunks, "/metrics/gamma/a", "Scalars:scalars")) == 1
+
+
+def test_simulator_truth_series_equal_what_was_logged(tmp_path):
+    """Issue 15: a vehicle's truth.csv row goes to /metrics/truth/<id>/<quantity>, float64 end to end, beside
+    the estimate's /metrics/cross_track_m/<id>."""
+    from groundstation.outputs.recorder import TRUTH_SERIES
+
+    vid = next(iter(synthetic_run.VEHICLES))
+    rows = []
+    with RunRecorder(tmp_path, synthetic_run.MISSION, synthetic_run.VEHICLES) as rec:
+        for k in range(50):
+            row = {name: math.sin(0.1 * k + j) for j, name in enumerate(TRUTH_SERIES)}
+            rows.append(row)
+            rec.log_truth(0.1 * k, vid, row)
+        rec.flush_samples(to_file=True)
+    chunks, _ = _read(tmp_path / "run.rrd")
+    for name in TRUTH_SERIES:
+        got = _temporal(chunks, f"/metrics/truth/{vid}/{name}", "Scalars:scalars")
+        assert [v for _t, v in got] == [[r[name]] for r in rows], name
+        assert [round(t, 6) for t, _v in got] == [round(0.1 * k, 6) for k in range(50)]
