@@ -283,7 +283,8 @@ def main(argv: list[str] | None = None) -> int:
     if spread_orig > 2.0:
         differ.append(f"- Fig. 31, arc completion spread {spread_orig:.2f} s vs within 2 s: {WHY['coop']}.")
     lines += ["", "## Where our numbers differ from the report's", ""] + (differ or ["- none beyond 10 %"])
-    lines += ["", "Packet-loss study: docs/loss-study.md (bench/loss_study.py)."]
+    lines += ["", "Packet-loss study: docs/loss-study.md (bench/loss_study.py); under the moderate preset: "
+              "docs/loss-study-moderate.md (`--environment moderate`)."]
     # The onboard comparison is bench/onboard_compare.py's: kept as it stands.
     old = args.out.read_text() if args.out.exists() else ""
     kept = old[old.index(ONBOARD_BEGIN) :] if ONBOARD_BEGIN in old else ""
