@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import statistics
 import time
 from pathlib import Path
@@ -173,6 +174,8 @@ def main(argv: list[str] | None = None) -> int:
                     help='only these loss levels, by label ("none", "B 0.50", "GE 0.30/20"; default: all)')
     ap.add_argument("--seeds", nargs="+", type=int, default=list(SEEDS), help="generator seeds")
     ap.add_argument("--from-csv", action="store_true", help="redraw from RUNS/results.csv without running")
+    ap.add_argument("--from-runs", action="store_true",
+                    help="tabulate the runs in RUNS that have a summary (a study stopped early), run nothing")
     args = ap.parse_args(argv)
     suffix = "" if args.environment == "ideal" else f"-{args.environment}"
     if suffix and args.runs == REPO / "runs" / "loss-study":
@@ -189,8 +192,16 @@ def main(argv: list[str] | None = None) -> int:
         levels = tuple(args.levels) if args.levels else None
         work, labels = _work(args.runs, args.environment, levels, tuple(args.seeds))
         t0 = time.monotonic()
-        rows = _rows(labels, run_many(work, args.jobs))
-        wall = time.monotonic() - t0
+        if args.from_runs:
+            done = [(item, label) for item, label in zip(work, labels, strict=True)
+                    if (Path(item[2]) / "summary.json").exists()]
+            labels = [label for _item, label in done]
+            summaries = [json.loads((Path(item[2]) / "summary.json").read_text()) for item, _label in done]
+            rows = _rows(labels, summaries)
+            print(f"{len(done)} of {len(work)} runs have a summary")
+        else:
+            rows = _rows(labels, run_many(work, args.jobs))
+            wall = time.monotonic() - t0
         args.runs.mkdir(parents=True, exist_ok=True)
         with open(csv_path, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=COLUMNS)
@@ -219,11 +230,16 @@ def main(argv: list[str] | None = None) -> int:
         + "), the same seeds at every loss level, each run in lockstep through SITL "
         "processes, MAVLink and the Zenoh bus with the default coordination (docs/coordination.md). The "
         "loss model acts per directed link at the bus (seeded). Figures are true ones, measured from every "
-        "vehicle's own telemetry: the worst and median of the runs' true progress spread after "
+        + ("vehicle's true state (SIM_STATE, truth.csv)" if suffix else "vehicle's own telemetry")
+        + ": the worst and median of the runs' true progress spread after "
         "convergence, the worst max |v_corr| after convergence in % of U_nominal, how many runs completed "
         "every segment, states sent per vehicle per second. Targets (issue 10): spread <= 0.5 s up to 50 % "
         "Bernoulli and Gilbert-Elliott bursts, <= 1 s at 90 %; |v_corr| <= 5 %. Regenerate with "
-        "`make results` (bench/loss_study.py"
+        + (
+            f"`python -m bench.loss_study --environment {args.environment}` (the levels and seeds as"
+            if suffix
+            else "`make results` (bench/loss_study.py"
+        )
         + (f"; {len(rows)} rows from {sum(r['runs'] for r in rows)} runs in {wall:.0f} s" if wall else "")
         + ").",
         "",
