@@ -158,6 +158,16 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _subset_args(args: argparse.Namespace) -> str:
+    """The --levels / --seeds of a study run on a subset, as its command line gives them."""
+    out = ""
+    if args.levels:
+        out += " --levels " + " ".join(f'"{level}"' if " " in level else level for level in args.levels)
+    if tuple(args.seeds) != SEEDS:
+        out += " --seeds " + " ".join(map(str, args.seeds))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, default=REPO / "runs" / "loss-study")
@@ -236,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         "every segment, states sent per vehicle per second. Targets (issue 10): spread <= 0.5 s up to 50 % "
         "Bernoulli and Gilbert-Elliott bursts, <= 1 s at 90 %; |v_corr| <= 5 %. Regenerate with "
         + (
-            f"`python -m bench.loss_study --environment {args.environment}` (the levels and seeds as"
+            f"`python -m bench.loss_study --environment {args.environment}{_subset_args(args)}` ("
             if suffix
             else "`make results` (bench/loss_study.py"
         )
