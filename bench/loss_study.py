@@ -246,10 +246,11 @@ def main(argv: list[str] | None = None) -> int:
         "every segment, states sent per vehicle per second. Targets (issue 10): spread <= 0.5 s up to 50 % "
         "Bernoulli and Gilbert-Elliott bursts, <= 1 s at 90 %; |v_corr| <= 5 %. Regenerate with "
         + (
-            f"`python -m bench.loss_study --environment {args.environment}{_subset_args(args)}` ("
+            f"`python -m bench.loss_study --environment {args.environment}{_subset_args(args)}` (bench"
             if suffix
-            else "`make results` (bench/loss_study.py"
+            else "`make results` (bench"
         )
+        + "/loss_study.py"
         + (f"; {len(rows)} rows from {sum(r['runs'] for r in rows)} runs in {wall:.0f} s" if wall else "")
         + ").",
         "",
