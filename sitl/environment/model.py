@@ -18,7 +18,7 @@ from sitl.environment.params import EnvironmentSettings
 from sitl.environment.waves import WaveField
 from sitl.environment.wind import WindField
 
-_WIND, _CURRENT, _WAVES = 1, 2, 3  # generator streams
+_WIND, _CURRENT, _WAVES, _GUSTS = 1, 2, 3, 4  # generator streams
 
 
 def _wave_key(s: EnvironmentSettings) -> tuple[float, ...]:
@@ -49,7 +49,7 @@ class Disturbances:
         if self.wind is not None:
             self.wind.configure(settings)
         elif settings.wind_active:
-            self.wind = WindField(settings, self.dt_s, self._rng(_WIND))
+            self.wind = WindField(settings, self.dt_s, self._rng(_WIND), self._rng(_GUSTS))
         if self.current is not None:
             self.current.configure(settings)
         elif settings.current_active:

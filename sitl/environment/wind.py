@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm, solve_discrete_lyapunov
 
+from sitl.environment.gusts import GustTrain
 from sitl.environment.params import EnvironmentSettings, WindProfile
 
 FT_PER_M = 1.0 / 0.3048
@@ -195,10 +196,13 @@ class WindField:
     """Mean wind (SIM_WIND_SPD/DIR/DIR_Z through the SIM_WIND_T profile, following changes with
     SIM_WIND_TC) plus Dryden turbulence of intensity SIM_WIND_TURB, in NED [m/s]."""
 
-    def __init__(self, settings: EnvironmentSettings, dt_s: float, rng: np.random.Generator) -> None:
+    def __init__(self, settings: EnvironmentSettings, dt_s: float, rng: np.random.Generator,
+                 gust_rng: np.random.Generator | None = None) -> None:
         self.dt_s = dt_s
         self._rng = rng
         self.settings = settings
+        self._gust_rng = gust_rng if gust_rng is not None else np.random.default_rng(0)
+        self.gusts: GustTrain | None = None  # built the first time gusts are switched on
         self._speed_mps: float | None = None  # the lagged mean speed at the profile height (None: not yet)
         self._from_rad = settings.wind_from_rad
         self._dir_z_rad = settings.wind_dir_z_rad
@@ -207,6 +211,8 @@ class WindField:
 
     def configure(self, settings: EnvironmentSettings) -> None:
         self.settings = settings
+        if self.gusts is not None:
+            self.gusts.configure(settings.gust_speed_mps, settings.gust_length_m, settings.gust_rate_per_min)
 
     def _turbulence(self, height_m: float, speed_mps: float) -> DrydenTurbulence | None:
         s = self.settings
@@ -249,6 +255,13 @@ class WindField:
         horizontal = speed * math.cos(self._dir_z_rad)
         cn, ce = math.cos(to), math.sin(to)
         wn, we, wd = horizontal * cn, horizontal * ce, -speed * math.sin(self._dir_z_rad)
+        s_g = self.settings
+        if self.gusts is None and s_g.gusts_active:
+            self.gusts = GustTrain(s_g.gust_speed_mps, s_g.gust_length_m, s_g.gust_rate_per_min, self.dt_s,
+                                   self._gust_rng)
+        if self.gusts is not None:  # along the mean wind (G1), horizontal
+            g = self.gusts.step(speed)
+            wn, we = wn + g * cn, we + g * ce
         turb = self._turbulence(height_m, speed)
         if turb is not None:
             u, v, w = turb.step()
