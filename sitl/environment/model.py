@@ -73,6 +73,9 @@ class Disturbances:
             if self.waves is not None:  # the orbital velocity carries the hull as a current does (W3)
                 wn, we = self.waves.velocity_ne_mps(t_s, nav.north_m, nav.east_m)
                 cn, ce = cn + wn, ce + we
+                if self.settings.wave_drift:  # and the drift's heave half (W4)
+                    dn, de = self.waves.drift_ne_mps
+                    cn, ce = cn + dn, ce + de
             current = Current(base.current.north_mps + cn, base.current.east_mps + ce)
         if self.wind is not None:
             wn, we, wd = self.wind.step(-nav.down_m)

@@ -3,9 +3,9 @@
 ArduPilot's names, units and defaults where ArduPilot SITL has the parameter (libraries/SITL/SITL.cpp):
 SIM_WIND_* (wind), SIM_WAVE_* (waves), SIM_TIDE_* (the mean water current). Ours, with no ArduPilot
 counterpart: SIM_CURR_VAR / SIM_CURR_TC (the current's slow variation), SIM_WAVE_SS (the sea state of
-an irregular sea, SIM_WAVE_ENABLE = 3), SIM_GUST_* (random discrete gusts) and SIM_ENV_SEED (the
-disturbances' seed). Directions are the
-direction the wind, the waves and the tide come FROM, in degrees true, as ArduPilot has them.
+an irregular sea, SIM_WAVE_ENABLE = 3), SIM_WAVE_DRIFT (the waves' mean drift), SIM_GUST_* (random
+discrete gusts) and SIM_ENV_SEED (the disturbances' seed). Directions are the direction the wind,
+the waves and the tide come FROM, in degrees true, as ArduPilot has them.
 Every default leaves the vehicle in today's constant environment (the ``ideal`` preset).
 """
 
@@ -76,6 +76,9 @@ ENVIRONMENT_SPECS: tuple[ParamSpec, ...] = (
           integer=True),
     _spec("SIM_ENV_SEED", 0, 0, 2**31 - 1, "", "ours: seed of the turbulence, current and wave phases",
           integer=True),
+    _spec("SIM_WAVE_DRIFT", 0, 0, 1, "",
+          "ours: 1 adds the half of the waves' Stokes drift the horizontal hull model leaves out",
+          integer=True),
     _spec("SIM_GUST_SPD", 0.0, 0.0, MAX_SPEED_MPS, "m/s",
           "ours: peak of the random MIL-F-8785C 1-cosine gusts along the mean wind; 0 = none"),
     _spec("SIM_GUST_LEN", 30.0, 0.5, 1000.0, "m", "ours: gust build-up length d_m (a gust is 2 d_m long)"),
@@ -108,6 +111,7 @@ class EnvironmentSettings:
     wave_speed_mps: float = 0.5
     sea_state: int = 0
     seed: int = 0
+    wave_drift: bool = False
     gust_speed_mps: float = 0.0
     gust_length_m: float = 30.0
     gust_rate_per_min: float = 1.0
@@ -135,6 +139,7 @@ class EnvironmentSettings:
             wave_speed_mps=get("SIM_WAVE_SPEED"),
             sea_state=int(get("SIM_WAVE_SS")),
             seed=int(get("SIM_ENV_SEED")),
+            wave_drift=bool(int(get("SIM_WAVE_DRIFT"))),
             gust_speed_mps=get("SIM_GUST_SPD"),
             gust_length_m=get("SIM_GUST_LEN"),
             gust_rate_per_min=get("SIM_GUST_RATE"),

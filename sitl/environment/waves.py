@@ -106,6 +106,14 @@ class WaveField:
         u = float(np.dot(self._vel_amp, np.cos(self._theta(t_s, north_m, east_m))))
         return u * self._cb, u * self._sb
 
+    @property
+    def drift_ne_mps(self) -> tuple[float, float]:
+        """(W4): the mean drift the horizontal model leaves out, north and east [m/s]."""
+        if self.amp.size == 0:
+            return 0.0, 0.0
+        u = 0.5 * float(np.sum(self.hull_factor**2 * self.omega * self.k * self.amp**2))
+        return u * self._cb, u * self._sb
+
     def accel_ne_mps2(self, t_s: float, north_m: float, east_m: float) -> tuple[float, float]:
         """d/dt of (W3): the water's acceleration, what the first-order force is proportional to [m/s^2]."""
         if self.amp.size == 0:
