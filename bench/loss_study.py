@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import statistics
 import time
 from pathlib import Path
@@ -21,6 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from bench.generated_missions import SPREAD_TARGET_S, V_CORR_TARGET_PCT, describe_loss, verdict  # noqa: E402
+from groundstation.mission.presets import preset_names  # noqa: E402
 from groundstation.outputs.sweep import run_many  # noqa: E402
 from tests.generators.missions import generate  # noqa: E402
 
@@ -52,15 +54,24 @@ COLUMNS = (
 )
 
 
-def _work(runs: Path) -> tuple[list[tuple], list[tuple[str, dict]]]:
+def _work(
+    runs: Path,
+    environment: str = "ideal",
+    levels: tuple[str, ...] | None = None,
+    seeds: tuple[int, ...] = SEEDS,
+) -> tuple[list[tuple], list[tuple[str, dict]]]:
     work, labels = [], []
     for loss in LOSSES:
+        if levels is not None and describe_loss(loss) not in levels:
+            continue
         for broadcast in ("periodic", "event"):
             if broadcast == "event" and describe_loss(loss) not in EVENT_AT:
                 continue
-            for seed in SEEDS:
+            for seed in seeds:
                 m = generate(seed, loss=loss)
                 m["coordination"]["broadcast"] = broadcast
+                if environment != "ideal":  # the mission's [environment] preset (docs/environment.md)
+                    m["environment"] = {"preset": environment}
                 # A mission name is a Zenoh key chunk: letters, digits, "_" and "-" only.
                 level = "".join(c if c.isalnum() else "_" for c in describe_loss(loss))
                 m["name"] = f"{m['name']}-{broadcast}-{level}"
@@ -97,8 +108,9 @@ def _rows(labels: list[tuple[str, dict]], summaries: list[dict]) -> list[dict]:
     return rows
 
 
-def _figure(rows: list[dict], path: Path) -> None:
-    losses = [describe_loss(loss) for loss in LOSSES]
+def _figure(rows: list[dict], path: Path, environment: str = "ideal", seeds: tuple[int, ...] = SEEDS) -> None:
+    present = {r["loss"] for r in rows}
+    losses = [describe_loss(loss) for loss in LOSSES if describe_loss(loss) in present]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), constrained_layout=True)
     for broadcast, marker in (("periodic", "o"), ("event", "s")):
         sub = {r["loss"]: r for r in rows if r["broadcast"] == broadcast}
@@ -133,7 +145,8 @@ def _figure(rows: list[dict], path: Path) -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(
-        f"Generated cooperative missions (seeds {', '.join(map(str, SEEDS))}): coordination against loss"
+        f"Generated cooperative missions (seeds {', '.join(map(str, seeds))}): coordination against loss"
+        + ("" if environment == "ideal" else f", environment {environment}")
     )
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -145,13 +158,38 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _subset_args(args: argparse.Namespace) -> str:
+    """The --levels / --seeds of a study run on a subset, as its command line gives them."""
+    out = ""
+    if args.levels:
+        out += " --levels " + " ".join(f'"{level}"' if " " in level else level for level in args.levels)
+    if tuple(args.seeds) != SEEDS:
+        out += " --seeds " + " ".join(map(str, args.seeds))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, default=REPO / "runs" / "loss-study")
     ap.add_argument("--docs", type=Path, default=REPO / "docs")
     ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument(
+        "--environment",
+        default="ideal",
+        choices=preset_names(),
+        help="every run under this [environment] preset (docs/environment.md); not ideal: the files get "
+        "the preset's name (loss-study-PRESET.md, figures/loss-study-PRESET.png, runs/loss-study-PRESET)",
+    )
+    ap.add_argument("--levels", nargs="+", default=None, metavar="LABEL",
+                    help='only these loss levels, by label ("none", "B 0.50", "GE 0.30/20"; default: all)')
+    ap.add_argument("--seeds", nargs="+", type=int, default=list(SEEDS), help="generator seeds")
     ap.add_argument("--from-csv", action="store_true", help="redraw from RUNS/results.csv without running")
+    ap.add_argument("--from-runs", action="store_true",
+                    help="tabulate the runs in RUNS that have a summary (a study stopped early), run nothing")
     args = ap.parse_args(argv)
+    suffix = "" if args.environment == "ideal" else f"-{args.environment}"
+    if suffix and args.runs == REPO / "runs" / "loss-study":
+        args.runs = REPO / "runs" / f"loss-study{suffix}"
     csv_path = args.runs / "results.csv"
     wall = None
     if args.from_csv:
@@ -161,10 +199,19 @@ def main(argv: list[str] | None = None) -> int:
                 for r in csv.DictReader(f)
             ]
     else:
-        work, labels = _work(args.runs)
+        levels = tuple(args.levels) if args.levels else None
+        work, labels = _work(args.runs, args.environment, levels, tuple(args.seeds))
         t0 = time.monotonic()
-        rows = _rows(labels, run_many(work, args.jobs))
-        wall = time.monotonic() - t0
+        if args.from_runs:
+            done = [(item, label) for item, label in zip(work, labels, strict=True)
+                    if (Path(item[2]) / "summary.json").exists()]
+            labels = [label for _item, label in done]
+            summaries = [json.loads((Path(item[2]) / "summary.json").read_text()) for item, _label in done]
+            rows = _rows(labels, summaries)
+            print(f"{len(done)} of {len(work)} runs have a summary")
+        else:
+            rows = _rows(labels, run_many(work, args.jobs))
+            wall = time.monotonic() - t0
         args.runs.mkdir(parents=True, exist_ok=True)
         with open(csv_path, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=COLUMNS)
@@ -172,27 +219,42 @@ def main(argv: list[str] | None = None) -> int:
             w.writerows(rows)
     figures = args.docs / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    png = figures / "loss-study.png"
-    _figure(rows, png)
-    doc = (args.docs / "loss-study.md").read_text() if (args.docs / "loss-study.md").exists() else ""
+    png = figures / f"loss-study{suffix}.png"
+    _figure(rows, png, args.environment, tuple(args.seeds))
+    doc_path = args.docs / f"loss-study{suffix}.md"
+    doc = doc_path.read_text() if doc_path.exists() else ""
     notes = doc.split("<!-- notes -->", 1)[1] if "<!-- notes -->" in doc else "\n"
     md = [
-        "# Packet-loss study",
+        "# Packet-loss study" + (f" under the `{args.environment}` environment" if suffix else ""),
         "",
-        f"Generated cooperative missions (tests/generators/missions.py, seeds {', '.join(map(str, SEEDS))}: "
+        "Generated cooperative missions (tests/generators/missions.py, seeds "
+        f"{', '.join(map(str, args.seeds))}: "
         "2-6 ASVs and quadcopters on concentric lanes, uncoordinated starts, their own delays, topologies, "
-        "currents and wind), the same seeds at every loss level, each run in lockstep through SITL "
+        "currents and wind"
+        + (
+            f"; every run also under the `{args.environment}` [environment] preset: its sensors, EKF, wind, "
+            "current and waves, docs/environment.md"
+            if suffix
+            else ""
+        )
+        + "), the same seeds at every loss level, each run in lockstep through SITL "
         "processes, MAVLink and the Zenoh bus with the default coordination (docs/coordination.md). The "
         "loss model acts per directed link at the bus (seeded). Figures are true ones, measured from every "
-        "vehicle's own telemetry: the worst and median of the runs' true progress spread after "
+        + ("vehicle's true state (SIM_STATE, truth.csv)" if suffix else "vehicle's own telemetry")
+        + ": the worst and median of the runs' true progress spread after "
         "convergence, the worst max |v_corr| after convergence in % of U_nominal, how many runs completed "
         "every segment, states sent per vehicle per second. Targets (issue 10): spread <= 0.5 s up to 50 % "
         "Bernoulli and Gilbert-Elliott bursts, <= 1 s at 90 %; |v_corr| <= 5 %. Regenerate with "
-        "`make results` (bench/loss_study.py"
+        + (
+            f"`python -m bench.loss_study --environment {args.environment}{_subset_args(args)}` (bench"
+            if suffix
+            else "`make results` (bench"
+        )
+        + "/loss_study.py"
         + (f"; {len(rows)} rows from {sum(r['runs'] for r in rows)} runs in {wall:.0f} s" if wall else "")
         + ").",
         "",
-        "![loss study](figures/loss-study.png)",
+        f"![loss study](figures/loss-study{suffix}.png)",
         "",
         "| " + " | ".join(COLUMNS) + " |",
         "|" + "---|" * len(COLUMNS),
@@ -200,8 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         md.append("| " + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |")
     md += ["", "<!-- notes -->" + notes.rstrip("\n")]
-    (args.docs / "loss-study.md").write_text("\n".join(md) + "\n")
-    print(f"wrote {args.docs / 'loss-study.md'} and {png}")
+    doc_path.write_text("\n".join(md) + "\n")
+    print(f"wrote {doc_path} and {png}")
     return 0
 
 

@@ -18,7 +18,7 @@ from sitl.environment.params import EnvironmentSettings
 from sitl.environment.waves import WaveField
 from sitl.environment.wind import WindField
 
-_WIND, _CURRENT, _WAVES = 1, 2, 3  # generator streams
+_WIND, _CURRENT, _WAVES, _GUSTS = 1, 2, 3, 4  # generator streams
 
 
 def _wave_key(s: EnvironmentSettings) -> tuple[float, ...]:
@@ -49,7 +49,7 @@ class Disturbances:
         if self.wind is not None:
             self.wind.configure(settings)
         elif settings.wind_active:
-            self.wind = WindField(settings, self.dt_s, self._rng(_WIND))
+            self.wind = WindField(settings, self.dt_s, self._rng(_WIND), self._rng(_GUSTS))
         if self.current is not None:
             self.current.configure(settings)
         elif settings.current_active:
@@ -73,6 +73,9 @@ class Disturbances:
             if self.waves is not None:  # the orbital velocity carries the hull as a current does (W3)
                 wn, we = self.waves.velocity_ne_mps(t_s, nav.north_m, nav.east_m)
                 cn, ce = cn + wn, ce + we
+                if self.settings.wave_drift:  # and the drift's heave half (W4)
+                    dn, de = self.waves.drift_ne_mps
+                    cn, ce = cn + dn, ce + de
             current = Current(base.current.north_mps + cn, base.current.east_mps + ce)
         if self.wind is not None:
             wn, we, wd = self.wind.step(-nav.down_m)
