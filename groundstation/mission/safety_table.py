@@ -11,6 +11,8 @@ and the minimum separation per class pair. Part of :mod:`groundstation.mission.r
     event_position_m = 0.1      # event-triggered broadcasting: also send when the position is off (S4e)
     event_velocity_mps = 0.1    # ... or the velocity
     event_near_m = 15.0         # ... and every period within the minimum + this of a partner (S4n)
+    pass_margin_m = 1.0         # overtaking on a shared lane: clearance beyond the pair's distance (S9)
+    pass_angle_deg = 20.0       # ... and the lane offset's rate, U sin(angle); 0: no passes
 
     [safety.min_separation_m]   # per class pair, either order; default from the classes' profiles
     "asv-asv" = 2.5
@@ -44,6 +46,10 @@ def read_safety(t: Table | None) -> SafetySettings:
     near = t.number("event_near_m", base.event_near_m, example="15.0", min_value=0.0, max_value=1000.0)
     velocity = t.number(
         "event_velocity_mps", base.event_velocity_mps, example="0.1", above=0.0, max_value=100.0
+    )
+    pass_margin = t.number("pass_margin_m", base.pass_margin_m, example="1.0", min_value=0.0, max_value=100.0)
+    pass_angle = t.number(
+        "pass_angle_deg", base.pass_angle_deg, example="20.0", min_value=0.0, max_value=60.0
     )
     minimums: dict[str, float] = {}
     mt = t.table("min_separation_m")
@@ -85,5 +91,7 @@ def read_safety(t: Table | None) -> SafetySettings:
         event_position_m=position,
         event_velocity_mps=velocity,
         event_near_m=near,
+        pass_margin_m=pass_margin,
+        pass_angle_deg=pass_angle,
         min_separation_m=types.MappingProxyType(minimums),
     )

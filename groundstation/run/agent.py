@@ -36,6 +36,7 @@ from groundstation.coordination.prediction import NO_MODEL, ProgressModel
 from groundstation.coordination.schedule import Timetable
 from groundstation.coordination.transitions import Transition, matched_loop, plan_profile
 from groundstation.guidance import Guidance, VehicleKinematics
+from groundstation.guidance.offset import LaneOffset, offset_track
 from groundstation.mission.path import Path, PathTracker, TrackState
 from groundstation.profiles import VehicleProfile
 from groundstation.safety.filter import SafetyFilter
@@ -165,6 +166,7 @@ class VehicleAgent:
         self._latched_yaw_rad: float | None = None  # the yaw held for the whole mission (latches_yaw)
         self._speed_cmd_mps: float | None = None  # the ramped speed reference of the last period
         self.safety = safety
+        self.lane_offset = LaneOffset()  # the lane held while passing a vehicle ahead (S9)
 
     @property
     def finished(self) -> bool:
@@ -290,7 +292,23 @@ class VehicleAgent:
         speed_ref = min(max(speed_ref, prev - step), prev + step)
         self._speed_cmd_mps = speed_ref
         kin = VehicleKinematics(obs.north_m, obs.east_m, obs.yaw_rad, obs.speed_mps, course)
-        out = self.guidance.update(track, kin, speed_ref, dt_s)
+        own_ned = (obs.north_m, obs.east_m, obs.down_m)
+        neighbours = []
+        guided = track
+        if self.safety is not None:
+            neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+            # (S9) A vehicle ahead on the own lane is passed on a lane offset to one side.
+            target, rate = self.safety.passing.request(
+                own_ned,
+                track.cross_track_error_m,
+                track.path_heading_rad,
+                speed_ref,
+                self.profile_speed_mps,
+                self.lane_offset.offset_m,
+                neighbours,
+            )
+            guided = offset_track(track, self.lane_offset.step(target, rate, dt_s))
+        out = self.guidance.update(guided, kin, speed_ref, dt_s)
         heading = out.heading_ref_rad
         # eq. 59: the speed reference along the heading reference, as NED velocity.
         vn = speed_ref * math.cos(heading)
@@ -304,13 +322,7 @@ class VehicleAgent:
         dev = 0.0
         if self.safety is not None:
             res = self.safety.filter(
-                (obs.north_m, obs.east_m, obs.down_m),
-                (obs.vn_mps, obs.ve_mps),
-                obs.yaw_rad,
-                (vn, ve),
-                vd,
-                self.safety.neighbours(neighbour_states, obs.t_s, (obs.north_m, obs.east_m, obs.down_m)),
-                dt_s,
+                own_ned, (obs.vn_mps, obs.ve_mps), obs.yaw_rad, (vn, ve), vd, neighbours, dt_s
             )
             if res.active:
                 vn, ve, dev = res.vn_mps, res.ve_mps, res.deviation_mps

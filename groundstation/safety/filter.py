@@ -270,12 +270,13 @@ GIVE_WAY_HYSTERESIS_RAD = math.radians(20.0)  # giving way goes on until the com
 
 
 def _give_way(
-    nominal: tuple[float, float], c: Constraint, bias_rad: float, giving_way: bool
+    nominal: tuple[float, float], c: Constraint, bias_rad: float, giving_way: bool, side: int = 1
 ) -> tuple[tuple[float, float], bool]:
     """(S6): a nominal command within ``bias_rad`` of the line of sight to the neighbour (against its
     constraint's normal; once giving way, within bias + GIVE_WAY_HYSTERESIS_RAD, so the side chosen
     does not flicker) is turned to ``bias_rad`` starboard of that line (the heading increases: clockwise
-    seen from above in NED), at its speed; any other is left as it is. Returns it and whether it gave way."""
+    seen from above in NED), at its speed; any other is left as it is. Returns it and whether it gave way.
+    ``side`` -1: to port instead (a pass on the neighbour's starboard side, S9)."""
     speed = math.hypot(nominal[0], nominal[1])
     if speed < 1e-9 or bias_rad <= 0.0:
         return nominal, False
@@ -284,7 +285,8 @@ def _give_way(
     off = (off + math.pi) % (2.0 * math.pi) - math.pi
     if abs(off) >= bias_rad + (GIVE_WAY_HYSTERESIS_RAD if giving_way else 0.0):
         return nominal, False
-    return (speed * math.cos(los + bias_rad), speed * math.sin(los + bias_rad)), True
+    turn = side * bias_rad
+    return (speed * math.cos(los + turn), speed * math.sin(los + turn)), True
 
 
 def _violation(cs: Sequence[Constraint], u: tuple[float, float]) -> float:
@@ -359,6 +361,15 @@ class SafetyFilter:
         self._giving_way: set[str] = set()  # neighbours this vehicle is giving way to (S6)
         self._offset = (0.0, 0.0)  # the last change made to the nominal command (rate limit, S8)
         self._out: tuple[float, float] | None = None  # the last velocity sent
+        # Passes of vehicles ahead on the own lane (S9): the offset guidance holds, and their sides.
+        from groundstation.safety.passing import Passing  # built on this module's types
+
+        self.passing = Passing(
+            self.limits,
+            self.settings.pass_margin_m,
+            self.settings.pass_angle_deg,
+            self.settings.share * self.settings.alpha_1ps,
+        )
 
     def neighbours(
         self, states: Iterable[object], t_s: float, own_ned: tuple[float, float, float] | None = None
@@ -454,6 +465,7 @@ class SafetyFilter:
                 worst,
                 math.radians(self.settings.starboard_bias_deg),
                 worst.vehicle_id in self._giving_way,
+                self.passing.sides.get(worst.vehicle_id, 1),
             )
             self._giving_way = {worst.vehicle_id} if gave else set()
             disc = _disc(self.limits.max_speed_mps)

@@ -45,4 +45,11 @@ class SafetySettings:
     # family: 5 m still let the margin grow over pairs 6.6 m apart, |v_corr| 7 % of U), so the default
     # is the filter's horizon: within it, every period.
     event_near_m: float = 15.0
+    # Overtaking on a shared lane (S9): the lane passed on is the pair's distance (S5) + its uncertainty
+    # + pass_margin_m to the side of the one passed (1 m: a hull's width of water between the two
+    # distances' edges, so neither barrier acts while side by side); the offset moves at
+    # U sin(pass_angle_deg) (20 deg: a heading change the ASV makes in 1 s at its 0.35 rad/s). 0: no
+    # passes (the barrier alone holds the overtaker behind).
+    pass_margin_m: float = 1.0
+    pass_angle_deg: float = 20.0
     min_separation_m: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))
