@@ -271,20 +271,7 @@ class VehicleAgent:
         )
         eps = self.coordinator.eps
         if track.finished:
-            end_n, end_e = self.path.end
-            # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, u_ff, then the setpoint):
-            # this runs every frame for every vehicle.
-            return HoldCommand(
-                self._yaw(track.path_heading_rad),
-                track.path_heading_rad,
-                0.0,
-                v_corr,
-                eps,
-                u_ff,
-                end_n,
-                end_e,
-                self.down_ref_m,
-            )
+            return self._hold(track, obs, neighbour_states, v_corr, eps, u_ff, dt_s)
         course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
         speed_ref = min(max(u_ff + v_corr, 0.0), self.max_speed_mps)
         prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
@@ -313,12 +300,7 @@ class VehicleAgent:
         # eq. 59: the speed reference along the heading reference, as NED velocity.
         vn = speed_ref * math.cos(heading)
         ve = speed_ref * math.sin(heading)
-        vd = 0.0
-        flight = self._flight
-        if flight is not None:  # altitude hold: climb rate = gain x altitude error, limited
-            err = self.down_ref_m - obs.down_m
-            limit = flight.altitude_rate_limit_mps
-            vd = max(-limit, min(limit, flight.altitude_gain_1ps * err))
+        vd = self._altitude_rate(obs)
         dev = 0.0
         if self.safety is not None:
             res = self.safety.filter(
@@ -331,6 +313,58 @@ class VehicleAgent:
                 elif math.hypot(vn, ve) > 0.05:
                     heading = math.atan2(ve, vn)
         return VelocityCommand(self._yaw(heading), heading, speed_ref, v_corr, eps, u_ff, vn, ve, vd, dev)
+
+    def _altitude_rate(self, obs: Observation) -> float:
+        """Altitude hold: climb rate = gain x altitude error, limited (0 for a surface vehicle)."""
+        flight = self._flight
+        if flight is None:
+            return 0.0
+        limit = flight.altitude_rate_limit_mps
+        return max(-limit, min(limit, flight.altitude_gain_1ps * (self.down_ref_m - obs.down_m)))
+
+    def _hold(
+        self,
+        track: TrackState,
+        obs: Observation,
+        neighbour_states: list[NeighbourState],
+        v_corr: float,
+        eps: float,
+        u_ff: float,
+        dt_s: float,
+    ) -> Command:
+        """Past the end of the path: hold at its end point. With safety on the hold goes through the
+        filter too (S10), as the velocity a position loop would command toward the end point (gain
+        1 / the speed loop's lag, within the top speed); while a neighbour's constraint binds (one came
+        inside this vehicle's minimum: a holder is never asked to give way otherwise, its nominal
+        velocity is ~0) the filter's velocity is sent instead of the position, and the hold resumes
+        once nothing binds."""
+        end_n, end_e = self.path.end
+        heading = track.path_heading_rad
+        # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, u_ff, then the setpoint):
+        # this runs every frame for every vehicle.
+        hold = HoldCommand(self._yaw(heading), heading, 0.0, v_corr, eps, u_ff, end_n, end_e, self.down_ref_m)
+        if self.safety is None:
+            return hold
+        own_ned = (obs.north_m, obs.east_m, obs.down_m)
+        gain = 1.0 / max(self.profile.speed_lag_s, dt_s)
+        vn, ve = gain * (end_n - obs.north_m), gain * (end_e - obs.east_m)
+        size = math.hypot(vn, ve)
+        if size > self.max_speed_mps:
+            vn, ve = vn * self.max_speed_mps / size, ve * self.max_speed_mps / size
+        vd = self._altitude_rate(obs)
+        neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+        res = self.safety.filter(
+            own_ned, (obs.vn_mps, obs.ve_mps), obs.yaw_rad, (vn, ve), vd, neighbours, dt_s
+        )
+        if res.binding is None:
+            return hold
+        if res.heading_rad is not None:
+            heading = res.heading_rad
+        elif math.hypot(res.vn_mps, res.ve_mps) > 0.05:
+            heading = math.atan2(res.ve_mps, res.vn_mps)
+        return VelocityCommand(
+            self._yaw(heading), heading, 0.0, v_corr, eps, u_ff, res.vn_mps, res.ve_mps, vd, res.deviation_mps
+        )
 
     def _yaw(self, heading_rad: float) -> float:
         if self._latches_yaw and self._latched_yaw_rad is not None:

@@ -24,8 +24,10 @@ sqrt(D^2 + (u / (share alpha))^2); the offset moves at w = U sin(pass_angle) (U 
 speed: a heading at most pass_angle off the path's, a turn the class makes within its turn rate), so it
 needs o_c / w to be in place, while the gap closes by c o_c / w: a pass starts when
 
-    0 < s < d_f + c o_c / w   and   |l_j - o| < o_c                           (S9b)
+    D < s < d_f + c o_c / w   and   |l_j - o| < D                             (S9b)
 
+(ahead by more than the pair's distance and in the way on the lane the vehicle holds now; a neighbour
+abeam or nearer than D is the filter's alone)
 and ends when the one passed is behind by d_min + margin (s < -(d_min + margin)); the offset then decays
 to 0 at w. The side is starboard (as S6) unless the neighbour is already more than ``SIDE_M`` to
 starboard of the path; the filter's give-way (S6) turns to the same side for that neighbour, so the two
@@ -137,7 +139,8 @@ class Passing:
                     v_along > 0.0 and abs(v_across) <= v_along * math.tan(math.radians(PARALLEL_DEG))
                 )
                 reach = filter_reach_m(dist, speed_ref_mps, self.share_alpha) + max(closing, 0.0) * o_c / rate
-                if not (along and closing > CLOSING_MPS and 0.0 < s < reach and abs(l_j - offset_m) < o_c):
+                ahead = dist < s < reach and abs(l_j - offset_m) < dist  # in the way, not beside
+                if not (along and closing > CLOSING_MPS and ahead):
                     continue
                 p = Pass(nb.vehicle_id, -1 if l_j > SIDE_M else 1, o_c)
             self.passes[nb.vehicle_id] = p
