@@ -333,11 +333,12 @@ class VehicleAgent:
         dt_s: float,
     ) -> Command:
         """Past the end of the path: hold at its end point. With safety on the hold goes through the
-        filter too (S10), as the velocity a position loop would command toward the end point (gain
-        1 / the speed loop's lag, within the top speed); while a neighbour's constraint binds (one came
-        inside this vehicle's minimum: a holder is never asked to give way otherwise, its nominal
-        velocity is ~0) the filter's velocity is sent instead of the position, and the hold resumes
-        once nothing binds."""
+        filter too (S10), as a vehicle standing still (nominal velocity 0: what the hold asks for at its
+        point): standing still meets every neighbour's constraint while the pair is outside its minimum
+        (S3's right-hand side is then >= 0), so a holder stands on and the others give way to it; when
+        one comes inside its minimum, the constraint binds and the filter's velocity (out of the
+        minimum, within the class's limits) is sent instead of the position, until nothing binds and
+        the hold resumes."""
         end_n, end_e = self.path.end
         heading = track.path_heading_rad
         # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, u_ff, then the setpoint):
@@ -346,11 +347,7 @@ class VehicleAgent:
         if self.safety is None:
             return hold
         own_ned = (obs.north_m, obs.east_m, obs.down_m)
-        gain = 1.0 / max(self.profile.speed_lag_s, dt_s)
-        vn, ve = gain * (end_n - obs.north_m), gain * (end_e - obs.east_m)
-        size = math.hypot(vn, ve)
-        if size > self.max_speed_mps:
-            vn, ve = vn * self.max_speed_mps / size, ve * self.max_speed_mps / size
+        vn, ve = 0.0, 0.0
         vd = self._altitude_rate(obs)
         neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
         res = self.safety.filter(
