@@ -294,7 +294,13 @@ class VehicleAgent:
                 self.lane_offset.offset_m,
                 neighbours,
             )
+            before = self.lane_offset.offset_m
             guided = offset_track(track, self.lane_offset.step(target, rate, dt_s))
+            # (S9c) While the offset moves at w the vehicle crosses at w too: sqrt(U^2 + w^2) keeps its
+            # along-track speed U, so the pass costs the schedule nothing (within the top speed).
+            w = (self.lane_offset.offset_m - before) / dt_s
+            if w != 0.0:
+                speed_ref = min(math.hypot(speed_ref, w), self.max_speed_mps)
         out = self.guidance.update(guided, kin, speed_ref, dt_s)
         heading = out.heading_ref_rad
         # eq. 59: the speed reference along the heading reference, as NED velocity.
