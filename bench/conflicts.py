@@ -7,6 +7,11 @@ through each other). The table in docs/results.md ("Keeping vehicles apart").
     .venv/bin/python -m bench.conflicts --seeds 1 --jobs 2
     .venv/bin/python -m bench.conflicts --seeds 1-3 --kinds crossing,head_on --classes quad
     .venv/bin/python -m bench.conflicts --broadcast event --losses bernoulli50,ge30x20
+    .venv/bin/python -m bench.conflicts --kinds crossing --classes asv_quad_low,asv_quad_high
+
+Classes: asv, quad (two of one class), asv_quad_low / asv_quad_high (an ASV crossed by a quadcopter at
+1 m, below the pair's 1.43 m minimum, or at 6 m, above the 3 m surface clearance: out of scope, the
+separation column then says "-"); asv_quad_* fly the crossing only, other kinds are skipped for them.
 """
 
 from __future__ import annotations
@@ -34,10 +39,23 @@ def _finish_s(summary: dict) -> float | None:
     return None if None in times else max(times)
 
 
+MIXED_ALTITUDES_M = {"asv_quad_low": 1.0, "asv_quad_high": 6.0}
+
+
+def _conflict(kind: str, vclass: str, seed: int, **kw) -> dict:
+    if vclass in MIXED_ALTITUDES_M:
+        return conflict(kind, "asv_quad", seed, altitude_m=MIXED_ALTITUDES_M[vclass], **kw)
+    return conflict(kind, vclass, seed, **kw)
+
+
 def _mission(kind: str, vclass: str, seed: int, loss: str, broadcast: str) -> dict:
-    m = conflict(kind, vclass, seed, loss=LOSSES[loss])
+    m = _conflict(kind, vclass, seed, loss=LOSSES[loss])
     m["coordination"]["broadcast"] = broadcast
     return m
+
+
+def _m(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         for c in args.classes.split(",")
         for loss in args.losses.split(",")
         for b in args.broadcast.split(",")
+        if k == "crossing" or c not in MIXED_ALTITUDES_M
     ]
     offs = sorted({(k, c, s) for k, c, s, _, _ in cases})
     with tempfile.TemporaryDirectory() as tmp:
@@ -71,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         ] + [
             (
                 f"{k}-{c}-{s}-off",
-                conflict(k, c, s, safety={"enabled": False}),
+                _conflict(k, c, s, safety={"enabled": False}),
                 str(base / f"{k}-{c}-{s}-off"),
                 False,
             )
@@ -92,8 +111,9 @@ def main(argv: list[str] | None = None) -> int:
         f_on, f_off = _finish_s(on), _finish_s(off)
         lost = f"{f_on - f_off:.1f}" if f_on is not None and f_off is not None else "-"
         print(
-            f"| {k} | {c} | {s} | {loss} | {b} | {p_on['min_separation_m']:.2f} | {p_on['at_s']:.1f} | "
-            f"{p_on['required_m']:.2f} | {p_off['min_separation_m']:.2f} | {p_on['collision_m']:.2f} | "
+            f"| {k} | {c} | {s} | {loss} | {b} | {_m(p_on['min_separation_m'])} | "
+            f"{'-' if p_on['at_s'] is None else format(p_on['at_s'], '.1f')} | "
+            f"{p_on['required_m']:.2f} | {_m(p_off['min_separation_m'])} | {p_on['collision_m']:.2f} | "
             f"{'yes' if on['all_segments_completed'] else 'NO'} | {lost} |"
         )
     return 0
