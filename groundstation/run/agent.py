@@ -339,12 +339,12 @@ class VehicleAgent:
         dt_s: float,
     ) -> Command:
         """Past the end of the path: hold at its end point. With safety on the hold goes through the
-        filter too (S10), as a vehicle standing still (nominal velocity 0: what the hold asks for at its
-        point): standing still meets every neighbour's constraint while the pair is outside its minimum
-        (S3's right-hand side is then >= 0), so a holder stands on and the others give way to it; when
-        one comes inside its minimum, the constraint binds and the filter's velocity (out of the
-        minimum, within the class's limits) is sent instead of the position, until nothing binds and
-        the hold resumes."""
+        filter too (S10), as the velocity toward the end point a position loop would fly (gain 1 / the
+        speed loop's lag) within the vehicle's nominal speed: at its point that is 0, which meets every
+        neighbour's constraint while the pair is outside its minimum, so a holder stands on and the
+        others give way to it; one flying back to its point (it overshot, or ended a pass off its
+        path) is kept from others as on its path. While a constraint binds the filter's velocity is
+        sent instead of the position, and the hold resumes once nothing binds."""
         end_n, end_e = self.path.end
         heading = track.path_heading_rad
         # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, u_ff, then the setpoint):
@@ -353,7 +353,11 @@ class VehicleAgent:
         if self.safety is None:
             return hold
         own_ned = (obs.north_m, obs.east_m, obs.down_m)
-        vn, ve = 0.0, 0.0
+        gain = 1.0 / max(self.profile.speed_lag_s, dt_s)
+        vn, ve = gain * (end_n - obs.north_m), gain * (end_e - obs.east_m)
+        size, top = math.hypot(vn, ve), self.nominal_speed_mps
+        if size > top:
+            vn, ve = vn * top / size, ve * top / size
         vd = self._altitude_rate(obs)
         neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
         res = self.safety.filter(

@@ -28,10 +28,11 @@ needs o_c / w to be in place, while the gap closes by c o_c / w: a pass starts w
 
 (ahead by more than the pair's distance and in the way on the lane the vehicle holds now; a neighbour
 abeam or nearer than D is the filter's alone)
-and ends when the one passed is behind by d_min + margin (s < -(d_min + margin)); the offset then decays
-to 0 at w. The side is starboard (as S6) unless the neighbour is already more than ``SIDE_M`` to
-starboard of the path; the filter's give-way (S6) turns to the same side for that neighbour, so the two
-never pull apart.
+and ends when the one passed is behind by d_min + margin (s < -(d_min + margin)), or is no longer in
+the way of the path (|l_j| >= D: it left the lane, as a vehicle started on another's lane does for its
+own); the offset then decays to 0 at w. The side is starboard (as S6) unless the neighbour is already
+more than ``SIDE_M`` to starboard of the path; the filter's give-way (S6) turns to the same side for
+that neighbour, so the two never pull apart.
 
 Not a pass: a neighbour coming the other way (head-on: S6 alone), one crossing (its velocity more than
 ``PARALLEL_DEG`` off the path's), one the vehicle does not close on.
@@ -130,8 +131,10 @@ class Passing:
             o_c = clearance_m(dist, speed_ref_mps, self.share_alpha, self.margin_m)
             p = self.passes.get(nb.vehicle_id)
             if p is not None:
-                if s < -(d_min + self.margin_m):
-                    del self.passes[nb.vehicle_id]  # passed: behind by its distance
+                if s < -(d_min + self.margin_m) or abs(l_j) >= dist:
+                    # Passed (behind by its distance), or no longer in the way of the path (it left the
+                    # lane: a vehicle started on another's lane going to its own).
+                    del self.passes[nb.vehicle_id]
                     continue
                 p = Pass(p.vehicle_id, p.side, max(p.clearance_m, o_c))
             else:
