@@ -142,8 +142,6 @@ FIRMWARE_TOY = FirmwareProfile(
 )
 
 
-
-
 @contextmanager
 def registered() -> Iterator[None]:
     """The toy in the simulation's and the firmware's registries for the duration of the block."""

@@ -12,12 +12,13 @@ geometry), with event-triggered broadcasting under the other loss model, and onc
 
 With safety on: no lost vehicle, the minimum true separation of the pair >= the mission's minimum (no
 separation event), every vehicle completes its path, and once the conflict is over (20 s after the last
-frame the filter changed a command by >= 0.05 m/s) the true progress spread stays within issue 10's
+frame the filter changed a command by >= 0.05 m/s or a vehicle was more than 0.5 m off its path) the
+true progress spread stays within issue 10's
 0.5 s target until the first vehicle finishes. With safety off: the same missions come closer than
 with it; closer than the minimum (a separation event) but for the quadcopter started on the other's
 lane (it climbs away: measured 1.47 m against 1.21 m); in the crossing and head-on ones closer than
-the collision distance (a collision event), so these tests can fail. Overtaking on a shared lane is
-not here: docs/safety.md says why.
+the collision distance (a collision event), so these tests can fail. Overtaking on a shared lane is in
+test_safety_passes.py.
 
 Wall time ~3 min on 2 cores (24 runs of 50-150 s sim).
 """
@@ -38,6 +39,7 @@ BURSTS = {"kind": "gilbert_elliott", "mean_loss_rate": 0.3, "mean_burst_length":
 SEED = 1
 SETTLE_S = 20.0  # after the conflict, before the coordination target is asserted again
 ACTIVE_MPS = 0.05  # a filter change at least this large counts as the conflict
+OFF_PATH_M = 0.5  # and a vehicle farther than this from its path (giving way, passing)
 SPREAD_TARGET_S = 0.5  # issue 10's target (no loss, Bernoulli <= 50 %, Gilbert-Elliott)
 
 
@@ -101,7 +103,10 @@ def test_safety_keeps_the_pair_apart_and_the_fleet_coordinated(runs, kind, vclas
     acting = [float(r["t_s"]) for r in rows if float(r["safety_dev_mps"]) >= ACTIVE_MPS]
     assert acting, f"{where}: the filter never acted: no conflict to test"
     finish = min(v["segment_completion_s"][-1] for v in summary["vehicles"].values())
-    after = [float(r["spread_true_s"]) for r in rows if max(acting) + SETTLE_S <= float(r["t_s"]) < finish]
+    # A vehicle off its path is still in the conflict (giving way, or passing on an offset lane, S9).
+    off_path = [float(r["t_s"]) for r in rows if abs(float(r["cross_track_m"])) > OFF_PATH_M]
+    over = max(acting + [t for t in off_path if t < finish])
+    after = [float(r["spread_true_s"]) for r in rows if over + SETTLE_S <= float(r["t_s"]) < finish]
     if after:  # a filter still acting near the end (bursts on parallel lanes) leaves nothing to check
         assert max(after) <= SPREAD_TARGET_S, (where, max(after))
     # The separation file holds the same truth, frame by frame.

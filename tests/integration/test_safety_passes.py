@@ -12,7 +12,8 @@ test_safety_conflicts.py.
 
 With safety on: no lost vehicle, the pair's minimum true separation >= the mission's minimum (no
 separation event), every vehicle completes its path, and 20 s after the last frame the filter changed a
-command by >= 0.05 m/s the true progress spread is within issue 10's 0.5 s until the first vehicle
+command by >= 0.05 m/s or a vehicle was more than 0.5 m off its path (passing) the true progress spread
+is within issue 10's 0.5 s until the first vehicle
 finishes (coordinated missions only). Overtaking: the overtaker passes (it finishes within 2 s of the
 vehicle ahead, as the schedule has them finish together: 2 s is a few periods of the 0.1 s frame beyond
 the start from rest's spread) and the pass is made on the offset lane, so the filter hardly acts (no
@@ -107,7 +108,7 @@ def test_safety_keeps_the_pair_apart_and_every_vehicle_completes(runs, key):
         # The conflict is over once the filter no longer acts and every vehicle is back on its path (a
         # pass is made off it, on the offset lane).
         off_path = [float(r["t_s"]) for r in rows if abs(float(r["cross_track_m"])) > OFF_PATH_M]
-        last = max(acting + off_path, default=0.0)
+        last = max(acting + [t for t in off_path if t < finish], default=0.0)
         after = [float(r["spread_true_s"]) for r in rows if last + SETTLE_S <= float(r["t_s"]) < finish]
         if after:
             assert max(after) <= SPREAD_TARGET_S, (key, max(after))
