@@ -29,6 +29,7 @@ Wall time ~60 s on an idle 2-core machine (11 runs of 45-170 s sim).
 from __future__ import annotations
 
 import csv
+import math
 
 import pytest
 
@@ -41,6 +42,7 @@ SEED = 1
 SETTLE_S = 20.0  # after the conflict, before the coordination target is asserted again
 ACTIVE_MPS = 0.05  # a filter change at least this large counts as the conflict
 SPREAD_TARGET_S = 0.5  # issue 10's target
+TAKEOFF_DRIFT_M = 0.2  # a climbing quadcopter's horizontal drift (its position loop holds the start)
 OFF_PATH_M = 0.5  # farther than this from its path a vehicle is passing, not following
 LOW_M, HIGH_M = 1.0, 6.0  # quadcopter altitudes: below the asv-quad minimum (1.43 m), above the 3 m clearance
 
@@ -112,6 +114,14 @@ def test_safety_keeps_the_pair_apart_and_every_vehicle_completes(runs, key):
         after = [float(r["spread_true_s"]) for r in rows if last + SETTLE_S <= float(r["t_s"]) < finish]
         if after:
             assert max(after) <= SPREAD_TARGET_S, (key, max(after))
+    if key[0] == "takeoff_beside":
+        # Bring-up (the firmware's take-off) moves nobody horizontally (docs/safety.md): at the first
+        # frame of path following the pair is as far apart as it started, within TAKEOFF_DRIFT_M each.
+        starts = [(v["start"]["north_m"], v["start"]["east_m"]) for v in mission["vehicles"]]
+        first = [(float(r["north_m"]), float(r["east_m"])) for r in rows[:2]]
+        for (sn, se), (n, e) in zip(starts, first, strict=True):
+            assert math.hypot(n - sn, e - se) <= TAKEOFF_DRIFT_M, (key, (sn, se), (n, e))
+        assert math.dist(*first) >= pair["required_m"], (key, first)
     if key[0] == "overtaking":
         first, second = _finish(summary)
         assert abs(second - first) <= 2.0, (key, first, second)  # passed: on schedule, not held behind
