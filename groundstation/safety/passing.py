@@ -29,8 +29,9 @@ needs o_c / w to be in place, while the gap closes by c o_c / w: a pass starts w
 (ahead by more than the pair's distance and in the way on the lane the vehicle holds now; a neighbour
 abeam or nearer than D is the filter's alone)
 and ends when the one passed is behind by d_min + margin (s < -(d_min + margin)), or is no longer in
-the way of the path (|l_j| >= D: it left the lane, as a vehicle started on another's lane does for its
-own); the offset then decays to 0 at w. The side is starboard (as S6) unless the neighbour is already
+the way of the path (|l_j| >= D) or no longer going along it (it leaves the lane, as a vehicle started
+on another's lane does for its own: passing it on its way would follow it there); the offset then
+decays to 0 at w. The side is starboard (as S6) unless the neighbour is already
 more than ``SIDE_M`` to starboard of the path; the filter's give-way (S6) turns to the same side for
 that neighbour, so the two never pull apart.
 
@@ -129,18 +130,19 @@ class Passing:
             d_min = rule.min_separation_m
             dist = distance_m(d_min, closing, rho, self.limits)
             o_c = clearance_m(dist, speed_ref_mps, self.share_alpha, self.margin_m)
+            along = math.hypot(v_along, v_across) < STILL_MPS or (
+                v_along > 0.0 and abs(v_across) <= v_along * math.tan(math.radians(PARALLEL_DEG))
+            )
             p = self.passes.get(nb.vehicle_id)
             if p is not None:
-                if s < -(d_min + self.margin_m) or abs(l_j) >= dist:
-                    # Passed (behind by its distance), or no longer in the way of the path (it left the
-                    # lane: a vehicle started on another's lane going to its own).
+                if s < -(d_min + self.margin_m) or abs(l_j) >= dist or not along:
+                    # Passed (behind by its distance), or no longer in the way of the path or no longer
+                    # going along it (it leaves the lane: a vehicle started on another's lane going to
+                    # its own; passing it on its way would follow it there).
                     del self.passes[nb.vehicle_id]
                     continue
                 p = Pass(p.vehicle_id, p.side, max(p.clearance_m, o_c))
             else:
-                along = math.hypot(v_along, v_across) < STILL_MPS or (
-                    v_along > 0.0 and abs(v_across) <= v_along * math.tan(math.radians(PARALLEL_DEG))
-                )
                 reach = filter_reach_m(dist, speed_ref_mps, self.share_alpha) + max(closing, 0.0) * o_c / rate
                 ahead = dist < s < reach and abs(l_j - offset_m) < dist  # in the way, not beside
                 if not (along and closing > CLOSING_MPS and ahead):
