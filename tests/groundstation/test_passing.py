@@ -167,3 +167,13 @@ def test_pass_keys_are_validated():
     with pytest.raises(MissionError) as info:
         parse_mission(conflict("overtaking", "asv", 1, safety={"pass_angle_deg": 75.0}), source="m.toml")
     assert "safety.pass_angle_deg" in str(info.value) and "75" in str(info.value)
+
+
+def test_a_pass_ends_when_the_one_passed_leaves_the_lane():
+    """A vehicle stopped ahead on the lane starts a pass; once it heads off the lane (more than 30 deg
+    off the path: a vehicle started on another's lane going to its own) the pass ends, so the one
+    behind does not follow it there."""
+    passing = _passing("asv")
+    assert _request(passing, 0.0, (0.0, 0.0), _nb(3.5, 0.0, 0.0, 0.0), 0.5)[0] > 0.0
+    leaving = _nb(3.6, 0.2, 0.2, 0.3)  # 56 deg to starboard of the path
+    assert _request(passing, 0.0, (0.0, 0.0), leaving, 0.5)[0] == 0.0 and not passing.passes
