@@ -80,10 +80,8 @@ def test_the_check_sees_every_kind_of_import(tmp_path, source):
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "bad.py").write_text(source + "\n")
-    assert violations("autopilot", tmp_path) == [
-        "autopilot/bad.py imports "
-        + next(n for n in imported_modules(source, "autopilot.bad") if n.startswith("sitl"))
-    ]
+    assert violations("autopilot", tmp_path) == ["autopilot/bad.py imports " + next(
+        n for n in imported_modules(source, "autopilot.bad") if n.startswith("sitl"))]
 
 
 def test_relative_imports_are_resolved():

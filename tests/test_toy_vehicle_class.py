@@ -117,15 +117,8 @@ def test_a_registered_toy_class_flies_a_coordinated_mission_through_firmware_and
         for spec, _sim, fw, agent in fleet.values():
             n = fw.nav
             # The vehicle's local origin is where it started (as a SITL's home): the mission frame adds it.
-            obs = Observation(
-                t,
-                n.north_m + spec.start.north_m,
-                n.east_m + spec.start.east_m,
-                n.down_m,
-                n.vn_mps,
-                n.ve_mps,
-                n.yaw_rad,
-            )
+            obs = Observation(t, n.north_m + spec.start.north_m, n.east_m + spec.start.east_m, n.down_m,
+                              n.vn_mps, n.ve_mps, n.yaw_rad)
             agent.observe(obs)
             states.append(agent.neighbour_state())
         for vid, (spec, _sim, fw, agent) in fleet.items():
@@ -133,18 +126,11 @@ def test_a_registered_toy_class_flies_a_coordinated_mission_through_firmware_and
             log[vid].append((t, agent.track, cmd))
             if isinstance(cmd, HoldCommand):
                 pos = (cmd.north_m - spec.start.north_m, cmd.east_m - spec.start.east_m, cmd.down_m)
-                assert fw.setpoint_local(
-                    mavlink.MAV_FRAME_LOCAL_NED, 0x09F8, pos, (0.0, 0.0, 0.0), cmd.yaw_rad, 0.0
-                )
+                assert fw.setpoint_local(mavlink.MAV_FRAME_LOCAL_NED, 0x09F8, pos, (0.0, 0.0, 0.0),
+                                         cmd.yaw_rad, 0.0)
             else:
-                assert fw.setpoint_local(
-                    mavlink.MAV_FRAME_LOCAL_NED,
-                    MASK_VELOCITY_YAW,
-                    (0.0, 0.0, 0.0),
-                    (cmd.vn_mps, cmd.ve_mps, cmd.vd_mps),
-                    cmd.yaw_rad,
-                    0.0,
-                )
+                assert fw.setpoint_local(mavlink.MAV_FRAME_LOCAL_NED, MASK_VELOCITY_YAW, (0.0, 0.0, 0.0),
+                                         (cmd.vn_mps, cmd.ve_mps, cmd.vd_mps), cmd.yaw_rad, 0.0)
         physics(STEPS_PER_FRAME)
 
     segment_ends: dict[str, list[float]] = {}

@@ -142,6 +142,8 @@ FIRMWARE_TOY = FirmwareProfile(
 )
 
 
+
+
 @contextmanager
 def registered() -> Iterator[None]:
     """The toy in the simulation's and the firmware's registries for the duration of the block."""

@@ -87,10 +87,7 @@ def switch_curve(loop: SpeedLoop, u_k: float, u_n: float, t: Transition, boundar
 
 
 def matched_loop(
-    dead_time_s: float,
-    time_constant_s: float,
-    ramp_mps2: float,
-    max_speed_mps: float,
+    dead_time_s: float, time_constant_s: float, ramp_mps2: float, max_speed_mps: float,
     match_speed_loop: tuple[float, float] | None,
 ) -> tuple[SpeedLoop, float, float]:
     """The speed loop a vehicle's speed profile is planned on, and the (dead time, lag) [s] its

@@ -16,9 +16,8 @@ def read_params(t: Table, key: str = "params") -> Mapping[str, float]:
     """``params = { NAME = value, ... }``: SITL parameters by their names (checked by the SITL)."""
     raw = t.get(key, {}, "{ SIM_WIND_SPD = 5.0 }")
     if not isinstance(raw, dict):
-        raise t.error(
-            key, f"expected a table of parameters, got {raw!r}; write {key} = {{ SIM_WIND_SPD = 5.0 }}"
-        )
+        raise t.error(key, f"expected a table of parameters, got {raw!r}; "
+                      f"write {key} = {{ SIM_WIND_SPD = 5.0 }}")
     out: dict[str, float] = {}
     for name, value in raw.items():
         problem = param_problem(name, value)
@@ -45,11 +44,8 @@ def _read_fault(t: Table, vehicles: Mapping[str, VehicleSpec], duration_s: float
     noun = kind.split("_")[0]  # "thruster" | "rotor"
     if profile.actuator_noun != noun:
         has = f"{profile.actuator_noun}s" if profile.actuator_noun else "no degradable actuators"
-        raise t.error(
-            "kind",
-            f"{kind!r}: vehicle {vid!r} ({profile.noun}) has {has}; use "
-            f"{profile.actuator_noun}_degraded or gnss_outage",
-        )
+        raise t.error("kind", f"{kind!r}: vehicle {vid!r} ({profile.noun}) has {has}; use "
+                      f"{profile.actuator_noun}_degraded or gnss_outage")
     factor = t.number("factor", example="0.5", min_value=0.0, max_value=1.0)
     if noun == "thruster":
         names = (*profile.actuators, "both")
@@ -81,17 +77,11 @@ def read_environment(
         fault = _read_fault(ft, by_id, duration_s)
         for other in faults:
             # One SIM_ENGINE_MUL per vehicle: two actuator faults at once cannot have two factors.
-            if (
-                other.vehicle == fault.vehicle
-                and _overlap(other, fault)
-                and (other.kind == "gnss_outage") == (fault.kind == "gnss_outage")
-            ):
-                raise ft.error(
-                    "at_s",
-                    f"{fault.at_s:g} s: overlaps the {other.kind} of {other.vehicle!r} at "
-                    f"{other.at_s:g} s; one {fault.kind.replace('_', ' ')} at a time per vehicle, "
-                    "move it or give the earlier one a duration_s",
-                )
+            if (other.vehicle == fault.vehicle and _overlap(other, fault)
+                    and (other.kind == "gnss_outage") == (fault.kind == "gnss_outage")):
+                raise ft.error("at_s", f"{fault.at_s:g} s: overlaps the {other.kind} of {other.vehicle!r} at "
+                               f"{other.at_s:g} s; one {fault.kind.replace('_', ' ')} at a time per vehicle, "
+                               "move it or give the earlier one a duration_s")
         faults.append(fault)
     t.finish()
     return MissionEnvironment(preset, params, tuple(faults))

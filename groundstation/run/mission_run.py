@@ -144,9 +144,8 @@ class MissionRun:
             lose=self._lose,
             interrupts=self.interrupts,
         )
-        self.bring_up = BringUp(
-            mission, options, self.vehicles, self.fleet, self.clock, self.event, params_dir=self.out_dir
-        )
+        self.bring_up = BringUp(mission, options, self.vehicles, self.fleet, self.clock, self.event,
+                                params_dir=self.out_dir)
         # Set when run() opens them.
         self.recorder = None
         self.bus: CoordinationBus | None = None

@@ -298,26 +298,13 @@ class Fleet:
             )
         log = self._log_path(f"{ids[0]}+{len(ids) - 1}")
         fleet_file = log.with_suffix(".toml")
-        fleet_file.write_text(
-            "# written by the ground station: the vehicles of one SITL process\n\n" + "\n".join(tables),
-            encoding="utf-8",
-        )
+        fleet_file.write_text("# written by the ground station: the vehicles of one SITL process\n\n"
+                              + "\n".join(tables), encoding="utf-8")
         fd = self._lifeline()
         argv = [
-            sys.executable,
-            "-m",
-            "sitl",
-            "--fleet",
-            str(fleet_file),
-            "--no-udp",
-            "--physics-ms",
-            str(SITL_PHYSICS_STEP_MS),
-            "--state-dir",
-            "",
-            *first.clock_args,
-            *commons[0],
-            "--lifeline-fd",
-            str(fd),
+            sys.executable, "-m", "sitl", "--fleet", str(fleet_file), "--no-udp",
+            "--physics-ms", str(SITL_PHYSICS_STEP_MS), "--state-dir", "", *first.clock_args,
+            *commons[0], "--lifeline-fd", str(fd),
         ]
         return self._popen(argv, specs, log), specs, log, who
 

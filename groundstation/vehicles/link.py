@@ -370,10 +370,7 @@ class VehicleLink:
         """PARAM_SET, not waited for: the vehicle answers with PARAM_VALUE, and a lockstep SITL applies
         it before the next setpoint on this link, so it takes effect from the next frame on."""
         self.mav.mav.param_set_send(
-            self.target_system,
-            self.target_component,
-            name.encode("ascii"),
-            float(value),
+            self.target_system, self.target_component, name.encode("ascii"), float(value),
             mavlink.MAV_PARAM_TYPE_REAL32,
         )
 

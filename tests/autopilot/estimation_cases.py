@@ -25,11 +25,8 @@ def trajectory(seed: int, duration_s: float, dt_s: float = DT_S) -> list[NavStat
     rng = np.random.default_rng(seed)
 
     def signal(amplitude: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return (
-            rng.uniform(0.2, 1.0, 3) * amplitude / 3.0,
-            2 * math.pi / rng.uniform(4.0, 30.0, 3),
-            rng.uniform(0.0, 2 * math.pi, 3),
-        )
+        return (rng.uniform(0.2, 1.0, 3) * amplitude / 3.0, 2 * math.pi / rng.uniform(4.0, 30.0, 3),
+                rng.uniform(0.0, 2 * math.pi, 3))
 
     sigs_a = [signal(1.0), signal(1.0), signal(0.1)]
     sigs_w = [signal(0.05), signal(0.05), signal(0.3)]
@@ -53,7 +50,7 @@ def trajectory(seed: int, duration_s: float, dt_s: float = DT_S) -> list[NavStat
         a1 = np.array([value(sg, t1) for sg in sigs_a])
         w1 = np.array([value(sg, t1) for sg in sigs_w])
         am, wm = 0.5 * (a + a1), 0.5 * (w + w1)
-        p = p + v * dt_s + 0.5 * am * dt_s**2
+        p = p + v * dt_s + 0.5 * am * dt_s ** 2
         v = v + am * dt_s
         q = quat_normalised(quat_mul(q, quat_exp(*(wm * dt_s))))
         a, w = a1, w1
@@ -79,23 +76,13 @@ def sensor_case(seed: int) -> tuple[GnssParams, ImuParams, MagParams]:
     """Random sensor grades within what MEMS IMUs and GNSS receivers give."""
     rng = np.random.default_rng(10_000 + seed)
     noise_h = float(rng.uniform(0.1, 1.0))
-    gnss = GnssParams(
-        noise_h_m=noise_h,
-        noise_v_m=noise_h * 1.5,
-        bias_h_m=0.0,
-        bias_v_m=0.0,
-        vel_noise_mps=(0.05, 0.05, 0.1),
-        h_acc_m=0.0,
-        lag_s=float(rng.uniform(0.0, 0.2)),
-    )
-    imu = ImuParams(
-        accel_noise_mps2=float(rng.uniform(0.05, 0.3)),
-        accel_brw=float(rng.uniform(1e-4, 2e-3)),
-        gyro_noise_radps=math.radians(float(rng.uniform(0.05, 0.3))),
-        gyro_brw=float(rng.uniform(5e-6, 5e-5)),
-        accel_bias_mps2=tuple(rng.uniform(-0.1, 0.1, 3).tolist()),
-        gyro_bias_radps=tuple(rng.uniform(-0.005, 0.005, 3).tolist()),
-    )
+    gnss = GnssParams(noise_h_m=noise_h, noise_v_m=noise_h * 1.5, bias_h_m=0.0, bias_v_m=0.0,
+                      vel_noise_mps=(0.05, 0.05, 0.1), h_acc_m=0.0, lag_s=float(rng.uniform(0.0, 0.2)))
+    imu = ImuParams(accel_noise_mps2=float(rng.uniform(0.05, 0.3)), accel_brw=float(rng.uniform(1e-4, 2e-3)),
+                    gyro_noise_radps=math.radians(float(rng.uniform(0.05, 0.3))),
+                    gyro_brw=float(rng.uniform(5e-6, 5e-5)),
+                    accel_bias_mps2=tuple(rng.uniform(-0.1, 0.1, 3).tolist()),
+                    gyro_bias_radps=tuple(rng.uniform(-0.005, 0.005, 3).tolist()))
     mag = MagParams(noise_mgauss=float(rng.uniform(2.0, 10.0)))
     return gnss, imu, mag
 

@@ -15,12 +15,8 @@ from autopilot.mavlink.ftp import pack_params
 from autopilot.parameters import PROJECT_PREFIX
 from autopilot.storage import VehicleStore
 
-I8, I16, I32, F = (
-    mavlink.MAV_PARAM_TYPE_INT8,
-    mavlink.MAV_PARAM_TYPE_INT16,
-    mavlink.MAV_PARAM_TYPE_INT32,
-    mavlink.MAV_PARAM_TYPE_REAL32,
-)
+I8, I16, I32, F = (mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_INT32,
+                   mavlink.MAV_PARAM_TYPE_REAL32)
 
 # (name, wire value, MAV_PARAM_TYPE, SI value the firmware reads): ArduCopter's and Rover's own
 # names, units and storage types (their Parameters.cpp and libraries; §10 lists the source of each).

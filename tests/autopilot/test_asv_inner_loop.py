@@ -25,14 +25,8 @@ def nav_at(yaw_rad: float = 0.0, vn: float = 0.0, ve: float = 0.0, r: float = 0.
     return NavState(0.0, 0.0, 0.0, 0.0, vn, ve, 0.0, 0.0, 0.0, yaw_rad, 0.0, 0.0, r)
 
 
-def closed_loop(
-    sim: SimAsv,
-    ctl: AsvController,
-    heading_rad: float,
-    speed_mps: float,
-    duration_s: float,
-    control_dt_s: float = 0.1,
-) -> list[NavState]:
+def closed_loop(sim: SimAsv, ctl: AsvController, heading_rad: float, speed_mps: float, duration_s: float,
+                control_dt_s: float = 0.1) -> list[NavState]:
     per = round(control_dt_s / sim.physics_dt_s)
     out = []
     for _ in range(round(duration_s / control_dt_s)):

@@ -150,17 +150,9 @@ def _fence_circle(radius_m: float, n_m: float, e_m: float) -> list[MissionItem]:
     home = fh.make_firmware("quad").home
     lat = home.lat_deg + math.degrees(n_m / home.meters_per_rad[0])
     lon = home.lon_deg + math.degrees(e_m / home.meters_per_rad[1])
-    return [
-        MissionItem(
-            0,
-            mavlink.MAV_FRAME_GLOBAL,
-            mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-            param1=radius_m,
-            x=round(lat * 1e7),
-            y=round(lon * 1e7),
-            mission_type=FENCE,
-        )
-    ]
+    return [MissionItem(0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                        param1=radius_m,
+                        x=round(lat * 1e7), y=round(lon * 1e7), mission_type=FENCE)]
 
 
 def test_fence_circle_around_home_breach_rtl_and_the_geofence_health_bit():

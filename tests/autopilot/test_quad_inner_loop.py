@@ -44,13 +44,8 @@ def test_attitude_steps_settle_like_fig_13(figures: dict[str, float]) -> None:
 def test_velocity_mode_tracks_a_speed_like_fig_10() -> None:
     # 0.5 m/s along 30 deg (eq. 59 with U_ref 0.5, psi_ref pi/6), yaw held at pi/6.
     vn, ve = 0.5 * math.cos(math.pi / 6), 0.5 * math.sin(math.pi / 6)
-    log = simulate(
-        lambda t: QuadSetpoint(
-            horizontal="velocity", vn_mps=vn, ve_mps=ve, down_m=-10.0, yaw_rad=math.pi / 6
-        ),
-        15.0,
-        down_m=-10.0,
-    )
+    log = simulate(lambda t: QuadSetpoint(horizontal="velocity", vn_mps=vn, ve_mps=ve, down_m=-10.0,
+                                          yaw_rad=math.pi / 6), 15.0, down_m=-10.0)
     late = [s for s in log if s.time_s >= 10.0]
     assert max(abs(s.vn_mps - vn) for s in late) < 0.01
     assert max(abs(s.ve_mps - ve) for s in late) < 0.01
@@ -58,11 +53,8 @@ def test_velocity_mode_tracks_a_speed_like_fig_10() -> None:
 
 
 def test_climb_rate_and_yaw_rate_modes() -> None:
-    log = simulate(
-        lambda t: QuadSetpoint(vertical="climb_rate", vd_mps=-0.5, yaw_mode="rate", yaw_rate_radps=0.3),
-        10.0,
-        down_m=-5.0,
-    )
+    log = simulate(lambda t: QuadSetpoint(vertical="climb_rate", vd_mps=-0.5, yaw_mode="rate",
+                                          yaw_rate_radps=0.3), 10.0, down_m=-5.0)
     late = [s for s in log if s.time_s >= 5.0]
     assert max(abs(s.vd_mps + 0.5) for s in late) < 0.02
     assert max(abs(s.r_radps - 0.3) for s in late) < 0.02

@@ -117,15 +117,8 @@ def test_setup_signing_key_is_kept_and_cleared(tmp_path):
 
 @pytest.mark.parametrize(
     "section",
-    [
-        [],
-        {"timestamp": -1},
-        {"timestamp": 2**48},
-        {"timestamp": "1"},
-        {"timestamp": 1.5},
-        {"key": "zz"},
-        {"key": "00" * 31},
-    ],
+    [[], {"timestamp": -1}, {"timestamp": 2**48}, {"timestamp": "1"}, {"timestamp": 1.5}, {"key": "zz"},
+     {"key": "00" * 31}],
 )
 def test_a_bad_signing_section_names_the_file_and_the_fix(tmp_path, section):
     store = VehicleStore(tmp_path / "vehicle-1.json")

@@ -42,16 +42,8 @@ def test_non_json_values_are_refused_and_nothing_is_written(tmp_path, bad):
     assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary file left behind
 
 
-@pytest.mark.parametrize(
-    "text",
-    [
-        "",
-        "{",
-        "[]",
-        '{"format": "other"}',
-        '{"format": "coopsim-vehicle-state", "version": 99, "sections": {}}',
-    ],
-)
+@pytest.mark.parametrize("text", ["", "{", "[]", '{"format": "other"}',
+                                  '{"format": "coopsim-vehicle-state", "version": 99, "sections": {}}'])
 def test_a_foreign_or_broken_file_is_an_error_naming_the_fix(tmp_path, text):
     path = state_file(tmp_path, 1)
     path.write_text(text)

@@ -228,52 +228,23 @@ CASES: list[BadInput] = [
     env("environment param name", "params = { sim_wind = 1.0 }", "environment.params.sim_wind", "capitals"),
     env("environment param not a number", 'params = { SIM_WIND_SPD = "fast" }', "SIM_WIND_SPD", "fast"),
     env("environment unknown key", 'presets = "calm"', "environment.presets", "unknown key"),
-    fault(
-        "fault unknown vehicle", 'vehicle = "asv9"\nkind = "gnss_outage"\nduration_s = 5.0', "vehicle", "asv9"
-    ),
+    fault("fault unknown vehicle", 'vehicle = "asv9"\nkind = "gnss_outage"\nduration_s = 5.0', "vehicle",
+          "asv9"),
     fault("fault kind typo", 'vehicle = "asv1"\nkind = "gps_outage"', "kind", "gps_outage"),
     fault("gnss outage without duration", 'vehicle = "asv1"\nkind = "gnss_outage"', "duration_s", "missing"),
-    fault(
-        "thruster fault on a quadcopter",
-        'vehicle = "quad1"\nkind = "thruster_degraded"\nfactor = 0.5',
-        "kind",
-        "thruster_degraded",
-        "quad1",
-        "rotor",
-    ),
-    fault(
-        "rotor number beyond the rotors",
-        'vehicle = "quad1"\nkind = "rotor_degraded"\nmotor = 5\nfactor = 0.5',
-        "motor",
-        "5",
-    ),
-    fault(
-        "degraded factor above 1",
-        'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 1.5',
-        "factor",
-        "1.5",
-    ),
-    fault(
-        "thruster name typo",
-        'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5\nthruster = "left"',
-        "thruster",
-        "left",
-        "port",
-    ),
-    fault(
-        "fault after the mission",
-        'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5',
-        "at_s",
-        "9000",
-        at_s="9000.0",
-    ),
-    fault(
-        "overlapping degraded faults",
-        'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5\n'
-        '[[environment.faults]]\nat_s = 20.0\nvehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.2',
-        "faults[1].at_s",
-        "overlaps",
-    ),
+    fault("thruster fault on a quadcopter", 'vehicle = "quad1"\nkind = "thruster_degraded"\nfactor = 0.5',
+          "kind", "thruster_degraded", "quad1", "rotor"),
+    fault("rotor number beyond the rotors", 'vehicle = "quad1"\nkind = "rotor_degraded"\nmotor = 5\n'
+          "factor = 0.5", "motor", "5"),
+    fault("degraded factor above 1", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 1.5', "factor",
+          "1.5"),
+    fault("thruster name typo", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5\n'
+          'thruster = "left"', "thruster", "left", "port"),
+    fault("fault after the mission", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5', "at_s",
+          "9000", at_s="9000.0"),
+    fault("overlapping degraded faults", 'vehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.5\n'
+          '[[environment.faults]]\nat_s = 20.0\nvehicle = "asv1"\nkind = "thruster_degraded"\nfactor = 0.2',
+          "faults[1].at_s", "overlaps"),
     demo(
         "vehicle environment param nan",
         "instance = 0",

@@ -40,10 +40,8 @@ def test_no_environment_table_is_ideal() -> None:
 
 
 def test_precedence_and_preset_override() -> None:
-    m = _mission(
-        '[environment]\npreset = "calm"\nparams = { SIM_WIND_SPD = 4.0, SIM_ENV_SEED = 3 }\n',
-        "params = { SIM_WIND_SPD = 1.0 }",
-    )
+    m = _mission('[environment]\npreset = "calm"\nparams = { SIM_WIND_SPD = 4.0, SIM_ENV_SEED = 3 }\n',
+                 "params = { SIM_WIND_SPD = 1.0 }")
     first, second = m.vehicles[0].id, m.vehicles[1].id
     assert m.sitl_defaults(first)["SIM_WIND_SPD"] == 1.0  # the vehicle's own
     assert m.sitl_defaults(second)["SIM_WIND_SPD"] == 4.0  # the mission's
@@ -57,11 +55,11 @@ def test_precedence_and_preset_override() -> None:
 
 def test_faults_become_timed_parameter_changes() -> None:
     m = _mission(
-        '[[environment.faults]]\nat_s = 30.0\nvehicle = "asv1"\nkind = "gnss_outage"\nduration_s = 20.0\n'
-        '[[environment.faults]]\nat_s = 10.0\nvehicle = "asv1"\nkind = "thruster_degraded"\n'
+        "[[environment.faults]]\nat_s = 30.0\nvehicle = \"asv1\"\nkind = \"gnss_outage\"\nduration_s = 20.0\n"
+        "[[environment.faults]]\nat_s = 10.0\nvehicle = \"asv1\"\nkind = \"thruster_degraded\"\n"
         "factor = 0.5\n"
-        'thruster = "starboard"\nduration_s = 5.0\n'
-        '[[environment.faults]]\nat_s = 12.0\nvehicle = "quad1"\nkind = "rotor_degraded"\nmotor = 3\n'
+        "thruster = \"starboard\"\nduration_s = 5.0\n"
+        "[[environment.faults]]\nat_s = 12.0\nvehicle = \"quad1\"\nkind = \"rotor_degraded\"\nmotor = 3\n"
         "factor = 0.7\n"
     )
     assert m.fault_changes() == [
@@ -77,8 +75,8 @@ def test_faults_become_timed_parameter_changes() -> None:
 
 def test_a_gnss_outage_may_overlap_a_degraded_thruster() -> None:
     m = _mission(
-        '[[environment.faults]]\nat_s = 10.0\nvehicle = "asv1"\nkind = "gnss_outage"\nduration_s = 20.0\n'
-        '[[environment.faults]]\nat_s = 15.0\nvehicle = "asv1"\nkind = "thruster_degraded"\n'
+        "[[environment.faults]]\nat_s = 10.0\nvehicle = \"asv1\"\nkind = \"gnss_outage\"\nduration_s = 20.0\n"
+        "[[environment.faults]]\nat_s = 15.0\nvehicle = \"asv1\"\nkind = \"thruster_degraded\"\n"
         "factor = 0.5\n"
     )
     assert len(m.environment.faults) == 2

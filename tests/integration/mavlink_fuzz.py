@@ -46,68 +46,36 @@ MASK_POSITION, MASK_POSITION_YAW = 0x0DF8, 0x09F8
 # Commands that, with the right parameters, arm, move, change the mode or the mission: random
 # payloads never carry these ids (the non-finite cases send them on purpose, with values that must
 # be refused).
-STATE_CHANGING_COMMANDS = frozenset(
-    {
-        mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
-        mavlink.MAV_CMD_DO_SET_MODE,
-        mavlink.MAV_CMD_NAV_TAKEOFF,
-        mavlink.MAV_CMD_NAV_LAND,
-        mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-        mavlink.MAV_CMD_DO_CHANGE_SPEED,
-        mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN,
-        mavlink.MAV_CMD_DO_FLIGHTTERMINATION,
-        mavlink.MAV_CMD_DO_REPOSITION,
-        mavlink.MAV_CMD_MISSION_START,
-        mavlink.MAV_CMD_DO_SET_HOME,
-        mavlink.MAV_CMD_NAV_WAYPOINT,
-        mavlink.MAV_CMD_CONDITION_YAW,
-        mavlink.MAV_CMD_DO_PAUSE_CONTINUE,
-        mavlink.MAV_CMD_NAV_LOITER_UNLIM,
-        mavlink.MAV_CMD_DO_MOTOR_TEST,
-        mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
-        mavlink.MAV_CMD_DO_JUMP,
-        mavlink.MAV_CMD_PREFLIGHT_STORAGE,
-        mavlink.MAV_CMD_DO_SET_SERVO,
-    }
-)
+STATE_CHANGING_COMMANDS = frozenset({
+    mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_CMD_NAV_TAKEOFF,
+    mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_CHANGE_SPEED,
+    mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, mavlink.MAV_CMD_DO_FLIGHTTERMINATION,
+    mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_HOME,
+    mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_CONDITION_YAW, mavlink.MAV_CMD_DO_PAUSE_CONTINUE,
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_DO_MOTOR_TEST, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
+    mavlink.MAV_CMD_DO_JUMP, mavlink.MAV_CMD_PREFLIGHT_STORAGE, mavlink.MAV_CMD_DO_SET_SERVO,
+})
 # Messages that order the vehicle about (or install a signing key on the secure TCP link): re-aimed.
-ORDERS = frozenset(
-    {
-        "SET_MODE",
-        "SET_POSITION_TARGET_LOCAL_NED",
-        "SET_POSITION_TARGET_GLOBAL_INT",
-        "SET_ATTITUDE_TARGET",
-        "MANUAL_CONTROL",
-        "RC_CHANNELS_OVERRIDE",
-        "SET_HOME_POSITION",
-        "SET_GPS_GLOBAL_ORIGIN",
-    }
-)
+ORDERS = frozenset({
+    "SET_MODE", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET",
+    "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE", "SET_HOME_POSITION", "SET_GPS_GLOBAL_ORIGIN",
+})
 # Parameters the fuzz tries to set to NaN or infinities, which must be refused (names that exist on the
 # ASV). A huge finite value is no longer refused: it is stored at the range's bound (docs/sitl.md).
 PARAMS_POKED = ("GUID_TIMEOUT", "WP_SPEED")
 # Commands whose meaningful parameters (0-based indices) get NaN/inf/huge: each must be refused.
 NON_FINITE_TARGETS = (
-    (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,)),
-    (mavlink.MAV_CMD_DO_SET_MODE, (0, 1)),
-    (mavlink.MAV_CMD_NAV_TAKEOFF, (6,)),
-    (mavlink.MAV_CMD_DO_CHANGE_SPEED, (1,)),
-    (mavlink.MAV_CMD_DO_SET_HOME, (4, 5, 6)),
-    (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (0, 1)),
-    (mavlink.MAV_CMD_REQUEST_MESSAGE, (0,)),
-    (mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, (0,)),
-    (mavlink.MAV_CMD_CONDITION_YAW, (0, 1)),
-    (mavlink.MAV_CMD_NAV_WAYPOINT, (4, 5, 6)),
+    (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,)), (mavlink.MAV_CMD_DO_SET_MODE, (0, 1)),
+    (mavlink.MAV_CMD_NAV_TAKEOFF, (6,)), (mavlink.MAV_CMD_DO_CHANGE_SPEED, (1,)),
+    (mavlink.MAV_CMD_DO_SET_HOME, (4, 5, 6)), (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (0, 1)),
+    (mavlink.MAV_CMD_REQUEST_MESSAGE, (0,)), (mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, (0,)),
+    (mavlink.MAV_CMD_CONDITION_YAW, (0, 1)), (mavlink.MAV_CMD_NAV_WAYPOINT, (4, 5, 6)),
 )
 NON_FINITE = (math.nan, math.inf, -math.inf, 3.0e38, -3.0e38, 1.0e30)
 # SET_MESSAGE_INTERVAL with real stream ids and intervals it must refuse (beyond int32, > 1 kHz, < -1).
 BAD_INTERVALS_US = (1e30, 2.0**31, 2.0**40, 999.0, 1.0, -2.0, -1e9)
-STREAM_IDS = (
-    mavlink.MAVLINK_MSG_ID_ATTITUDE,
-    mavlink.MAVLINK_MSG_ID_HEARTBEAT,
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-    mavlink.MAVLINK_MSG_ID_SYS_STATUS,
-)
+STREAM_IDS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+              mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_SYS_STATUS)
 
 # type_mask bit of each SET_POSITION_TARGET_LOCAL_NED float (x..yaw_rate); 0 = accelerations, skipped.
 _SETPOINT_BITS = (1, 2, 4, 8, 16, 32, 0, 0, 0, 1024, 2048)
@@ -115,63 +83,21 @@ MESSAGE_CLASSES = [mavlink.mavlink_map[k] for k in sorted(mavlink.mavlink_map)]
 DIALECT_IDS = frozenset(mavlink.mavlink_map)
 
 F32_MAX, F32_MIN_NORMAL, F32_DENORMAL = 3.4028234663852886e38, 1.1754943508222875e-38, 1.401298464324817e-45
-_F32_SPECIAL = (
-    math.nan,
-    math.inf,
-    -math.inf,
-    F32_MAX,
-    -F32_MAX,
-    F32_MIN_NORMAL,
-    -F32_MIN_NORMAL,
-    F32_DENORMAL,
-    0.0,
-    -0.0,
-    1.0,
-    -1.0,
-)
-_F64_SPECIAL = (
-    math.nan,
-    math.inf,
-    -math.inf,
-    1.7976931348623157e308,
-    -1.7976931348623157e308,
-    2.2250738585072014e-308,
-    5e-324,
-    0.0,
-    -0.0,
-    1.0,
-    -1.0,
-)
-_INT_RANGE = {
-    code: (-(2 ** (8 * size - 1)), 2 ** (8 * size - 1) - 1)
-    for code, size in (("b", 1), ("h", 2), ("i", 4), ("q", 8))
-}
+_F32_SPECIAL = (math.nan, math.inf, -math.inf, F32_MAX, -F32_MAX, F32_MIN_NORMAL, -F32_MIN_NORMAL,
+                F32_DENORMAL, 0.0, -0.0, 1.0, -1.0)
+_F64_SPECIAL = (math.nan, math.inf, -math.inf, 1.7976931348623157e308, -1.7976931348623157e308,
+                2.2250738585072014e-308, 5e-324, 0.0, -0.0, 1.0, -1.0)
+_INT_RANGE = {code: (-(2 ** (8 * size - 1)), 2 ** (8 * size - 1) - 1) for code, size in (("b", 1), ("h", 2),
+                                                                                        ("i", 4), ("q", 8))}
 _INT_RANGE.update({code: (0, 2 ** (8 * size) - 1) for code, size in (("B", 1), ("H", 2), ("I", 4), ("Q", 8))})
 _TOKEN = re.compile(r"(\d*)([a-zA-Z])")
 
 
-def frame_v2(
-    msg_id: int,
-    payload: bytes,
-    crc_extra: int,
-    seq: int,
-    sysid: int = 255,
-    compid: int = 190,
-    incompat: int = 0,
-) -> bytes:
+def frame_v2(msg_id: int, payload: bytes, crc_extra: int, seq: int, sysid: int = 255, compid: int = 190,
+             incompat: int = 0) -> bytes:
     """A MAVLink 2 frame, checksum computed as pymavlink does (X.25 over header+payload+crc_extra)."""
-    header = struct.pack(
-        "<BBBBBBBHB",
-        0xFD,
-        len(payload),
-        incompat,
-        0,
-        seq & 0xFF,
-        sysid,
-        compid,
-        msg_id & 0xFFFF,
-        msg_id >> 16,
-    )
+    header = struct.pack("<BBBBBBBHB", 0xFD, len(payload), incompat, 0, seq & 0xFF, sysid, compid,
+                         msg_id & 0xFFFF, msg_id >> 16)
     crc = mavlink.x25crc(header[1:] + payload)
     crc.accumulate(struct.pack("B", crc_extra))
     return header + payload + struct.pack("<H", crc.crc)
@@ -284,16 +210,9 @@ class Corpus:
         self.ids_sent: dict[int, int] = {}  # valid typed frames per message id
         self._cycle: list[_Layout] = []
         self._kinds = [
-            (self.typed, 50),
-            (self.random_bytes, 8),
-            (self.bad_crc, 6),
-            (self.truncated, 6),
-            (self.wrong_length, 6),
-            (self.unknown_id, 5),
-            (self.bit_flips, 5),
-            (self.mavlink1, 4),
-            (self.fake_signed, 3),
-            (self.non_finite, 7),
+            (self.typed, 50), (self.random_bytes, 8), (self.bad_crc, 6), (self.truncated, 6),
+            (self.wrong_length, 6), (self.unknown_id, 5), (self.bit_flips, 5), (self.mavlink1, 4),
+            (self.fake_signed, 3), (self.non_finite, 7),
         ]
         self._weights = [w for _, w in self._kinds]
 
@@ -356,14 +275,8 @@ class Corpus:
         msg_id, frame = self._valid(link)
         frame = bytearray(frame)
         true_len = frame[1]
-        lie = self.rng.choice(
-            [
-                n
-                for n in (0, 1, true_len - 1, true_len + 1, 255, self.rng.randint(0, 255))
-                if 0 <= n <= 255 and n != true_len
-            ]
-            or [255]
-        )
+        lie = self.rng.choice([n for n in (0, 1, true_len - 1, true_len + 1, 255, self.rng.randint(0, 255))
+                               if 0 <= n <= 255 and n != true_len] or [255])
         if self.rng.random() < 0.5:  # the lie is self-consistent: checksum recomputed over it
             lie = max(lie, KEEP[msg_id])
             payload = bytes(frame[10 : 10 + true_len]).ljust(lie, b"\0")[:lie]
@@ -375,9 +288,8 @@ class Corpus:
         msg_id = self.rng.randint(0, 0xFFFFFF)
         while msg_id in DIALECT_IDS:
             msg_id = self.rng.randint(0, 0xFFFFFF)
-        return frame_v2(
-            msg_id, self.rng.randbytes(self.rng.randint(0, 255)), self.rng.randint(0, 255), self.seq
-        )
+        return frame_v2(msg_id, self.rng.randbytes(self.rng.randint(0, 255)), self.rng.randint(0, 255),
+                        self.seq)
 
     def bit_flips(self, link: str) -> bytes:
         frame = bytearray(self._valid(link)[1])
@@ -416,42 +328,15 @@ class Corpus:
             params[self.rng.choice(meaningful)] = bad
             msg = m.command_long_encode(SYSID, 1, cmd, 0, *params)
         elif choice == 1:
-            cmd = self.rng.choice(
-                (
-                    mavlink.MAV_CMD_DO_REPOSITION,
-                    mavlink.MAV_CMD_NAV_TAKEOFF,
-                    mavlink.MAV_CMD_DO_SET_HOME,
-                    mavlink.MAV_CMD_DO_CHANGE_SPEED,
-                )
-            )
+            cmd = self.rng.choice((mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_NAV_TAKEOFF,
+                                   mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_CHANGE_SPEED))
             extreme = (2**31 - 1, -(2**31))
-            msg = m.command_int_encode(
-                SYSID,
-                1,
-                self.rng.choice((0, 3, 6, 255)),
-                cmd,
-                0,
-                0,
-                bad,
-                bad,
-                bad,
-                bad,
-                self.rng.choice(extreme),
-                self.rng.choice(extreme),
-                bad,
-            )
+            msg = m.command_int_encode(SYSID, 1, self.rng.choice((0, 3, 6, 255)), cmd, 0, 0, bad, bad, bad,
+                                       bad, self.rng.choice(extreme), self.rng.choice(extreme), bad)
         elif choice == 2:
             # The bad number sits in a field the mask says is used (accelerations aside: never used).
-            mask = self.rng.choice(
-                (
-                    MASK_VELOCITY,
-                    MASK_VELOCITY_YAW,
-                    MASK_VELOCITY_YAW_RATE,
-                    MASK_POSITION,
-                    MASK_POSITION_YAW,
-                    0x09C0,
-                )
-            )
+            mask = self.rng.choice((MASK_VELOCITY, MASK_VELOCITY_YAW, MASK_VELOCITY_YAW_RATE, MASK_POSITION,
+                                    MASK_POSITION_YAW, 0x09C0))
             vals = [self.rng.choice(NON_FINITE) for _ in range(11)]
             used = [i for i, bit in enumerate(_SETPOINT_BITS) if bit and not mask & bit]
             vals[self.rng.choice(used)] = bad
@@ -466,50 +351,32 @@ class Corpus:
                 mask = MASK_POSITION
                 lat, lon = self.rng.choice(((2**31 - 1, 0), (-(2**31), 2**31 - 1), (386936000, -92200000)))
                 vals[0] = bad
-            msg = m.set_position_target_global_int_encode(
-                0, SYSID, 1, self.rng.choice((5, 6, 11)), mask, lat, lon, *vals
-            )
+            msg = m.set_position_target_global_int_encode(0, SYSID, 1, self.rng.choice((5, 6, 11)), mask, lat,
+                                                          lon, *vals)
         elif choice == 4:
             name = self.rng.choice(PARAMS_POKED).encode()
             value = self.rng.choice(NON_FINITE[:3])  # NaN, +-inf
             msg = m.param_set_encode(SYSID, 1, name, value, self.rng.choice((9, 6, 0, 200)))
         elif choice == 5:
-            msg = m.set_mode_encode(
-                SYSID,
-                self.rng.choice((0, 1, 129, 255)),
-                self.rng.choice((0xFFFFFFFF, 0x7FFFFFFF, 1000, 2**31)),
-            )
+            msg = m.set_mode_encode(SYSID, self.rng.choice((0, 1, 129, 255)),
+                                    self.rng.choice((0xFFFFFFFF, 0x7FFFFFFF, 1000, 2**31)))
         elif choice == 6:
             msg = m.request_data_stream_encode(SYSID, 1, self.rng.randint(0, 255), 0xFFFF, 1)
         elif choice == 7:
-            msg = m.param_request_read_encode(
-                SYSID, 1, self.rng.randbytes(16), self.rng.choice((-32768, 32767, -2))
-            )
+            msg = m.param_request_read_encode(SYSID, 1, self.rng.randbytes(16),
+                                              self.rng.choice((-32768, 32767, -2)))
         elif choice == 8:
             # A refused interval, or a GET of a real stream (what overflowed once a huge one was taken).
             stream = self.rng.choice(STREAM_IDS)
             if self.rng.random() < 0.5:
-                msg = m.command_long_encode(
-                    SYSID,
-                    1,
-                    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
-                    0,
-                    stream,
-                    self.rng.choice(BAD_INTERVALS_US),
-                    0,
-                    0,
-                    0,
-                    0,
-                    0,
-                )
+                msg = m.command_long_encode(SYSID, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, stream,
+                                            self.rng.choice(BAD_INTERVALS_US), 0, 0, 0, 0, 0)
             else:
-                msg = m.command_long_encode(
-                    SYSID, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0, stream, 0, 0, 0, 0, 0, 0
-                )
+                msg = m.command_long_encode(SYSID, 1, mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 0, stream,
+                                            0, 0, 0, 0, 0, 0)
         else:
-            msg = m.timesync_encode(
-                self.rng.choice((0, -(2**63), 2**63 - 1)), self.rng.choice((-(2**63), 2**63 - 1))
-            )
+            msg = m.timesync_encode(self.rng.choice((0, -(2**63), 2**63 - 1)),
+                                    self.rng.choice((-(2**63), 2**63 - 1)))
         return bytes(msg.pack(m))
 
 
@@ -588,16 +455,8 @@ class FuzzRun:
         return sum(self.sent.values())
 
 
-def fuzz(
-    proc,
-    listener: socket.socket,
-    vehicle_udp: tuple[str, int],
-    tcp_port: int,
-    n: int,
-    seed: int,
-    wall_limit_s: float,
-    progress: Callable[[FuzzRun], None] | None = None,
-) -> FuzzRun:
+def fuzz(proc, listener: socket.socket, vehicle_udp: tuple[str, int], tcp_port: int, n: int, seed: int,
+         wall_limit_s: float, progress: Callable[[FuzzRun], None] | None = None) -> FuzzRun:
     """Send ``n`` packets, alternating chunks over the UDP link (``listener`` is our end) and a fresh
     TCP connection, pinging after every chunk (flow control, and proof the vehicle still answers).
     Fails if ``proc`` dies or the run passes ``wall_limit_s``."""

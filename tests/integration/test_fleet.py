@@ -30,25 +30,14 @@ def _home_lat(i: int) -> float:
 
 def test_two_asvs_and_two_quads_on_distinct_ports_and_system_ids(processes):
     shared_port = h.free_port(socket.SOCK_DGRAM)
-    gcs = h.mavutil.mavlink_connection(
-        f"udpin:127.0.0.1:{shared_port}", source_system=255, dialect="ardupilotmega"
-    )
+    gcs = h.mavutil.mavlink_connection(f"udpin:127.0.0.1:{shared_port}", source_system=255,
+                                       dialect="ardupilotmega")
     fleet = []
     for i, kind in enumerate(FLEET):
         # Real time (the default clock): four physics loops share two busy cores.
         home = f"{_home_lat(i)},{HOME_LON},0,0"
-        fleet.append(
-            h.start_sitl(
-                processes,
-                kind,
-                "--instance",
-                str(i),
-                "--home",
-                home,
-                udp_out=[shared_port],
-                ready_timeout_s=30.0,
-            )
-        )
+        fleet.append(h.start_sitl(processes, kind, "--instance", str(i), "--home", home,
+                                  udp_out=[shared_port], ready_timeout_s=30.0))
     assert len({s.tcp_port for s in fleet}) == 4
     assert [s.sysid for s in fleet] == [1, 2, 3, 4]  # --instance i -> system id i + 1
 
@@ -58,11 +47,7 @@ def test_two_asvs_and_two_quads_on_distinct_ports_and_system_ids(processes):
         conn = h.connect(s.url)
         hb = h.wait_msg(conn, "HEARTBEAT")
         assert (hb.get_srcSystem(), hb.type, hb.autopilot, hb.custom_mode) == (
-            s.sysid,
-            MAV_TYPE[kind],
-            mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-            BOOT_MODE[kind],
-        )
+            s.sysid, MAV_TYPE[kind], mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, BOOT_MODE[kind])
         clients.append(conn)
 
     # One UDP listener hears all four: distinct system ids, the right types, each at its own home.
@@ -91,12 +76,8 @@ def test_two_asvs_and_two_quads_on_distinct_ports_and_system_ids(processes):
         msg = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
         if msg is not None and msg.get_srcComponent() == 1:
             modes[msg.get_srcSystem()] = msg.custom_mode
-    assert modes == {
-        1: h.ROVER["HOLD"],
-        2: h.ROVER["MANUAL"],
-        3: h.COPTER["STABILIZE"],
-        4: h.COPTER["STABILIZE"],
-    }, modes
+    assert modes == {1: h.ROVER["HOLD"], 2: h.ROVER["MANUAL"], 3: h.COPTER["STABILIZE"],
+                     4: h.COPTER["STABILIZE"]}, modes
     for conn in clients:
         conn.close()
     gcs.close()

@@ -80,17 +80,8 @@ def test_vehicle_survives_100k_hostile_packets_over_udp_and_tcp(processes, tmp_p
     listener.bind(("127.0.0.1", 0))
     listener.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
     stats_file = tmp_path / "stats.json"
-    sitl = h.start_sitl(
-        processes,
-        "asv",
-        "--speedup",
-        "5",
-        "--stats",
-        str(stats_file),
-        sysid=fz.SYSID,
-        udp_out=[listener.getsockname()[1]],
-        ready_timeout_s=30.0,
-    )
+    sitl = h.start_sitl(processes, "asv", "--speedup", "5", "--stats", str(stats_file), sysid=fz.SYSID,
+                        udp_out=[listener.getsockname()[1]], ready_timeout_s=30.0)
     pid = sitl.proc.pid
     r, _, _ = select.select([listener], [], [], 10.0)
     assert r, "no UDP telemetry from the vehicle within 10 s"
@@ -117,20 +108,13 @@ def test_vehicle_survives_100k_hostile_packets_over_udp_and_tcp(processes, tmp_p
     assert any(t.startswith("Param refused") for t in texts), sorted(texts)
 
     # It answers on the fuzzed UDP link: PARAM_REQUEST_READ by index, COMMAND_LONG with an ACK.
-    pv = udp.request(
-        lambda m: m.param_request_read_encode(fz.SYSID, 1, b"", 0),
-        "PARAM_VALUE",
-        lambda m: m.param_index == 0,
-    )
+    pv = udp.request(lambda m: m.param_request_read_encode(fz.SYSID, 1, b"", 0), "PARAM_VALUE",
+                     lambda m: m.param_index == 0)
     assert pv.param_id == "SYSID_THISMAV"  # parameter 0
     version_id = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-    ack = udp.request(
-        lambda m: m.command_long_encode(
-            fz.SYSID, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, version_id, 0, 0, 0, 0, 0, 0
-        ),
-        "COMMAND_ACK",
-        lambda m: m.command == mavlink.MAV_CMD_REQUEST_MESSAGE,
-    )
+    ack = udp.request(lambda m: m.command_long_encode(fz.SYSID, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                      version_id, 0, 0, 0, 0, 0, 0),
+                      "COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_REQUEST_MESSAGE)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     tcp_peer.sock.close()
 
@@ -138,10 +122,7 @@ def test_vehicle_survives_100k_hostile_packets_over_udp_and_tcp(processes, tmp_p
     conn = h.connect(sitl.url)
     hb1, pos1, params1 = _state(conn)
     assert (hb1.type, hb1.autopilot, hb1.get_srcSystem()) == (
-        mavlink.MAV_TYPE_SURFACE_BOAT,
-        mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-        fz.SYSID,
-    )
+        mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, fz.SYSID)
     assert hb1.custom_mode == h.ROVER["GUIDED"]
     assert not hb1.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     moved_m = h.distance_m((pos0.x, pos0.y, pos0.z), (pos1.x, pos1.y, pos1.z))
@@ -169,7 +150,5 @@ def test_vehicle_survives_100k_hostile_packets_over_udp_and_tcp(processes, tmp_p
     log = sitl.proc.stdout.read().decode("utf-8", "replace")
     problems = [line for line in log.splitlines() if "error" in line.lower() or "Traceback" in line]
     assert not problems, "\n".join(problems[:20])
-    print(
-        f"fuzz: {run.total} packets in {run.wall_s:.1f} s, kinds {run.corpus.counts}, "
-        f"ids {len(run.corpus.ids_sent)}, parsed {stats['rx_messages']}, refusals {len(texts)}"
-    )
+    print(f"fuzz: {run.total} packets in {run.wall_s:.1f} s, kinds {run.corpus.counts}, "
+          f"ids {len(run.corpus.ids_sent)}, parsed {stats['rx_messages']}, refusals {len(texts)}")

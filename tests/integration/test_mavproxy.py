@@ -57,13 +57,10 @@ def _mavproxy_until(proc, patterns: dict[str, str], timeout_s: float) -> tuple[d
 
 
 @pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy is not installed in this venv")
-@pytest.mark.parametrize(
-    ("vehicle", "boot_mode", "mav_type", "guided"),
-    [
-        ("asv", "HOLD", mavlink.MAV_TYPE_SURFACE_BOAT, h.ROVER["GUIDED"]),
-        ("quad", "STABILIZE", mavlink.MAV_TYPE_QUADROTOR, h.COPTER["GUIDED"]),
-    ],
-)
+@pytest.mark.parametrize(("vehicle", "boot_mode", "mav_type", "guided"), [
+    ("asv", "HOLD", mavlink.MAV_TYPE_SURFACE_BOAT, h.ROVER["GUIDED"]),
+    ("quad", "STABILIZE", mavlink.MAV_TYPE_QUADROTOR, h.COPTER["GUIDED"]),
+])
 def test_mavproxy_names_mode_sets_guided_and_arms(processes, tmp_path, vehicle, boot_mode, mav_type, guided):
     sitl = h.start_sitl(processes, vehicle, "--speedup", "2", ready_timeout_s=30.0)
     ours = h.connect(sitl.url, source_system=251)
@@ -75,54 +72,32 @@ def test_mavproxy_names_mode_sets_guided_and_arms(processes, tmp_path, vehicle, 
     forward.bind(("127.0.0.1", 0))
     fwd_port = forward.getsockname()[1]
     forward.close()
-    fwd = h.mavutil.mavlink_connection(
-        f"udpin:127.0.0.1:{fwd_port}", source_system=252, dialect="ardupilotmega"
-    )
+    fwd = h.mavutil.mavlink_connection(f"udpin:127.0.0.1:{fwd_port}", source_system=252,
+                                       dialect="ardupilotmega")
     # MAVProxy's --cmd runs before the first HEARTBEAT arrives, when it still uses its default
     # (Plane) mode table; so the commands go to its stdin once it has named the vehicle's mode.
     mp = processes.start(
-        [
-            sys.executable,
-            str(MAVPROXY),
-            f"--master=tcp:127.0.0.1:{sitl.tcp_port}",
-            f"--out=udp:127.0.0.1:{fwd_port}",
-            f"--state-basedir={tmp_path}",
-            "--default-modules=mode,arm,cmdlong",
-        ],
-        stdin=subprocess.PIPE,
-        env={"PYTHONUNBUFFERED": "1"},
-    )
+        [sys.executable, str(MAVPROXY), f"--master=tcp:127.0.0.1:{sitl.tcp_port}",
+         f"--out=udp:127.0.0.1:{fwd_port}", f"--state-basedir={tmp_path}",
+         "--default-modules=mode,arm,cmdlong"],
+        stdin=subprocess.PIPE, env={"PYTHONUNBUFFERED": "1"})
     found, _ = _mavproxy_until(mp, {"boot": rf"(\w+)> Mode {boot_mode}$"}, timeout_s=20.0)
     assert found["boot"].group(1) == boot_mode  # MAVProxy's prompt is the mode name it decoded
     _say(mp, "mode GUIDED")
-    _mavproxy_until(
-        mp,
-        {"ack": r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED", "mode": r"GUIDED> Mode GUIDED$"},
-        timeout_s=20.0,
-    )
+    _mavproxy_until(mp, {"ack": r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED", "mode": r"GUIDED> Mode GUIDED$"},
+                    timeout_s=20.0)
     _say(mp, "arm throttle")
-    _mavproxy_until(
-        mp, {"ack": r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", "armed": r"\bARMED$"}, timeout_s=20.0
-    )
+    _mavproxy_until(mp, {"ack": r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED", "armed": r"\bARMED$"},
+                    timeout_s=20.0)
     assert mp.poll() is None
 
     # Independently: the vehicle itself says GUIDED and armed, to our second TCP client...
-    hb = h.wait_msg(
-        ours,
-        "HEARTBEAT",
-        lambda m: m.custom_mode == guided and m.base_mode & ARMED,
-        timeout_s=10.0,
-        what="GUIDED and armed",
-    )
+    hb = h.wait_msg(ours, "HEARTBEAT", lambda m: m.custom_mode == guided and m.base_mode & ARMED,
+                    timeout_s=10.0, what="GUIDED and armed")
     assert hb.get_srcSystem() == 1 and hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
     # ...and in the stream MAVProxy forwards to its --out port.
-    fhb = h.wait_msg(
-        fwd,
-        "HEARTBEAT",
-        lambda m: m.get_srcSystem() == 1 and m.custom_mode == guided and m.base_mode & ARMED,
-        timeout_s=10.0,
-        what="forwarded by MAVProxy",
-    )
+    fhb = h.wait_msg(fwd, "HEARTBEAT", lambda m: m.get_srcSystem() == 1 and m.custom_mode == guided
+                     and m.base_mode & ARMED, timeout_s=10.0, what="forwarded by MAVProxy")
     assert fhb.type == mav_type
     fwd.close()
     ours.close()

@@ -59,12 +59,10 @@ def _result(step: str, **fields: object) -> None:
 
 async def _first(stream, cond, timeout_s: float, what: str):
     """The first item of an async generator meeting ``cond``, within ``timeout_s`` wall seconds."""
-
     async def scan():
         async for item in stream:
             if cond(item):
                 return item
-
     try:
         return await asyncio.wait_for(scan(), timeout_s)
     except TimeoutError:
@@ -81,35 +79,17 @@ async def _client(url: str, scenario: str) -> None:
         await sdk.add_any_connection(url)
         system = await sdk.first_autopilot(timeout_s=15.0)
         assert system is not None, "MAVSDK found no autopilot"
-        _result(
-            "connected",
-            sysid=await system.get_system_id(),
-            autopilot=(await system.autopilot_type()).name,
-            vehicle=(await system.vehicle_type()).name,
-            version=await sdk.version(),
-        )
+        _result("connected", sysid=await system.get_system_id(),
+                autopilot=(await system.autopilot_type()).name, vehicle=(await system.vehicle_type()).name,
+                version=await sdk.version())
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
-        health = await _first(
-            tel.subscribe_health(),
-            lambda x: x.is_global_position_ok and x.is_home_position_ok and x.is_armable,
-            20.0,
-            "healthy, armable state",
-        )
+        health = await _first(tel.subscribe_health(), lambda x: x.is_global_position_ok
+                              and x.is_home_position_ok and x.is_armable, 20.0, "healthy, armable state")
         home = await tel.home()
-        _result(
-            "health",
-            **{
-                k: bool(getattr(health, k))
-                for k in (
-                    "is_global_position_ok",
-                    "is_home_position_ok",
-                    "is_local_position_ok",
-                    "is_armable",
-                )
-            },
+        _result("health", **{k: bool(getattr(health, k)) for k in (
+            "is_global_position_ok", "is_home_position_ok", "is_local_position_ok", "is_armable")},
             home=[home.latitude_deg, home.longitude_deg, home.absolute_altitude_m],
-            mode=(await tel.flight_mode()).name,
-        )
+            mode=(await tel.flight_mode()).name)
         await act.arm()
         await _first(tel.subscribe_armed(), bool, 10.0, "armed")
         _result("armed")
@@ -121,9 +101,8 @@ async def _client(url: str, scenario: str) -> None:
             mode = await _first(tel.subscribe_flight_mode(), lambda m: m.name == "OFFBOARD", 10.0, "OFFBOARD")
             _result("offboard", mode=mode.name)
             await off.stop()
-            mode = await _first(
-                tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0, "not OFFBOARD"
-            )
+            mode = await _first(tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0,
+                                "not OFFBOARD")
             _result("offboard-stopped", mode=mode.name, active=await off.is_active())
             return
 
@@ -134,21 +113,13 @@ async def _client(url: str, scenario: str) -> None:
             mode = await _first(tel.subscribe_flight_mode(), lambda m: m.name == "OFFBOARD", 10.0, "OFFBOARD")
             _result("offboard", mode=mode.name)
             await off.set_velocity_ned(VelocityNedYaw(BOAT_MPS, 0.0, 0.0, 0.0))
-            pv = await _first(
-                tel.subscribe_position_velocity_ned(),
-                lambda x: x.position.north_m > LEG_M,
-                60.0,
-                f"{LEG_M} m north",
-            )
-            _result(
-                "leg",
-                vel=[pv.velocity.north_m_s, pv.velocity.east_m_s],
-                pos=[pv.position.north_m, pv.position.east_m],
-            )
+            pv = await _first(tel.subscribe_position_velocity_ned(), lambda x: x.position.north_m > LEG_M,
+                              60.0, f"{LEG_M} m north")
+            _result("leg", vel=[pv.velocity.north_m_s, pv.velocity.east_m_s],
+                    pos=[pv.position.north_m, pv.position.east_m])
             await off.stop()
-            mode = await _first(
-                tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0, "not OFFBOARD"
-            )
+            mode = await _first(tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0,
+                                "not OFFBOARD")
             await act.disarm()
             await _first(tel.subscribe_armed(), lambda x: not x, 10.0, "disarmed")
             _result("stopped", mode=mode.name, active=await off.is_active())
@@ -156,12 +127,8 @@ async def _client(url: str, scenario: str) -> None:
 
         await act.set_takeoff_altitude(TAKEOFF_ALT_M)
         await act.takeoff()
-        pos = await _first(
-            tel.subscribe_position(),
-            lambda p: p.relative_altitude_m > 0.9 * TAKEOFF_ALT_M,
-            30.0,
-            "takeoff altitude",
-        )
+        pos = await _first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 0.9 * TAKEOFF_ALT_M,
+                           30.0, "takeoff altitude")
         _result("took-off", rel_alt_m=pos.relative_altitude_m, in_air=await tel.in_air())
 
         # Offboard = GUIDED on ArduPilot; a setpoint must be set before start().
@@ -171,12 +138,8 @@ async def _client(url: str, scenario: str) -> None:
         # Face east while hovering first, then fly east nose first and north sideways: yawing and
         # accelerating at once makes the speed overshoot for seconds (see docs/clients.md).
         await off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, LEG_YAW_DEG))
-        await _first(
-            tel.subscribe_heading(),
-            lambda x: _angle_deg(x.heading_deg, LEG_YAW_DEG) < 2.0,
-            30.0,
-            f"heading {LEG_YAW_DEG} deg",
-        )
+        await _first(tel.subscribe_heading(), lambda x: _angle_deg(x.heading_deg, LEG_YAW_DEG) < 2.0, 30.0,
+                     f"heading {LEG_YAW_DEG} deg")
         # Reaching the heading is not the end of the turn: the yaw rate (and, with the report's large
         # rotor inertia, its gyroscopic coupling into roll and pitch) takes a few more seconds of sim
         # time to die out; a leg started earlier overshoots in speed.
@@ -189,26 +152,20 @@ async def _client(url: str, scenario: str) -> None:
 
             def far(pv, o=origin):
                 return math.hypot(pv.position.north_m - o.north_m, pv.position.east_m - o.east_m) > LEG_M
-
             pv = await _first(tel.subscribe_position_velocity_ned(), far, 30.0, f"a {LEG_M} m leg")
             heading = await tel.heading()
-            legs.append(
-                {
-                    "cmd": [vn, ve, LEG_YAW_DEG],
-                    "vel": [pv.velocity.north_m_s, pv.velocity.east_m_s, pv.velocity.down_m_s],
-                    "pos": [pv.position.north_m, pv.position.east_m, pv.position.down_m],
-                    "heading_deg": heading.heading_deg,
-                }
-            )
+            legs.append({"cmd": [vn, ve, LEG_YAW_DEG], "vel": [pv.velocity.north_m_s, pv.velocity.east_m_s,
+                                                           pv.velocity.down_m_s],
+                         "pos": [pv.position.north_m, pv.position.east_m, pv.position.down_m],
+                         "heading_deg": heading.heading_deg})
         _result("legs", start=[start.north_m, start.east_m, start.down_m], legs=legs)
 
         await act.land()
         await _first(tel.subscribe_in_air(), lambda a: not a, 60.0, "landed")
         await _first(tel.subscribe_armed(), lambda a: not a, 30.0, "disarmed after landing")
         final = (await tel.position_velocity_ned()).position
-        _result(
-            "landed", pos=[final.north_m, final.east_m, final.down_m], mode=(await tel.flight_mode()).name
-        )
+        _result("landed", pos=[final.north_m, final.east_m, final.down_m],
+                mode=(await tel.flight_mode()).name)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -229,30 +186,14 @@ def main(argv: list[str] | None = None) -> int:
 
 
 # ---------------------------------------------------------------- the tests (pytest process)
-def _run_client(
-    processes,
-    sitl,
-    udp_port: int,
-    scenario: str,
-    wall_s: float,
-    results_path: Path,
-    module: str = "tests.integration.test_mavsdk",
-) -> tuple[dict, list]:
+def _run_client(processes, sitl, udp_port: int, scenario: str, wall_s: float,
+                results_path: Path, module: str = "tests.integration.test_mavsdk") -> tuple[dict, list]:
     """Run the client (``module`` run with ``python -m``) while our own pymavlink client watches the
     vehicle; returns the client's results by step and every vehicle message seen."""
     watcher = h.connect(sitl.url, source_system=251)
-    client = processes.python(
-        "-m",
-        module,
-        "--url",
-        f"udpin://127.0.0.1:{udp_port}",
-        "--scenario",
-        scenario,
-        "--timeout-s",
-        str(wall_s),
-        "--results",
-        str(results_path),
-    )
+    client = processes.python("-m", module, "--url", f"udpin://127.0.0.1:{udp_port}",
+                              "--scenario", scenario, "--timeout-s", str(wall_s),
+                              "--results", str(results_path))
     seen: list = []
     log: list[str] = []
     deadline = time.monotonic() + wall_s + 10.0
@@ -287,9 +228,8 @@ def _run_client(
 def test_mavsdk_arms_takes_off_flies_offboard_velocities_and_lands(processes, tmp_path):
     udp_port = h.free_port(socket.SOCK_DGRAM)
     sitl = h.start_sitl(processes, "quad", "--speedup", "5", udp_out=[udp_port], ready_timeout_s=READY_S)
-    r, seen = _run_client(
-        processes, sitl, udp_port, "fly", wall_s=90.0, results_path=tmp_path / "mavsdk-results.jsonl"
-    )
+    r, seen = _run_client(processes, sitl, udp_port, "fly", wall_s=90.0,
+                          results_path=tmp_path / "mavsdk-results.jsonl")
 
     c = r["connected"]
     assert (c["sysid"], c["autopilot"], c["vehicle"]) == (sitl.sysid, "ARDUPILOT", "MULTICOPTER")
@@ -330,9 +270,8 @@ def test_mavsdk_drives_the_asv_in_offboard_and_stops_it_in_hold(processes, tmp_p
     """MAVSDK's Rover mapping: Offboard = GUIDED (15), velocity + yaw = speed and heading, stop = HOLD."""
     udp_port = h.free_port(socket.SOCK_DGRAM)
     sitl = h.start_sitl(processes, "asv", "--speedup", "5", udp_out=[udp_port], ready_timeout_s=READY_S)
-    r, seen = _run_client(
-        processes, sitl, udp_port, "boat", wall_s=60.0, results_path=tmp_path / "mavsdk-results.jsonl"
-    )
+    r, seen = _run_client(processes, sitl, udp_port, "boat", wall_s=60.0,
+                          results_path=tmp_path / "mavsdk-results.jsonl")
     # MAVSDK 4.1.0 files MAV_TYPE_SURFACE_BOAT under GENERIC (its Vehicle enum has no boat); its mode
     # tables still key on the heartbeat type, so the modes below are Rover's.
     assert r["connected"]["autopilot"] == "ARDUPILOT" and r["connected"]["vehicle"] in ("GENERIC", "ROVER")
@@ -351,14 +290,8 @@ def test_mavsdk_offboard_stop_switches_the_quad_to_brake(processes, tmp_path):
     """offboard.stop() is MAVSDK's "Hold", which MAVSDK 4.1.0 sends to ArduCopter as BRAKE (17)."""
     udp_port = h.free_port(socket.SOCK_DGRAM)
     sitl = h.start_sitl(processes, "quad", "--speedup", "5", udp_out=[udp_port], ready_timeout_s=READY_S)
-    r, seen = _run_client(
-        processes,
-        sitl,
-        udp_port,
-        "offboard-stop",
-        wall_s=40.0,
-        results_path=tmp_path / "mavsdk-results.jsonl",
-    )
+    r, seen = _run_client(processes, sitl, udp_port, "offboard-stop", wall_s=40.0,
+                          results_path=tmp_path / "mavsdk-results.jsonl")
     assert r["offboard"]["mode"] == "OFFBOARD"  # offboard.start(): GUIDED
     beats = [m for m in seen if m.get_type() == "HEARTBEAT"]
     assert any(m.custom_mode == h.COPTER["GUIDED"] for m in beats)

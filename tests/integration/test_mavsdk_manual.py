@@ -51,39 +51,27 @@ async def _client(url: str) -> None:
         assert system is not None, "MAVSDK found no autopilot"
         tel, act = TelemetryAsync(system), ActionAsync(system)
         man, par = ManualControlAsync(system), ParamAsync(system)
-        await _first(
-            tel.subscribe_health(), lambda x: x.is_armable and x.is_home_position_ok, 20.0, "armable"
-        )
+        await _first(tel.subscribe_health(), lambda x: x.is_armable and x.is_home_position_ok, 20.0,
+                     "armable")
         rtl_m = await act.get_return_to_launch_altitude()
         rtl_cm = await par.get_param_int("RTL_ALT")
         wpnav = await par.get_param_float("WPNAV_SPEED")
         await act.set_return_to_launch_altitude(20.0)
-        _result(
-            "units",
-            rtl_m=rtl_m,
-            rtl_cm=rtl_cm,
-            wpnav=wpnav,
-            rtl_after_cm=await par.get_param_int("RTL_ALT"),
-            rtl_after_m=await act.get_return_to_launch_altitude(),
-            sysid=config.system_id,
-        )
+        _result("units", rtl_m=rtl_m, rtl_cm=rtl_cm, wpnav=wpnav,
+                rtl_after_cm=await par.get_param_int("RTL_ALT"),
+                rtl_after_m=await act.get_return_to_launch_altitude(), sysid=config.system_id)
         await par.set_param_int("SYSID_MYGCS", config.system_id)
         await act.arm()
         await act.set_takeoff_altitude(TAKEOFF_ALT_M)
         await act.takeoff()
-        await _first(
-            tel.subscribe_position(),
-            lambda p: p.relative_altitude_m > 0.9 * TAKEOFF_ALT_M,
-            30.0,
-            "takeoff altitude",
-        )
+        await _first(tel.subscribe_position(), lambda p: p.relative_altitude_m > 0.9 * TAKEOFF_ALT_M, 30.0,
+                     "takeoff altitude")
         for _ in range(10):  # "requires manual control input to be sent regularly already"
             await man.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.1)
         await man.start_altitude_control()
-        mode = await _first(
-            tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0, "altitude control"
-        )
+        mode = await _first(tel.subscribe_flight_mode(), lambda m: m.name != "OFFBOARD", 10.0,
+                            "altitude control")
         for _ in range(10):
             await man.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
             await asyncio.sleep(0.1)
@@ -115,15 +103,8 @@ def main(argv: list[str] | None = None) -> int:
 def test_mavsdk_manual_control_climbs_in_alt_hold_and_reads_ardupilot_units(processes, tmp_path: Path):
     udp_port = h.free_port(socket.SOCK_DGRAM)
     sitl = h.start_sitl(processes, "quad", "--speedup", "5", udp_out=[udp_port], ready_timeout_s=READY_S)
-    r, seen = _run_client(
-        processes,
-        sitl,
-        udp_port,
-        "manual",
-        wall_s=90.0,
-        results_path=tmp_path / "r.jsonl",
-        module="tests.integration.test_mavsdk_manual",
-    )
+    r, seen = _run_client(processes, sitl, udp_port, "manual", wall_s=90.0, results_path=tmp_path / "r.jsonl",
+                          module="tests.integration.test_mavsdk_manual")
     u = r["units"]
     # RTL_ALT is INT32 in cm: MAVSDK divides by 100 (its ArduPilot path) and multiplies back.
     assert (u["rtl_m"], u["rtl_cm"], u["wpnav"]) == (15.0, 1500, 200.0), u

@@ -26,9 +26,8 @@ def _arc_mission(name: str, vclass: str, diameter_m: float, duration_s: float) -
         "params": vehicle_profile(vclass).params,
         "nominal_speed_mps": 0.5,
         # The report's "CW" arc from (0, 0) to (d, 0) (report X = north), as in missions/table9/table10.
-        "path": {
-            "segments": [{"type": "arc", "start": [0.0, 0.0], "end": [diameter_m, 0.0], "direction": "ccw"}]
-        },
+        "path": {"segments": [{"type": "arc", "start": [0.0, 0.0], "end": [diameter_m, 0.0],
+                               "direction": "ccw"}]},
     }
     if vehicle_profile(vclass).flies:
         vehicle["altitude_m"] = 10.0
@@ -44,9 +43,8 @@ def _arc_mission(name: str, vclass: str, diameter_m: float, duration_s: float) -
 
 def _fly(tmp_path: Path, doc: dict):
     mission = parse_mission(doc, source=f"<{doc['name']}>")
-    run = MissionRun(
-        mission, RunOptions(clock="lockstep", port_base=None, out_dir=tmp_path, quiet=True, record=False)
-    )
+    run = MissionRun(mission, RunOptions(clock="lockstep", port_base=None, out_dir=tmp_path, quiet=True,
+                                         record=False))
     summary = run.run()
     (vid,) = mission.ids
     samples = run.vehicles[vid].samples
@@ -80,12 +78,8 @@ def test_asv_on_16m_arc_meets_table9(tmp_path: Path) -> None:
 def test_table_missions_fly_the_default_gains() -> None:
     """The figures in docs/path-following.md are for these gains: the Table 9/10 and lawnmower missions
     must carry the defaults the acceptance runs above use."""
-    for name, vclass in (
-        ("table9_asv_arcs", "asv"),
-        ("asv_lawnmower", "asv"),
-        ("table10_quad_arcs", "quad"),
-        ("quad_lawnmower", "quad"),
-    ):
+    for name, vclass in (("table9_asv_arcs", "asv"), ("asv_lawnmower", "asv"),
+                         ("table10_quad_arcs", "quad"), ("quad_lawnmower", "quad")):
         spec = load_mission(MISSIONS / f"{name}.toml").guidance[vclass]
         profile = vehicle_profile(vclass)
         assert spec.law == profile.guidance_law and spec.gains == profile.guidance_gains, name

@@ -106,17 +106,8 @@ def test_eight_instances_on_default_ports_each_mavsdk_sees_exactly_one_system(pr
         pytest.skip(f"default ports of instances {INSTANCES.start}-{INSTANCES.stop - 1} not usable: {why}")
     sitls = {}
     for i in INSTANCES:
-        cmd = [
-            sys.executable,
-            "-m",
-            "sitl",
-            "--vehicle",
-            "asv" if i % 2 else "quad",
-            "--instance",
-            str(i),
-            "--state-dir",
-            "",
-        ]
+        cmd = [sys.executable, "-m", "sitl", "--vehicle", "asv" if i % 2 else "quad", "--instance", str(i),
+               "--state-dir", ""]
         proc = processes.start(cmd)
         line = h.read_line(proc, 30.0)
         if not line.startswith("ready"):
@@ -128,17 +119,11 @@ def test_eight_instances_on_default_ports_each_mavsdk_sees_exactly_one_system(pr
     clients = {}
     for i in INSTANCES:
         results = tmp_path / f"mavsdk-{i}.jsonl"
-        clients[i] = (
-            processes.python(
-                "-m", "tests.integration.test_ports", "--url", mavsdk_url(i), "--results", str(results)
-            ),
-            results,
-        )
+        clients[i] = (processes.python("-m", "tests.integration.test_ports", "--url", mavsdk_url(i),
+                                       "--results", str(results)), results)
     # Meanwhile a pymavlink ground station on each instance's GCS port: the systems it hears in 3 s.
-    gcs = {
-        i: h.mavutil.mavlink_connection(gcs_url(i), source_system=255, dialect="ardupilotmega")
-        for i in INSTANCES
-    }
+    gcs = {i: h.mavutil.mavlink_connection(gcs_url(i), source_system=255, dialect="ardupilotmega")
+           for i in INSTANCES}
     heard: dict[int, set[int]] = {i: set() for i in INSTANCES}
     listen_end = time.monotonic() + 3.0
     while time.monotonic() < listen_end:

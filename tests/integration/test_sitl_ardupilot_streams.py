@@ -55,11 +55,9 @@ def test_sensor_estimator_power_and_rc_messages_and_the_health_bits(processes):
     assert (ahrs2.lat, ahrs2.lng) == (gpi.lat, gpi.lon)
     rc = _last(msgs, "RC_CHANNELS")
     assert (rc.chancount, rc.chan3_raw, rc.rssi) == (0, 0, 255)  # no RC input yet
-    present, enabled, health = (
-        _last(msgs, "SYS_STATUS").onboard_control_sensors_present,
-        _last(msgs, "SYS_STATUS").onboard_control_sensors_enabled,
-        _last(msgs, "SYS_STATUS").onboard_control_sensors_health,
-    )
+    present, enabled, health = (_last(msgs, "SYS_STATUS").onboard_control_sensors_present,
+                                _last(msgs, "SYS_STATUS").onboard_control_sensors_enabled,
+                                _last(msgs, "SYS_STATUS").onboard_control_sensors_health)
     # A circle and a max-altitude fence are configured by default (FENCE_TYPE 7) but FENCE_ENABLE is 0:
     # present, not enabled, healthy, so MAVProxy says "fence present" and never "fence breach".
     assert present & GEOFENCE and not enabled & GEOFENCE and health & GEOFENCE
@@ -89,10 +87,7 @@ def test_parameter_protocol_answers_as_ardupilot(processes):
     assert h.wait_msg(conn, "PARAM_ERROR").error == mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
     echo = h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "RTL_ALT")
     assert (echo.param_value, echo.param_type, echo.param_index) == (
-        1500,
-        mavlink.MAV_PARAM_TYPE_INT32,
-        65535,
-    )
+        1500, mavlink.MAV_PARAM_TYPE_INT32, 65535)
     conn.mav.param_set_send(target, 1, b"RTL_ALT", 1e9, mavlink.MAV_PARAM_TYPE_INT32)
     # Beyond @Range (30..300000 cm): stored at the bound and said so (ArduPilot would keep 1e9).
     assert h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "RTL_ALT").param_value == 300_000
@@ -136,7 +131,7 @@ def _ftp(conn, seq: int, opcode: int, data: bytes = b"", session: int = 0, offse
     conn.mav.file_transfer_protocol_send(0, conn.target_system, 1, payload.ljust(251, b"\0"))
     reply = bytes(h.wait_msg(conn, "FILE_TRANSFER_PROTOCOL", timeout_s=5.0).payload)
     r_seq, _, r_op, r_size, r_req = struct.unpack_from("<HBBBB", reply)
-    return r_seq, r_op, r_req, reply[12 : 12 + r_size]
+    return r_seq, r_op, r_req, reply[12:12 + r_size]
 
 
 def test_ftp_answers_every_other_file_and_operation_at_once_with_a_nack(processes):

@@ -18,15 +18,8 @@ def _read(conn, name: str) -> float:
 def test_defaults_and_schedule_read_back_at_their_frames(processes, tmp_path):
     (tmp_path / "d.parm").write_text("SIM_TIDE_SPEED 0.1\nSIM_WIND_TURB 0.5\nNOT_OURS_YET 3\n")
     (tmp_path / "s.txt").write_text("0.5 SIM_WIND_SPD 7\n1.05 SIM_ENGINE_FAIL 1\n")
-    sitl = h.start_sitl(
-        processes,
-        "quad",
-        "--lockstep",
-        "--defaults",
-        str(tmp_path / "d.parm"),
-        "--param-schedule",
-        str(tmp_path / "s.txt"),
-    )
+    sitl = h.start_sitl(processes, "quad", "--lockstep", "--defaults", str(tmp_path / "d.parm"),
+                        "--param-schedule", str(tmp_path / "s.txt"))
     conn = h.connect(sitl.url)
     try:
         # PARAM_VALUE carries a float32: 0.1 to its precision.

@@ -45,7 +45,7 @@ def _text(m, text: str, prefix: bool = False) -> bool:
 def _after(seen: list, cond) -> list:
     """The messages after the first that meets ``cond`` (those sent once the vehicle acted)."""
     i = next(i for i, m in enumerate(seen) if cond(m))
-    return seen[i + 1 :]
+    return seen[i + 1:]
 
 
 def _mode(m, mode: int) -> bool:
@@ -84,12 +84,8 @@ def test_quad_gcs_failsafe_rtl_5_s_after_the_last_heartbeat_then_flight_terminat
     _, seen = _frames_until(conn, lambda m: _text(m, "GCS Failsafe Cleared"), send=hb_tick, max_frames=10)
     before = [m for m in seen if m.get_type() == "GLOBAL_POSITION_INT"][-1].relative_alt
     assert h.command(conn, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 1) == mavlink.MAV_RESULT_ACCEPTED
-    _, seen = _frames_until(
-        conn,
-        lambda m: m.get_type() == "GLOBAL_POSITION_INT" and m.relative_alt < before - 2000,
-        send=hb_tick,
-        max_frames=20,
-    )
+    _, seen = _frames_until(conn, lambda m: m.get_type() == "GLOBAL_POSITION_INT"
+                            and m.relative_alt < before - 2000, send=hb_tick, max_frames=20)
     beats = [m for m in seen if m.get_type() == "HEARTBEAT"]
     assert beats and not beats[-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # motors off: it falls
 
@@ -124,7 +120,8 @@ def test_boat_battery_failsafe_after_batt_low_timer_and_the_fence_rtl(processes)
     assert h.set_mode(conn, h.ROVER["GUIDED"]) == 0
     armed_at = h.tick(conn).time_boot_ms / 1000.0
     assert h.arm(conn) == 0
-    t, seen = _frames_until(conn, lambda m: _text(m, "Battery 1 is low", prefix=True), max_frames=60)
+    t, seen = _frames_until(conn, lambda m: _text(m, "Battery 1 is low", prefix=True),
+                            max_frames=60)
     # Checked at 10 Hz while armed: the first read starts the timer, it must exceed BATT_LOW_TIMER.
     assert 2.0 < t - armed_at <= 2.0 + 2 * 0.1 + FRAME_S + 1e-6, t - armed_at
     _mode_follows(conn, _after(seen, lambda m: _text(m, "Battery 1 is low", prefix=True)), h.ROVER["HOLD"])
@@ -168,12 +165,8 @@ def test_reboot_restarts_the_firmware_in_place_keeping_parameters_and_a_new_sysi
     conn.mav.param_request_read_send(7, 1, b"RTL_ALT", -1)
     assert h.wait_msg(conn, "PARAM_VALUE", lambda m: m.param_id == "RTL_ALT", sysid=7).param_value == 2500
     # A new boot: the EKF is up 2 s later, not at once.
-    ready = h.tick_until(
-        conn,
-        "SYS_STATUS",
-        lambda m: m.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK,
-        max_frames=40,
-    )
+    ready = h.tick_until(conn, "SYS_STATUS", lambda m: m.onboard_control_sensors_health
+                         & mavlink.MAV_SYS_STATUS_PREARM_CHECK, max_frames=40)
     assert ready.get_srcSystem() == 7
     t = h.tick(conn).time_boot_ms / 1000.0
     assert t - rebooted >= 2.0 - FRAME_S

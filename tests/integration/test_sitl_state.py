@@ -11,9 +11,8 @@ def test_state_dir_is_where_the_vehicle_keeps_its_state_and_wipe_clears_it(proce
     state = tmp_path / "state"
     state.mkdir()
     path = state / "vehicle-7.json"
-    path.write_text(
-        json.dumps({"format": "coopsim-vehicle-state", "version": 1, "sections": {"probe": {"kept": True}}})
-    )
+    path.write_text(json.dumps({"format": "coopsim-vehicle-state", "version": 1,
+                                "sections": {"probe": {"kept": True}}}))
     sitl = h.start_sitl(processes, "asv", "--lockstep", "--state-dir", str(state), sysid=7)
     assert processes.stop(sitl.proc) == 0
     assert json.loads(path.read_text())["sections"] == {"probe": {"kept": True}}  # read, kept, not rewritten
@@ -24,9 +23,8 @@ def test_state_dir_is_where_the_vehicle_keeps_its_state_and_wipe_clears_it(proce
 
 def test_a_broken_state_file_is_one_error_line_naming_the_file_and_the_fix(processes, tmp_path):
     (tmp_path / "vehicle-1.json").write_text("not json")
-    proc = processes.python(
-        "-m", "sitl", "--vehicle", "quad", "--no-udp", "--tcp-port", "0", "--state-dir", str(tmp_path)
-    )
+    proc = processes.python("-m", "sitl", "--vehicle", "quad", "--no-udp", "--tcp-port", "0",
+                            "--state-dir", str(tmp_path))
     out, _ = proc.communicate(timeout=30)
     text = out.decode()
     assert proc.returncode == 2 and "Traceback" not in text

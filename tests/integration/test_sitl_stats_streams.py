@@ -17,9 +17,8 @@ def test_paced_stats_written_at_sigterm(processes, tmp_path):
     stats_file = tmp_path / "stats.json"
     sitl = h.start_sitl(processes, "quad", "--speedup", "2", "--stats", str(stats_file))
     conn = h.connect(sitl.url)
-    h.wait_msg(
-        conn, "LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= 1000, timeout_s=20.0, what="1 s of sim time"
-    )
+    h.wait_msg(conn, "LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= 1000, timeout_s=20.0,
+               what="1 s of sim time")
     conn.close()
     assert processes.stop(sitl.proc) == 0
     s = json.loads(stats_file.read_text())
@@ -64,14 +63,8 @@ def test_use_streams_leaves_what_the_ground_station_reads(processes):
         seen = set(link.mav.messages)
         assert {"LOCAL_POSITION_NED", "ATTITUDE", "EXTENDED_SYS_STATE", "HEARTBEAT"} <= seen
         assert not seen & set(UNUSED_STREAMS), seen & set(UNUSED_STREAMS)
-        assert seen <= {
-            "LOCAL_POSITION_NED",
-            "ATTITUDE",
-            "EXTENDED_SYS_STATE",
-            "HEARTBEAT",
-            "STATUSTEXT",
-            "HOME_POSITION",
-        }, seen
+        assert seen <= {"LOCAL_POSITION_NED", "ATTITUDE", "EXTENDED_SYS_STATE", "HEARTBEAT", "STATUSTEXT",
+                        "HOME_POSITION"}, seen
         # 30 frames of 100 ms after the request: ATTITUDE stamped with the last frame's sim time.
         assert link.mav.messages["ATTITUDE"].time_boot_ms == link.telemetry.time_boot_ms
     finally:

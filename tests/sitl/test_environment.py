@@ -88,9 +88,8 @@ def test_mean_wind_profiles_follow_ardupilot() -> None:
     assert mean_wind_speed_mps(s, 15.0) == pytest.approx(8.0 * math.sqrt(15.0 / 60.0))
     assert mean_wind_speed_mps(s, 100.0) == 8.0
     assert mean_wind_speed_mps(s, -1.0) == 0.0
-    lin = EnvironmentSettings(
-        wind_speed_mps=8.0, wind_profile=WindProfile.LINEAR, wind_profile_alt_m=60.0, wind_profile_coef=0.1
-    )
+    lin = EnvironmentSettings(wind_speed_mps=8.0, wind_profile=WindProfile.LINEAR, wind_profile_alt_m=60.0,
+                              wind_profile_coef=0.1)
     assert mean_wind_speed_mps(lin, 50.0) == pytest.approx(7.0)
     assert mean_wind_speed_mps(lin, 0.0) == pytest.approx(2.0)
     none = EnvironmentSettings(wind_speed_mps=8.0, wind_profile=WindProfile.NONE)
@@ -117,10 +116,8 @@ def test_current_variation_is_gauss_markov() -> None:
 @pytest.mark.parametrize("sea_state", range(1, len(SEA_STATE_HS_M)))
 def test_wave_components_carry_the_significant_height(sea_state: int) -> None:
     hs = SEA_STATE_HS_M[sea_state]
-    waves = WaveField(
-        EnvironmentSettings(wave_mode=WaveMode.IRREGULAR, sea_state=sea_state),
-        np.random.default_rng(sea_state),
-    )
+    waves = WaveField(EnvironmentSettings(wave_mode=WaveMode.IRREGULAR, sea_state=sea_state),
+                      np.random.default_rng(sea_state))
     # H_s = 4 sqrt(m0): the components keep 99 % of m0 (band [0.6, 3.5] w_p), so H_s within 1.5 %
     # (the frequencies drawn inside their bins move m0 by a few tenths of a percent).
     m0 = float(np.sum(waves.amp**2) / 2.0)
@@ -165,9 +162,8 @@ def test_the_hull_averages_waves_shorter_than_itself() -> None:
     # (W3): c = sinc(k L / 2). A 1 m hull in a 2 m wave (k L / 2 = pi / 2): c = 2 / pi; in a wave as
     # long as the hull (k L / 2 = pi): nothing; in a 100 m swell: all of it (within 0.1 %).
     for length, factor in ((2.0, 2.0 / math.pi), (1.0, 0.0), (100.0, 1.0)):
-        s = EnvironmentSettings(
-            wave_mode=WaveMode.REGULAR, wave_amp_m=0.1, wave_length_m=length, wave_speed_mps=1.0
-        )
+        s = EnvironmentSettings(wave_mode=WaveMode.REGULAR, wave_amp_m=0.1, wave_length_m=length,
+                                wave_speed_mps=1.0)
         w = WaveField(s, np.random.default_rng(0), body_length_m=1.0)
         assert w.hull_factor[0] == pytest.approx(factor, abs=1e-3)
         k = 2 * math.pi / length
@@ -176,13 +172,8 @@ def test_the_hull_averages_waves_shorter_than_itself() -> None:
 
 
 def test_regular_wave_is_ardupilots() -> None:
-    s = EnvironmentSettings(
-        wave_mode=WaveMode.REGULAR,
-        wave_amp_m=0.3,
-        wave_length_m=8.0,
-        wave_speed_mps=2.0,
-        wave_from_rad=math.radians(90.0),
-    )
+    s = EnvironmentSettings(wave_mode=WaveMode.REGULAR, wave_amp_m=0.3, wave_length_m=8.0, wave_speed_mps=2.0,
+                            wave_from_rad=math.radians(90.0))
     w = WaveField(s, np.random.default_rng(0))
     k = 2 * math.pi / 8.0
     assert w.omega[0] == pytest.approx(k * 2.0)
@@ -213,10 +204,8 @@ def test_disturbances_are_seeded_per_vehicle_and_repeatable() -> None:
         d = Disturbances(Environment(), DT_S, key)
         d.configure(s)
         state = nav(0.0, down_m=-10.0)
-        return [
-            (e.wind.north_mps, e.wind.east_mps, e.wind.down_mps)
-            for e in (d.sample(0.0, state) for _ in range(200))
-        ]
+        return [(e.wind.north_mps, e.wind.east_mps, e.wind.down_mps) for e in (d.sample(0.0, state)
+                                                                            for _ in range(200))]
 
     assert run(1) == run(1)
     assert run(1) != run(2)

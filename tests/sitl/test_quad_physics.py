@@ -31,11 +31,7 @@ def _run(quad: SimQuad, rotors: list[float], seconds: float) -> None:
 
 def test_parameters_are_the_reports(params: QuadParams) -> None:
     assert (params.mass_kg, params.arm_m, params.thrust_coeff, params.drag_torque_coeff) == (
-        1.4,
-        0.56,
-        1.3328e-5,
-        1.3858e-6,
-    )
+        1.4, 0.56, 1.3328e-5, 1.3858e-6)
     assert (params.drag_x, params.drag_y, params.drag_z) == (0.16481, 0.31892, 1.1e-6)
     inertia = (params.jx_kgm2, params.jy_kgm2, params.jz_kgm2, params.rotor_inertia_kgm2)
     assert inertia == (0.05, 0.05, 0.24, 0.044)
@@ -147,9 +143,8 @@ def test_gyroscopic_torque_sign_and_size(params: QuadParams) -> None:
     assert d[11] == pytest.approx(params.drag_torque_coeff * 2 * (600.0**2 - 400.0**2) / params.jz_kgm2)
 
 
-def _fly_box(
-    params: QuadParams, physics_dt_s: float, corners: list[tuple[float, float, float, float]]
-) -> list[tuple[float, float, float]]:
+def _fly_box(params: QuadParams, physics_dt_s: float, corners: list[tuple[float, float, float, float]]
+             ) -> list[tuple[float, float, float]]:
     """60 s closed loop from hover at 5 m around ``corners`` (north, east, down, yaw), 10 s each; the
     controller runs at 0.01 s whatever the physics step. Positions every 0.5 s."""
     cfg = load_config()

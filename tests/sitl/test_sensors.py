@@ -34,14 +34,10 @@ def _suite(seed: int, **kw) -> SensorSuite:
 @pytest.mark.parametrize("seed", range(3))
 def test_imu_white_noise_and_bias_match_their_parameters(seed):
     rng = np.random.default_rng(seed)
-    imu = ImuParams(
-        accel_noise_mps2=float(rng.uniform(0.02, 0.5)),
-        gyro_noise_radps=float(rng.uniform(1e-3, 1e-2)),
-        accel_bias_mps2=tuple(rng.uniform(-0.2, 0.2, 3).tolist()),
-        gyro_bias_radps=tuple(rng.uniform(-0.01, 0.01, 3).tolist()),
-        accel_brw=0.0,
-        gyro_brw=0.0,
-    )
+    imu = ImuParams(accel_noise_mps2=float(rng.uniform(0.02, 0.5)),
+                    gyro_noise_radps=float(rng.uniform(1e-3, 1e-2)),
+                    accel_bias_mps2=tuple(rng.uniform(-0.2, 0.2, 3).tolist()),
+                    gyro_bias_radps=tuple(rng.uniform(-0.01, 0.01, 3).tolist()), accel_brw=0.0, gyro_brw=0.0)
     s = _suite(seed)
     s.imu.params = imu
     n = 20_000
@@ -49,10 +45,8 @@ def test_imu_white_noise_and_bias_match_their_parameters(seed):
     gyro = np.array([x.gyro_radps for x in samples])
     accel = np.array([x.accel_mps2 for x in samples[1:]])
     f_true = np.array((0.0, 0.0, -9.80665))  # level and still: the specific force is -g on z
-    for data, truth, sigma in (
-        (gyro, np.array(imu.gyro_bias_radps), imu.gyro_noise_radps),
-        (accel, f_true + imu.accel_bias_mps2, imu.accel_noise_mps2),
-    ):
+    for data, truth, sigma in ((gyro, np.array(imu.gyro_bias_radps), imu.gyro_noise_radps),
+                               (accel, f_true + imu.accel_bias_mps2, imu.accel_noise_mps2)):
         m = len(data)
         assert np.all(np.abs(data.mean(axis=0) - truth) < K * sigma / math.sqrt(m))
         assert np.all(np.abs(data.std(axis=0) / sigma - 1.0) < K / math.sqrt(2 * m))
@@ -62,12 +56,8 @@ def test_imu_white_noise_and_bias_match_their_parameters(seed):
 def test_imu_bias_random_walk_increments_have_variance_brw_squared_times_dt(seed):
     """Allan-style: over non-overlapping windows of L steps the bias changes by N(0, brw^2 L dt)."""
     rng = np.random.default_rng(100 + seed)
-    imu = ImuParams(
-        accel_noise_mps2=0.0,
-        gyro_noise_radps=0.0,
-        accel_brw=float(rng.uniform(1e-4, 1e-2)),
-        gyro_brw=float(rng.uniform(1e-6, 1e-4)),
-    )
+    imu = ImuParams(accel_noise_mps2=0.0, gyro_noise_radps=0.0, accel_brw=float(rng.uniform(1e-4, 1e-2)),
+                    gyro_brw=float(rng.uniform(1e-6, 1e-4)))
     s = _suite(seed)
     s.imu.params = imu
     n, window = 30_000, 50
@@ -77,7 +67,7 @@ def test_imu_bias_random_walk_increments_have_variance_brw_squared_times_dt(seed
     for data, brw in ((gyro, imu.gyro_brw), (accel, imu.accel_brw)):
         # from the second sample on (the first has no velocity change)
         inc = np.diff(data[1:], axis=0).ravel()
-        ratio = np.mean(inc**2) / (brw**2 * window * DT_S)
+        ratio = np.mean(inc ** 2) / (brw ** 2 * window * DT_S)
         assert abs(ratio - 1.0) < K * math.sqrt(2.0 / inc.size), ratio
 
 
@@ -94,15 +84,8 @@ def _run_gnss(s: SensorSuite, seconds: float, truth=_still, start_s: float = 0.0
 @pytest.mark.parametrize(("rate_hz", "lag_s"), [(5.0, 0.22), (10.0, 0.1), (20.0, 0.0), (10.0, 0.5)])
 def test_gnss_rate_latency_and_white_noise(rate_hz, lag_s):
     s = _suite(7)
-    g = GnssParams(
-        rate_hz=rate_hz,
-        lag_s=lag_s,
-        bias_h_m=0.0,
-        bias_v_m=0.0,
-        noise_h_m=0.7,
-        noise_v_m=1.1,
-        vel_noise_mps=(0.05, 0.07, 0.1),
-    )
+    g = GnssParams(rate_hz=rate_hz, lag_s=lag_s, bias_h_m=0.0, bias_v_m=0.0, noise_h_m=0.7, noise_v_m=1.1,
+                   vel_noise_mps=(0.05, 0.07, 0.1))
     s.gnss.params = g
     seconds = 300.0
     fixes = _run_gnss(s, seconds)
@@ -122,19 +105,19 @@ def test_gnss_rate_latency_and_white_noise(rate_hz, lag_s):
 def test_gnss_bias_is_gauss_markov_with_its_stationary_std_and_correlation_time():
     s = _suite(3)
     tau, sigma_h, sigma_v = 2.0, 1.5, 2.5
-    s.gnss.params = GnssParams(
-        noise_h_m=0.0, noise_v_m=0.0, bias_h_m=sigma_h, bias_v_m=sigma_v, bias_tau_s=tau, lag_s=0.0
-    )
+    s.gnss.params = GnssParams(noise_h_m=0.0, noise_v_m=0.0, bias_h_m=sigma_h, bias_v_m=sigma_v,
+                               bias_tau_s=tau,
+                               lag_s=0.0)
     fixes = _run_gnss(s, 2000.0)
     b = np.array([(f.north_m - 1.0, f.east_m - 2.0, f.down_m + 3.0) for _, f in fixes])
     phi = math.exp(-0.1 / tau)
     n = len(b)
-    n_eff = n * (1 - phi**2) / (1 + phi**2)  # independent samples a correlated series is worth
+    n_eff = n * (1 - phi ** 2) / (1 + phi ** 2)  # independent samples a correlated series is worth
     for axis, sigma in ((0, sigma_h), (1, sigma_h), (2, sigma_v)):
         x = b[:, axis]
         assert abs(x.std() / sigma - 1.0) < K / math.sqrt(2 * n_eff)
         r1 = float(np.corrcoef(x[:-1], x[1:])[0, 1])
-        assert abs(r1 - phi) < K * math.sqrt((1 - phi**2) / n)
+        assert abs(r1 - phi) < K * math.sqrt((1 - phi ** 2) / n)
 
 
 def test_gnss_fix_changes_outage_satellites_lock_time_and_rtk():
@@ -144,11 +127,8 @@ def test_gnss_fix_changes_outage_satellites_lock_time_and_rtk():
     fixes = _run_gnss(s, 2.0)
     assert all(f.fix_type == 1 for t, f in fixes if f.time_s < 1.0 - 1e-9)
     assert all(f.fix_type == 3 for t, f in fixes if f.time_s >= 1.0)
-    cases = (
-        (replace(base, enabled=False), 1, 0),
-        (replace(base, satellites=3), 1, 3),
-        (replace(base, fix_type=6, satellites=24), 6, 24),
-    )
+    cases = ((replace(base, enabled=False), 1, 0), (replace(base, satellites=3), 1, 3),
+             (replace(base, fix_type=6, satellites=24), 6, 24))
     for i, (params, fix_type, sats) in enumerate(cases):
         s.gnss.params = params
         _, f = _run_gnss(s, 0.2, start_s=2.0 + i)[-1]

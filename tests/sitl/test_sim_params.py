@@ -71,11 +71,8 @@ def test_set_default_is_a_default_not_a_saved_change() -> None:
 
 
 def test_defaults_and_unknown_names(tmp_path: Path) -> None:
-    r = _runner(
-        tmp_path,
-        defaults="SIM_WIND_SPD 4\nSIM_NOT_A_PARAM 1\nSIM_WIND_TURB 99\n",
-        schedule="5 SIM_ALSO_UNKNOWN 1\n",
-    )
+    r = _runner(tmp_path, defaults="SIM_WIND_SPD 4\nSIM_NOT_A_PARAM 1\nSIM_WIND_TURB 99\n",
+                schedule="5 SIM_ALSO_UNKNOWN 1\n")
     p = r.firmware.params
     assert p.get("SIM_WIND_SPD") == 4.0 and p.changed() == {}
     assert p.get("SIM_WIND_TURB") == 20.0  # the range's top

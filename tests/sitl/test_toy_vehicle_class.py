@@ -102,17 +102,8 @@ def test_toy_speaks_mavlink_on_a_real_endpoint(toy):
             for _ in range(25):
                 runner.frame()  # 2.5 s: the EKF is up
             conn.mav.command_long_send(
-                1,
-                1,
-                mavlink.MAV_CMD_DO_SET_MODE,
-                0,
-                mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                ToyMode.GUIDED,
-                0,
-                0,
-                0,
-                0,
-                0,
+                1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                ToyMode.GUIDED, 0, 0, 0, 0, 0,
             )
             ack = wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE)
             assert ack.result == mavlink.MAV_RESULT_ACCEPTED and runner.firmware.mode is ToyMode.GUIDED
