@@ -29,11 +29,12 @@ needs o_c / w to be in place, while the gap closes by c o_c / w: a pass starts w
 (ahead by more than the pair's distance and in the way on the lane the vehicle holds now; a neighbour
 abeam or nearer than D is the filter's alone)
 and ends when the one passed is behind by d_min + margin (s < -(d_min + margin)), or is no longer in
-the way of the path (|l_j| >= D) or no longer going along it (it leaves the lane, as a vehicle started
-on another's lane does for its own: passing it on its way would follow it there); the offset then
-decays to 0 at w. The side is starboard (as S6) unless the neighbour is already
-more than ``SIDE_M`` to starboard of the path; the filter's give-way (S6) turns to the same side for
-that neighbour, so the two never pull apart.
+the way of the path (|l_j| >= D), or it no longer goes along it and, at its cross speed, will be out of
+the way by the time the vehicle reaches it (|l_j + v_j.n s / c| >= D: it leaves the lane, as a vehicle
+started on another's lane does for its own; passing it on its way would follow it there; a holder's
+jitter does not count); the offset then decays to 0 at w. The side is starboard (as S6) unless the
+neighbour is already more than ``SIDE_M`` to starboard of the path; the filter's give-way (S6) turns
+to the same side for that neighbour, so the two never pull apart.
 
 Not a pass: a neighbour coming the other way (head-on: S6 alone), one crossing (its velocity more than
 ``PARALLEL_DEG`` off the path's), one the vehicle does not close on.
@@ -51,6 +52,7 @@ PARALLEL_DEG = 30.0  # a neighbour moving within this of the path's heading is o
 STILL_MPS = 0.1  # slower than this: stopped (holding, hovering), passed like one going along
 CLOSING_MPS = 0.05  # the vehicle closes on the neighbour at least this fast
 SIDE_M = 0.5  # a neighbour this far to starboard of the path is passed on its port side
+REACH_HORIZON_S = 30.0  # how far ahead a pass predicts where the one passed will be across the path
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,7 +137,10 @@ class Passing:
             )
             p = self.passes.get(nb.vehicle_id)
             if p is not None:
-                if s < -(d_min + self.margin_m) or abs(l_j) >= dist or not along:
+                # Where it will be across the path when the vehicle reaches it, at its cross speed.
+                t_reach = min(max(s, 0.0) / max(closing, CLOSING_MPS), REACH_HORIZON_S)
+                leaving = abs(l_j + v_across * t_reach) >= dist
+                if s < -(d_min + self.margin_m) or abs(l_j) >= dist or (leaving and not along):
                     # Passed (behind by its distance), or no longer in the way of the path or no longer
                     # going along it (it leaves the lane: a vehicle started on another's lane going to
                     # its own; passing it on its way would follow it there).
