@@ -36,6 +36,7 @@ from groundstation.coordination.prediction import NO_MODEL, ProgressModel
 from groundstation.coordination.schedule import Timetable
 from groundstation.coordination.transitions import Transition, matched_loop, plan_profile
 from groundstation.guidance import Guidance, VehicleKinematics
+from groundstation.guidance.offset import LaneOffset, offset_track
 from groundstation.mission.path import Path, PathTracker, TrackState
 from groundstation.profiles import VehicleProfile
 from groundstation.safety.filter import SafetyFilter
@@ -165,6 +166,7 @@ class VehicleAgent:
         self._latched_yaw_rad: float | None = None  # the yaw held for the whole mission (latches_yaw)
         self._speed_cmd_mps: float | None = None  # the ramped speed reference of the last period
         self.safety = safety
+        self.lane_offset = LaneOffset()  # the lane held while passing a vehicle ahead (S9)
 
     @property
     def finished(self) -> bool:
@@ -269,20 +271,7 @@ class VehicleAgent:
         )
         eps = self.coordinator.eps
         if track.finished:
-            end_n, end_e = self.path.end
-            # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, u_ff, then the setpoint):
-            # this runs every frame for every vehicle.
-            return HoldCommand(
-                self._yaw(track.path_heading_rad),
-                track.path_heading_rad,
-                0.0,
-                v_corr,
-                eps,
-                u_ff,
-                end_n,
-                end_e,
-                self.down_ref_m,
-            )
+            return self._hold(track, obs, neighbour_states, v_corr, eps, u_ff, dt_s)
         course = math.atan2(obs.ve_mps, obs.vn_mps) if obs.speed_mps > 0.05 else None
         speed_ref = min(max(u_ff + v_corr, 0.0), self.max_speed_mps)
         prev = obs.speed_mps if self._speed_cmd_mps is None else self._speed_cmd_mps
@@ -290,27 +279,38 @@ class VehicleAgent:
         speed_ref = min(max(speed_ref, prev - step), prev + step)
         self._speed_cmd_mps = speed_ref
         kin = VehicleKinematics(obs.north_m, obs.east_m, obs.yaw_rad, obs.speed_mps, course)
-        out = self.guidance.update(track, kin, speed_ref, dt_s)
+        own_ned = (obs.north_m, obs.east_m, obs.down_m)
+        neighbours = []
+        guided = track
+        if self.safety is not None:
+            neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+            # (S9) A vehicle ahead on the own lane is passed on a lane offset to one side.
+            target, rate = self.safety.passing.request(
+                own_ned,
+                track.cross_track_error_m,
+                track.path_heading_rad,
+                speed_ref,
+                self.profile_speed_mps,
+                self.lane_offset.offset_m,
+                neighbours,
+            )
+            before = self.lane_offset.offset_m
+            guided = offset_track(track, self.lane_offset.step(target, rate, dt_s))
+            # (S9c) While the offset moves at w the vehicle crosses at w too: sqrt(U^2 + w^2) keeps its
+            # along-track speed U, so the pass costs the schedule nothing (within the top speed).
+            w = (self.lane_offset.offset_m - before) / dt_s
+            if w != 0.0:
+                speed_ref = min(math.hypot(speed_ref, w), self.max_speed_mps)
+        out = self.guidance.update(guided, kin, speed_ref, dt_s)
         heading = out.heading_ref_rad
         # eq. 59: the speed reference along the heading reference, as NED velocity.
         vn = speed_ref * math.cos(heading)
         ve = speed_ref * math.sin(heading)
-        vd = 0.0
-        flight = self._flight
-        if flight is not None:  # altitude hold: climb rate = gain x altitude error, limited
-            err = self.down_ref_m - obs.down_m
-            limit = flight.altitude_rate_limit_mps
-            vd = max(-limit, min(limit, flight.altitude_gain_1ps * err))
+        vd = self._altitude_rate(obs)
         dev = 0.0
         if self.safety is not None:
             res = self.safety.filter(
-                (obs.north_m, obs.east_m, obs.down_m),
-                (obs.vn_mps, obs.ve_mps),
-                obs.yaw_rad,
-                (vn, ve),
-                vd,
-                self.safety.neighbours(neighbour_states, obs.t_s, (obs.north_m, obs.east_m, obs.down_m)),
-                dt_s,
+                own_ned, (obs.vn_mps, obs.ve_mps), obs.yaw_rad, (vn, ve), vd, neighbours, dt_s
             )
             if res.active:
                 vn, ve, dev = res.vn_mps, res.ve_mps, res.deviation_mps
@@ -319,6 +319,59 @@ class VehicleAgent:
                 elif math.hypot(vn, ve) > 0.05:
                     heading = math.atan2(ve, vn)
         return VelocityCommand(self._yaw(heading), heading, speed_ref, v_corr, eps, u_ff, vn, ve, vd, dev)
+
+    def _altitude_rate(self, obs: Observation) -> float:
+        """Altitude hold: climb rate = gain x altitude error, limited (0 for a surface vehicle)."""
+        flight = self._flight
+        if flight is None:
+            return 0.0
+        limit = flight.altitude_rate_limit_mps
+        return max(-limit, min(limit, flight.altitude_gain_1ps * (self.down_ref_m - obs.down_m)))
+
+    def _hold(
+        self,
+        track: TrackState,
+        obs: Observation,
+        neighbour_states: list[NeighbourState],
+        v_corr: float,
+        eps: float,
+        u_ff: float,
+        dt_s: float,
+    ) -> Command:
+        """Past the end of the path: hold at its end point. With safety on the hold goes through the
+        filter too (S10), as the velocity toward the end point a position loop would fly (gain 1 / the
+        speed loop's lag) within the vehicle's nominal speed: at its point that is 0, which meets every
+        neighbour's constraint while the pair is outside its minimum, so a holder stands on and the
+        others give way to it; one flying back to its point (it overshot, or ended a pass off its
+        path) is kept from others as on its path. While a constraint binds the filter's velocity is
+        sent instead of the position, and the hold resumes once nothing binds."""
+        end_n, end_e = self.path.end
+        heading = track.path_heading_rad
+        # Positional, in field order (yaw, heading ref, speed ref, v_corr, eps, u_ff, then the setpoint):
+        # this runs every frame for every vehicle.
+        hold = HoldCommand(self._yaw(heading), heading, 0.0, v_corr, eps, u_ff, end_n, end_e, self.down_ref_m)
+        if self.safety is None:
+            return hold
+        own_ned = (obs.north_m, obs.east_m, obs.down_m)
+        gain = 1.0 / max(self.profile.speed_lag_s, dt_s)
+        vn, ve = gain * (end_n - obs.north_m), gain * (end_e - obs.east_m)
+        size, top = math.hypot(vn, ve), self.nominal_speed_mps
+        if size > top:
+            vn, ve = vn * top / size, ve * top / size
+        vd = self._altitude_rate(obs)
+        neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+        res = self.safety.filter(
+            own_ned, (obs.vn_mps, obs.ve_mps), obs.yaw_rad, (vn, ve), vd, neighbours, dt_s
+        )
+        if res.binding is None:
+            return hold
+        if res.heading_rad is not None:
+            heading = res.heading_rad
+        elif math.hypot(res.vn_mps, res.ve_mps) > 0.05:
+            heading = math.atan2(res.ve_mps, res.vn_mps)
+        return VelocityCommand(
+            self._yaw(heading), heading, 0.0, v_corr, eps, u_ff, res.vn_mps, res.ve_mps, vd, res.deviation_mps
+        )
 
     def _yaw(self, heading_rad: float) -> float:
         if self._latches_yaw and self._latched_yaw_rad is not None:
