@@ -22,9 +22,13 @@ from sitl.vehicles import make_vehicle
 MASK_VELOCITY_YAW = 0x09C7
 
 
-def _setup(kind: str):
+def _setup(kind: str, kernels: str = "python"):
     fw = make_firmware(kind)
-    sim = make_vehicle(kind, None)
+    sim = make_vehicle(kind, None, kernels=kernels)
+    if kernels == "compiled":
+        from autopilot.control.quad_kernels import compiled_controller
+
+        fw.controller = compiled_controller(fw.controller)  # as sitl.runner does
     dt = sim.physics_dt_s
     nav = sim.nav()
     for _ in range(int(2.5 / dt)):  # the EKF comes up
@@ -41,8 +45,8 @@ def _setup(kind: str):
     return fw, sim
 
 
-def measure(kind: str, seconds: float) -> float:
-    fw, sim = _setup(kind)
+def measure(kind: str, seconds: float, kernels: str = "python") -> float:
+    fw, sim = _setup(kind, kernels)
     dt = sim.physics_dt_s
     steps = int(seconds / dt)
     nav = sim.nav()
@@ -63,11 +67,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="sim seconds per repeat")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--kernels", default="python,compiled",
+                    help="comma-separated kernels measured side by side, rounds interleaved (sitl --kernels)")
     args = ap.parse_args()
+    kernels = args.kernels.split(",")
     for kind in ("quad", "asv"):
-        us = [measure(kind, args.seconds) for _ in range(args.repeats)]
-        print(f"{kind:4}: CPU per physics step (firmware.update + vehicle.step) min {min(us):.1f} us  "
-              f"max {max(us):.1f} us", flush=True)
+        us: dict[str, list[float]] = {k: [] for k in kernels}
+        for _ in range(args.repeats):
+            for k in kernels:
+                us[k].append(measure(kind, args.seconds, k))
+        for k in kernels:
+            ratio = f"  (x {min(us[k]) / min(us[kernels[0]]):.2f} of {kernels[0]})" if k != kernels[0] else ""
+            print(f"{kind:4} kernels={k:8}: CPU per physics step (firmware.update + vehicle.step) min "
+                  f"{min(us[k]):.1f} us  max {max(us[k]):.1f} us{ratio}", flush=True)
 
 
 if __name__ == "__main__":

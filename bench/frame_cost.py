@@ -28,9 +28,9 @@ from sitl.runner import SitlConfig, SitlRunner  # noqa: E402
 FRAME_MS = 100
 
 
-def _setup(kind: str, minimal: bool):
-    runner = SitlRunner(
-        SitlConfig(kind, lockstep=True, tcp_port=0, udp_out=())  # the class's default parameter sets
+def _setup(kind: str, minimal: bool, kernels: str = "python"):
+    runner = SitlRunner(  # the class's default parameter sets
+        SitlConfig(kind, lockstep=True, tcp_port=0, udp_out=(), kernels=kernels)
     )
     runner.open()
     link = VehicleLink(f"tcp:127.0.0.1:{runner.endpoint.tcp_port}")
@@ -75,26 +75,32 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--repeats", type=int, default=4)
+    ap.add_argument("--kernels", default="python,compiled",
+                    help="comma-separated physics kernels to measure side by side (sitl --kernels)")
+    ap.add_argument("--streams", default="default,ground station",
+                    help="comma-separated: 'default' and/or 'ground station'")
     args = ap.parse_args()
-    for kind in ("quad", "asv"):
-        for minimal in (False, True):
-            runner, link, frame = _setup(kind, minimal)
-            results = []
-            for _ in range(args.repeats):
-                c0 = time.process_time()
-                for k in range(args.frames):
-                    yaw = 0.3 + 0.001 * k
-                    vn, ve = 0.25 * math.cos(yaw), 0.25 * math.sin(yaw)
-                    frame(lambda s=link.send_velocity_yaw, a=vn, b=ve, y=yaw: s(a, b, 0.0, y))
-                results.append((time.process_time() - c0) / args.frames * 1e3)
-            print(
-                f"{kind:4} streams={'ground station' if minimal else 'default':14}: CPU per frame "
-                f"(SITL frame + telemetry + link parse) min {min(results):.3f} ms  max {max(results):.3f} ms",
-                flush=True,
-            )
-            link.close()
-            runner.endpoint.close()
-
+    streams = [name == "ground station" for name in args.streams.split(",")]
+    cases = [(kind, minimal, kernels) for kind in ("quad", "asv") for minimal in streams
+             for kernels in args.kernels.split(",")]
+    for kind, minimal, kernels in cases:
+        runner, link, frame = _setup(kind, minimal, kernels)
+        results = []
+        for _ in range(args.repeats):
+            c0 = time.process_time()
+            for k in range(args.frames):
+                yaw = 0.3 + 0.001 * k
+                vn, ve = 0.25 * math.cos(yaw), 0.25 * math.sin(yaw)
+                frame(lambda s=link.send_velocity_yaw, a=vn, b=ve, y=yaw: s(a, b, 0.0, y))
+            results.append((time.process_time() - c0) / args.frames * 1e3)
+        label = "ground station" if minimal else "default"
+        print(
+            f"{kind:4} kernels={kernels:8} streams={label:14}: CPU per frame (SITL frame + telemetry + "
+            f"link parse) min {min(results):.3f} ms  max {max(results):.3f} ms",
+            flush=True,
+        )
+        link.close()
+        runner.endpoint.close()
 
 if __name__ == "__main__":
     main()

@@ -24,6 +24,7 @@ from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink.endpoint import EndpointError
 from autopilot.mavlink.signing import signing_key_from_text
 from autopilot.storage import StorageError
+from sitl.kernels import DEFAULT_KERNELS, KERNELS
 from sitl.vehicles import SIM_PROFILES
 
 if TYPE_CHECKING:
@@ -246,6 +247,13 @@ def build_parser() -> argparse.ArgumentParser:
         "T_S s (faults, gusts, GNSS outages; docs/sitl.md)",
     )
     p.add_argument(
+        "--kernels",
+        choices=KERNELS,
+        default=DEFAULT_KERNELS,
+        help=f"the physics step: 'python' (the reference models) or 'compiled' (the same arithmetic compiled "
+        f"by numba, cached on disk; the same numbers); default {DEFAULT_KERNELS}",
+    )
+    p.add_argument(
         "--wind",
         type=lambda t: _floats(t, 3, "--wind"),
         default=(0.0, 0.0, 0.0),
@@ -353,6 +361,7 @@ def _start(argv: Sequence[str] | None) -> tuple[SitlRunner | SitlHost, argparse.
         idle_exit_s=args.idle_exit_s,
         defaults_files=tuple(path for arg in args.defaults for path in arg.split(",") if path),
         param_schedule=args.param_schedule,
+        kernels=args.kernels,
     )
     if args.count is None and not args.fleet:
         runner: SitlRunner | SitlHost = SitlRunner(config)

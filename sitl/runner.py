@@ -27,6 +27,7 @@ from sitl.environment import Current, Environment, Wind
 from sitl.environment.model import Disturbances
 from sitl.environment.params import ENVIRONMENT_SPECS, EnvironmentSettings
 from sitl.faults import FAULT_SPECS, thrust_factors
+from sitl.kernels import check_kernels
 from sitl.lifeline import Lifeline
 from sitl.paramfiles import ParamLine, read_defaults, read_schedule
 from sitl.sensors import SensorSuite
@@ -73,6 +74,7 @@ class SitlConfig:
     idle_exit_s: float = 0.0  # stop after this long (wall) without a MAVLink message; 0 = never
     defaults_files: tuple[str, ...] = ()  # --defaults: .parm files applied at boot as defaults, in order
     param_schedule: str | None = None  # --param-schedule: "T_S NAME VALUE" lines set at sim time T_S
+    kernels: str = "python"  # --kernels: Python (the reference) or compiled (autopilot/kernels.py)
 
     def __post_init__(self) -> None:
         """Every start-up check: a ValueError whose text names the flag, the value and the fix."""
@@ -106,6 +108,7 @@ class SitlConfig:
         if not (math.isfinite(self.idle_exit_s) and self.idle_exit_s >= 0.0):
             raise ValueError(f"--idle-exit-s {self.idle_exit_s!r}: must be a finite number of seconds >= 0 "
                              "(0 = never)")
+        check_kernels(self.kernels)
         if self.lifeline_fd is not None and self.lifeline_fd < 0:
             raise ValueError(f"--lifeline-fd {self.lifeline_fd}: must be an open file descriptor (>= 0)")
 
@@ -139,6 +142,7 @@ class SitlRunner:
             c.params,
             physics_dt_s=c.physics_dt_s,
             yaw_rad=home_yaw,
+            kernels=c.kernels,
             **profile.environment(environment),
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
@@ -149,7 +153,7 @@ class SitlRunner:
         self._defaults = [line for path in c.defaults_files for line in read_defaults(path)]
         self._schedule = read_schedule(c.param_schedule) if c.param_schedule else []
         self._next_scheduled = 0
-        self.firmware: Firmware = make_firmware(c.vehicle, c.params, c.home)
+        self.firmware: Firmware = self._make_firmware()
         # The sensors (sampled only with AHRS_EKF_TYPE 3); their SIM_ parameters join the firmware's
         # table before the state file is read, so saved values come back, and before the parameter files
         # are applied, so a preset's sensor values reach them.
@@ -268,13 +272,22 @@ class SitlRunner:
             f"signing={'on' if self.endpoint.signing.enabled else 'off'} tlog={c.tlog_path or '-'}"
         )
 
+    def _make_firmware(self) -> Firmware:
+        """The firmware, its inner loops compiled with ``--kernels compiled`` (the same numbers)."""
+        c = self.config
+        fw = make_firmware(c.vehicle, c.params, c.home)
+        if c.kernels == "compiled":
+            from autopilot.control.quad_kernels import compiled_controller
+
+            fw.controller = compiled_controller(fw.controller)  # type: ignore[attr-defined]
+        return fw
+
     def reboot(self) -> None:
         """PREFLIGHT_REBOOT_SHUTDOWN: a new firmware in place of the old one, reading the same state
         file (parameters, missions, signing), booting now (its EKF comes up 2 s later); the physics,
         the clock and the sockets carry on (docs/sitl.md, "Reboot")."""
-        c = self.config
         store = self.firmware.store
-        fw = make_firmware(c.vehicle, c.params, c.home)
+        fw = self._make_firmware()
         old = self.firmware.params
         self.firmware = fw  # the SIM_* watcher reads the table being built
         SensorSuite.add_specs(fw.params)

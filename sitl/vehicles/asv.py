@@ -15,6 +15,7 @@ from autopilot.pid import wrap_pi
 from sitl import PARAMS_DIR
 from sitl.environment import Current, Environment
 from sitl.integrator import rk4_step
+from sitl.kernels import check_kernels
 from sitl.models.asv import AsvParams, allocate, derivatives
 from sitl.models.thruster import Thruster
 from sitl.vehicles import SimProfile, register
@@ -42,6 +43,7 @@ class SimAsv:
         east_m: float = 0.0,
         yaw_rad: float = 0.0,
         name: str = "custom",
+        kernels: str = "python",
     ) -> None:
         if not (isinstance(physics_dt_s, int | float) and math.isfinite(physics_dt_s) and physics_dt_s > 0.0):
             raise ValueError(f"physics_dt_s must be a finite time > 0 s, got {physics_dt_s!r}")
@@ -60,6 +62,13 @@ class SimAsv:
         self._tau_x_n = 0.0
         self._tau_psi_nm = 0.0
         self._thrust_factors: tuple[float, ...] | None = None  # sitl.faults; None = healthy thrusters
+        self.kernels = check_kernels(kernels)
+        self._rk4_step = None  # the compiled hull step (sitl.kernels.asv); None = the Python reference
+        if kernels == "compiled":
+            from sitl.kernels import asv as asv_kernels
+
+            self._rk4_step = asv_kernels.rk4_step
+            self._packed = asv_kernels.pack_params(params)
 
     @classmethod
     def from_params(
@@ -71,6 +80,7 @@ class SimAsv:
         north_m: float = 0.0,
         east_m: float = 0.0,
         yaw_rad: float = 0.0,
+        kernels: str = "python",
     ) -> SimAsv:
         """Build from parameter set ``sitl/params/<name>.toml`` (``medusa`` or ``medusa-cole2018``)."""
         params = paramfile.load(AsvParams, PARAMS_DIR, name)
@@ -82,6 +92,7 @@ class SimAsv:
             east_m=east_m,
             yaw_rad=yaw_rad,
             name=name,
+            kernels=kernels,
         )
 
     def _f(self, x: Sequence[float]) -> list[float]:
@@ -107,7 +118,13 @@ class SimAsv:
             port_n *= self._thrust_factors[0]
             stbd_n *= self._thrust_factors[1]
         self._tau_x_n, self._tau_psi_nm = allocate(self.params.arm_m, port_n, stbd_n)
-        x = rk4_step(self._f, self.x, self.physics_dt_s)
+        if self._rk4_step is not None:
+            c = self.current
+            x = list(self._rk4_step(self._packed, tuple(self.x), float(self._tau_x_n),
+                                    float(self._tau_psi_nm), float(c.north_mps), float(c.east_mps),
+                                    self.physics_dt_s))
+        else:
+            x = rk4_step(self._f, self.x, self.physics_dt_s)
         x[2] = wrap_pi(x[2])
         self.x = x
         self._steps += 1

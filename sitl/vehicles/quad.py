@@ -10,6 +10,7 @@ from autopilot.nav import NavState
 from sitl import PARAMS_DIR
 from sitl.environment import Environment, Wind
 from sitl.integrator import rk4_step
+from sitl.kernels import check_kernels
 from sitl.models.quad import QuadParams, derivatives
 from sitl.models.rotor import Rotors
 from sitl.vehicles import SimProfile, register
@@ -40,6 +41,7 @@ class SimQuad:
         down_m: float = 0.0,
         yaw_rad: float = 0.0,
         motor_lag: bool | None = None,
+        kernels: str = "python",
     ) -> None:
         if not (math.isfinite(physics_dt_s) and physics_dt_s > 0.0):
             raise ValueError(f"physics_dt_s must be a positive number of seconds, got {physics_dt_s!r}")
@@ -71,6 +73,13 @@ class SimQuad:
         self.last_substeps = 1
         self._thrust_factors: tuple[float, ...] | None = None  # sitl.faults; None = healthy rotors
         self._f = lambda x: derivatives(self.params, x, self._held, self.wind)
+        self.kernels = check_kernels(kernels)
+        self._rk4_steps = None  # the compiled step (sitl.kernels.quad); None = the Python reference
+        if kernels == "compiled":
+            from sitl.kernels import quad as quad_kernels
+
+            self._rk4_steps = quad_kernels.rk4_steps
+            self._packed = quad_kernels.pack_params(params)
 
     @classmethod
     def from_params(
@@ -84,11 +93,12 @@ class SimQuad:
         down_m: float = 0.0,
         yaw_rad: float = 0.0,
         motor_lag: bool | None = None,
+        kernels: str = "python",
     ) -> SimQuad:
         """Build from parameter set ``sitl/params/<name>.toml``; ``motor_lag`` None = as the file says."""
         params = paramfile.load(QuadParams, PARAMS_DIR, name)
         return cls(params, physics_dt_s=physics_dt_s, wind=wind, north_m=north_m, east_m=east_m,
-                   down_m=down_m, yaw_rad=yaw_rad, motor_lag=motor_lag)
+                   down_m=down_m, yaw_rad=yaw_rad, motor_lag=motor_lag, kernels=kernels)
 
     @property
     def landed(self) -> bool:
@@ -138,8 +148,13 @@ class SimQuad:
         n_sub = 1 if stiff <= 1.0 else math.ceil(stiff)
         h = self.physics_dt_s / n_sub
         x = self._x
-        for _ in range(n_sub):
-            x = rk4_step(self._f, x, h)
+        if self._rk4_steps is not None:
+            w = self.wind
+            wind = (float(w.north_mps), float(w.east_mps), float(w.down_mps))
+            x = list(self._rk4_steps(self._packed, tuple(x), tuple(held), wind, n_sub, h))
+        else:
+            for _ in range(n_sub):
+                x = rk4_step(self._f, x, h)
         self.last_substeps = n_sub
         if x[2] >= -_GROUND_EPS_M and x[5] >= 0.0:
             # The ground holds it (see class docstring); resting, it does not creep either.

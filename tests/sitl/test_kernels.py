@@ -1,0 +1,144 @@
+"""The compiled kernels (``--kernels compiled``: sitl/kernels, autopilot/control/quad_kernels.py) against
+the pure-Python reference, over 60 s of flight of seeded random cases for both classes.
+
+Tolerance: TOL = 1e-9 (m, m/s, rad, rad/s, N, N m). The kernels are the reference's operations in
+its order without fast-math, with the same C library's sin/cos (autopilot/kernels.py), so on one
+machine they give the same numbers (0.0 difference measured); the tolerance leaves room for a numba
+release that calls another libm for sin/cos (last-bit differences, 1e-16 relative, that the stable
+closed loops keep from growing past ~1e-12 over 60 s) and fails on any real departure (a swapped
+term or a different operation order shows at 1e-6 or more within seconds).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from autopilot.control.asv import AsvController
+from autopilot.control.quad import QuadController, QuadSetpoint, load_config
+from autopilot.control.quad_kernels import CompiledQuadController, compiled_controller
+from autopilot.firmware import make_firmware
+from sitl.environment import Current, Wind
+from sitl.runner import SitlConfig
+from sitl.vehicles import make_vehicle
+
+pytest.importorskip("numba")
+
+TOL = 1e-9
+SECONDS = 60.0
+DT_S = 0.01
+
+
+def _max_diff(a: list[tuple[float, ...]], b: list[tuple[float, ...]]) -> float:
+    assert len(a) == len(b)
+    return max(abs(x - y) for ra, rb in zip(a, b, strict=True) for x, y in zip(ra, rb, strict=True))
+
+
+def _quad_setpoints(seed: int) -> list[QuadSetpoint]:
+    """A new setpoint every second: every horizontal, vertical and yaw mode, at random."""
+    rng = random.Random(seed)
+    return [
+        QuadSetpoint(
+            horizontal=rng.choice(("velocity", "position", "attitude")),
+            north_m=rng.uniform(-30, 30), east_m=rng.uniform(-30, 30),
+            vn_mps=rng.uniform(-4, 4), ve_mps=rng.uniform(-4, 4),
+            roll_rad=rng.uniform(-0.4, 0.4), pitch_rad=rng.uniform(-0.4, 0.4),
+            vertical=rng.choice(("altitude", "climb_rate", "thrust")),
+            down_m=rng.uniform(-20, -3), vd_mps=rng.uniform(-2, 2), thrust_n=rng.uniform(8, 25),
+            yaw_mode=rng.choice(("angle", "rate")),
+            yaw_rad=rng.uniform(-3.1, 3.1), yaw_rate_radps=rng.uniform(-2, 2),
+        )
+        for _ in range(int(SECONDS))
+    ]
+
+
+def _fly_quad(kernels: str, seed: int) -> tuple[list[tuple[float, ...]], int]:
+    rng = random.Random(seed + 1000)
+    quad = make_vehicle("quad", "quad-cole2018", kernels=kernels, down_m=-10.0,
+                        wind=Wind(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-0.5, 0.5)))
+    cfg = load_config("quad-cole2018")
+    ctl = (CompiledQuadController if kernels == "compiled" else QuadController)(cfg.gains, cfg.airframe)
+    setpoints = _quad_setpoints(seed)
+    trace, most_substeps = [], 1
+    for k in range(round(SECONDS / DT_S)):
+        quad.step(ctl.update(quad.nav(), setpoints[k // 100], DT_S))
+        trace.append(quad.state + ctl.last_u + ctl.last_rotor_speeds)
+        most_substeps = max(most_substeps, quad.last_substeps)
+    return trace, most_substeps
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_quad_physics_and_inner_loops_match_the_reference(seed: int) -> None:
+    ref, ref_substeps = _fly_quad("python", seed)
+    fast, fast_substeps = _fly_quad("compiled", seed)
+    assert _max_diff(ref, fast) <= TOL
+    assert fast_substeps == ref_substeps
+    assert any(abs(v) > 1.0 for v in ref[-1][:3])  # it flew somewhere: the case is not trivial
+
+
+def _fly_asv(kernels: str, seed: int) -> list[tuple[float, ...]]:
+    rng = random.Random(seed)
+    asv = make_vehicle("asv", "medusa", kernels=kernels, current=Current(rng.uniform(-0.3, 0.3),
+                                                                          rng.uniform(-0.3, 0.3)))
+    ctl = AsvController.from_params("medusa")
+    refs = [(rng.uniform(-math.pi, math.pi), rng.uniform(0.0, 1.0)) for _ in range(int(SECONDS / 5))]
+    trace = []
+    for k in range(round(SECONDS / DT_S)):
+        heading, speed = refs[k // 500]
+        asv.step(ctl.update(asv.nav(), heading, speed, DT_S))
+        trace.append(tuple(asv.x) + asv.tau + asv.thrusts_n)
+    return trace
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_asv_physics_matches_the_reference(seed: int) -> None:
+    ref = _fly_asv("python", seed)
+    assert _max_diff(ref, _fly_asv("compiled", seed)) <= TOL
+    assert math.hypot(ref[-1][0], ref[-1][1]) > 5.0  # it went somewhere
+
+
+def _fly_firmware(kind: str, kernels: str) -> list[tuple[float, ...]]:
+    """The firmware in GUIDED (velocity + yaw setpoints at 10 Hz, as the ground station sends them),
+    as the SITL runner composes it: the firmware's own mode logic around the kernels."""
+    fw = make_firmware(kind)
+    if kernels == "compiled":
+        fw.controller = compiled_controller(fw.controller)
+    sim = make_vehicle(kind, None, kernels=kernels)
+    nav = sim.nav()
+    for _ in range(250):  # 2.5 s: the firmware's estimate comes up before it may arm
+        sim.step(fw.update(nav, DT_S))
+        nav = sim.nav()
+    fw.set_mode(fw.guided_mode)
+    assert fw.arm() == mavlink.MAV_RESULT_ACCEPTED
+    if kind == "quad":
+        fw.command(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, 8.0))
+    trace = []
+    for k in range(round(SECONDS / DT_S)):
+        if k >= 1000 and k % 10 == 0:  # after 10 s of take-off / standing
+            yaw = 0.2 + 0.002 * k
+            fw.setpoint_local(mavlink.MAV_FRAME_LOCAL_NED, 0x09C7, (0, 0, 0),
+                              (1.5 * math.cos(yaw), 1.5 * math.sin(yaw), 0.0), yaw, 0.0)
+            fw.outbox.clear()
+        sim.step(fw.update(nav, DT_S))
+        nav = sim.nav()
+        fw.observe(nav)
+        trace.append((nav.north_m, nav.east_m, nav.down_m, nav.vn_mps, nav.ve_mps, nav.yaw_rad)
+                     + tuple(sim.actuator_outputs()))
+    return trace
+
+
+@pytest.mark.parametrize("kind", ["quad", "asv"])
+def test_the_firmware_flies_the_same_with_either_kernels(kind: str) -> None:
+    ref = _fly_firmware(kind, "python")
+    assert _max_diff(ref, _fly_firmware(kind, "compiled")) <= TOL
+    assert math.hypot(ref[-1][0], ref[-1][1]) > 5.0  # it went somewhere
+
+
+def test_unknown_kernels_are_refused_with_the_fix() -> None:
+    with pytest.raises(ValueError, match=r"--kernels 'fast' unknown; use 'python' or 'compiled'"):
+        SitlConfig("quad", kernels="fast")
+    with pytest.raises(ValueError, match="--kernels"):
+        make_vehicle("asv", None, kernels="numba")
