@@ -27,7 +27,7 @@ from sitl.environment import Current, Environment, Wind
 from sitl.environment.model import Disturbances
 from sitl.environment.params import ENVIRONMENT_SPECS, EnvironmentSettings
 from sitl.faults import FAULT_SPECS, thrust_factors
-from sitl.kernels import check_kernels
+from sitl.kernels import DEFAULT_KERNELS, check_kernels
 from sitl.lifeline import Lifeline
 from sitl.paramfiles import ParamLine, read_defaults, read_schedule
 from sitl.sensors import SensorSuite
@@ -74,7 +74,7 @@ class SitlConfig:
     idle_exit_s: float = 0.0  # stop after this long (wall) without a MAVLink message; 0 = never
     defaults_files: tuple[str, ...] = ()  # --defaults: .parm files applied at boot as defaults, in order
     param_schedule: str | None = None  # --param-schedule: "T_S NAME VALUE" lines set at sim time T_S
-    kernels: str = "python"  # --kernels: Python (the reference) or compiled (autopilot/kernels.py)
+    kernels: str = DEFAULT_KERNELS  # --kernels: "python" (the reference) or "compiled" (autopilot/kernels.py)
 
     def __post_init__(self) -> None:
         """Every start-up check: a ValueError whose text names the flag, the value and the fix."""

@@ -69,6 +69,8 @@ class SimAsv:
 
             self._rk4_step = asv_kernels.rk4_step
             self._packed = asv_kernels.pack_params(params)
+            # Compile (or load from the cache) now, at start-up, not in the first frame.
+            self._rk4_step(self._packed, tuple(self.x), 0.0, 0.0, 0.0, 0.0, self.physics_dt_s)
 
     @classmethod
     def from_params(

@@ -80,6 +80,8 @@ class SimQuad:
 
             self._rk4_steps = quad_kernels.rk4_steps
             self._packed = quad_kernels.pack_params(params)
+            # Compile (or load from the cache) now, at start-up, not in the first frame.
+            self._rk4_steps(self._packed, tuple(self._x), (0.0,) * 4, (0.0,) * 3, 1, self.physics_dt_s)
 
     @classmethod
     def from_params(
