@@ -1,7 +1,7 @@
 """How many SITL vehicles hold real time on this machine (issue 6, target 2); on demand, not a test.
 
     .venv/bin/python -m bench.realtime_capacity [--max 64] [--seconds 20] [--n N ...] [--minimal-streams]
-        [--per-process K[,K...]]
+        [--per-process K[,K...]] [--kernels compiled,python]
 
 One probe with N vehicles: N ``python -m sitl`` processes in real time (speed-up 1; ASVs and quads
 alternating, default 10 ms physics step, default stream rates on their TCP link), each with ``--stats``;
@@ -123,7 +123,8 @@ def _client(ports: list[int], kinds: list[str], seconds: float, out: Path, minim
 
 
 # ----------------------------------------------------------------------------- one probe
-def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 1) -> dict:
+def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 1,
+          kernels: str = "compiled") -> dict:
     work.mkdir(parents=True, exist_ok=True)
     kinds = _kinds(n)
     procs: list[subprocess.Popen] = []
@@ -138,7 +139,7 @@ def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 
                 argv = [sys.executable, "-m", "sitl", "--vehicle", kind, "--state-dir", "",
                         "--instance", str(i % 250),
                         "--sysid", str(i + 1), "--tcp-port", str(port), "--no-udp",
-                        "--stats", str(work / f"stats-{i}.json")]
+                        "--stats", str(work / f"stats-{i}.json"), "--kernels", kernels]
             else:
                 fleet = work / f"fleet-{g}.toml"
                 fleet.write_text("".join(
@@ -147,7 +148,7 @@ def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 
                     for i in range(g, min(n, g + per_process))
                 ))
                 argv = [sys.executable, "-m", "sitl", "--fleet", str(fleet), "--state-dir", "", "--no-udp",
-                        "--stats", str(work / f"group-{g}.json")]
+                        "--stats", str(work / f"group-{g}.json"), "--kernels", kernels]
             procs.append(subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL,
                                           stderr=open(work / f"sitl-{g}.log", "wb"),  # noqa: SIM115
                                           stdin=subprocess.DEVNULL))
@@ -195,7 +196,7 @@ def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 
         hosted = json.loads(f.read_text())["vehicles"] if f.exists() else []
         group = min(n, g + per_process) - g
         stats += [dict(v, process=g) for v in hosted] + [None] * (group - len(hosted))
-    return {"n": n, "per_process": per_process, "vehicles": stats, "client": client_stats,
+    return {"n": n, "per_process": per_process, "kernels": kernels, "vehicles": stats, "client": client_stats,
             "load_before": load0, "load_after": os.getloadavg()[0]}
 
 
@@ -225,7 +226,8 @@ def verdict(result: dict) -> tuple[bool, str]:
     per_process_cpu = {s["process"]: s["cpu_s"] for s in stats}  # hosted vehicles share their process's
     cpu = sum(per_process_cpu.values()) / max(1e-9, max(s["run_wall_s"] for s in stats))
     text = (
-        f"N={result['n']:3d} ({result['per_process']:2d}/process, {len(per_process_cpu):2d} SITL processes): "
+        f"N={result['n']:3d} ({result['per_process']:2d}/process, {len(per_process_cpu):2d} SITL processes, "
+        f"kernels {result['kernels']}): "
         f"flight window {sim_s:4.1f} s sim: late steps per vehicle max "
         f"{100 * max(fractions):6.2f} % mean {100 * sum(fractions) / len(fractions):6.2f} %, "
         f"rebases {rebases}; "
@@ -247,6 +249,8 @@ def main() -> int:
     ap.add_argument("--keep", type=Path, default=None)
     ap.add_argument("--per-process", default="1", metavar="K[,K...]",
                     help="vehicles per SITL process (several: each N is probed once per K, back to back)")
+    ap.add_argument("--kernels", default="compiled", metavar="K[,K...]",
+                    help="sitl --kernels (several: each N and layout probed once per kernel set)")
     ap.add_argument("--client", help=argparse.SUPPRESS)
     ap.add_argument("--client-out", type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -263,10 +267,12 @@ def main() -> int:
     def run(n: int) -> bool:
         oks = []
         for k in layouts:
-            work = base / f"n{n}-k{k}-{time.time_ns()}"
-            ok, text = verdict(probe(n, args.seconds, args.minimal_streams, work, per_process=k))
-            print(text, flush=True)
-            oks.append(ok)
+            for kernels in args.kernels.split(","):
+                work = base / f"n{n}-k{k}-{kernels}-{time.time_ns()}"
+                ok, text = verdict(probe(n, args.seconds, args.minimal_streams, work, per_process=k,
+                                         kernels=kernels))
+                print(text, flush=True)
+                oks.append(ok)
         return oks[0]
 
     if args.n:
