@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/python -m sitl.kernels  # compile the numba kernels once, before any SITL starts
 	touch $(STAMP)
 
 venv: $(STAMP)

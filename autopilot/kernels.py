@@ -12,6 +12,8 @@ where that is read-only), so only the first process on a fresh checkout compiles
 
 from __future__ import annotations
 
+import os
+import tempfile
 from collections.abc import Callable
 from typing import Any
 
@@ -31,6 +33,25 @@ def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
     import numba
 
     return numba.njit(cache=True, fastmath=False, error_model="python")(fn)
+
+
+def warm(kernel: Callable[..., Any], *args: Any) -> None:
+    """Call ``kernel`` once (compiling it, or loading it from the on-disk cache), one process of this
+    user at a time: SITLs started together on a fresh checkout then compile once and load the others
+    from the cache, instead of each compiling the same code at once (4 x ~2 s of CPU on 2 cores ran past
+    the launcher's 20 s ready bound on a loaded machine)."""
+    try:
+        import fcntl
+    except ImportError:  # not a POSIX system: no lock, each compiles
+        kernel(*args)
+        return
+    path = os.path.join(tempfile.gettempdir(), f"coopsim-kernels-{os.getuid()}.lock")
+    with open(path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            kernel(*args)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def py_max(a: float, b: float) -> float:

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from autopilot.control.quad import QuadAirframe, QuadController, QuadGains, QuadSetpoint
-from autopilot.kernels import njit, py_max, py_min
+from autopilot.kernels import njit, py_max, py_min, warm
 from autopilot.nav import NavState
 from autopilot.pid import PidGains
 
@@ -181,7 +181,8 @@ class CompiledQuadController(QuadController):
         self._air = (a.thrust_coeff, a.drag_torque_coeff, a.arm_m, a.rotor_speed_max_radps, a.weight_n,
                      a.u1_min_n, a.u1_max_n, a.tilt_max_rad, a.rate_max_radps, gains.position_error_max_m)
         # Compile (or load from the cache) now, at start-up, on a scratch state.
-        _update_c(self._gains, self._state.copy(), self._air, (0.0,) * 12, (0.0,) * 11, (0, 0, 0), 0.0, 0.01)
+        warm(_update_c, self._gains, self._state.copy(), self._air, (0.0,) * 12, (0.0,) * 11, (0, 0, 0), 0.0,
+             0.01)
 
     def with_gains(self, gains: QuadGains) -> CompiledQuadController:
         return CompiledQuadController(gains, self.airframe)

@@ -15,7 +15,7 @@ from autopilot.pid import wrap_pi
 from sitl import PARAMS_DIR
 from sitl.environment import Current, Environment
 from sitl.integrator import rk4_step
-from sitl.kernels import check_kernels
+from sitl.kernels import check_kernels, warm
 from sitl.models.asv import AsvParams, allocate, derivatives
 from sitl.models.thruster import Thruster
 from sitl.vehicles import SimProfile, register
@@ -70,7 +70,7 @@ class SimAsv:
             self._rk4_step = asv_kernels.rk4_step
             self._packed = asv_kernels.pack_params(params)
             # Compile (or load from the cache) now, at start-up, not in the first frame.
-            self._rk4_step(self._packed, tuple(self.x), 0.0, 0.0, 0.0, 0.0, self.physics_dt_s)
+            warm(self._rk4_step, self._packed, tuple(self.x), 0.0, 0.0, 0.0, 0.0, self.physics_dt_s)
 
     @classmethod
     def from_params(

@@ -10,7 +10,7 @@ from autopilot.nav import NavState
 from sitl import PARAMS_DIR
 from sitl.environment import Environment, Wind
 from sitl.integrator import rk4_step
-from sitl.kernels import check_kernels
+from sitl.kernels import check_kernels, warm
 from sitl.models.quad import QuadParams, derivatives
 from sitl.models.rotor import Rotors
 from sitl.vehicles import SimProfile, register
@@ -81,7 +81,7 @@ class SimQuad:
             self._rk4_steps = quad_kernels.rk4_steps
             self._packed = quad_kernels.pack_params(params)
             # Compile (or load from the cache) now, at start-up, not in the first frame.
-            self._rk4_steps(self._packed, tuple(self._x), (0.0,) * 4, (0.0,) * 3, 1, self.physics_dt_s)
+            warm(self._rk4_steps, self._packed, tuple(self._x), (0.0,) * 4, (0.0,) * 3, 1, self.physics_dt_s)
 
     @classmethod
     def from_params(
