@@ -386,8 +386,6 @@ def _serve(runner: SitlRunner | SitlHost, args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    if args.lockstep:
-        _batch_scheduling()
     hosted = getattr(runner, "runners", None)  # a SitlHost: one ready line per vehicle, in order
     for line in runner.ready_lines() if hosted is not None else [runner.ready_line()]:  # type: ignore[union-attr]
         _say(line)
@@ -414,21 +412,6 @@ def _serve(runner: SitlRunner | SitlHost, args: argparse.Namespace) -> int:
             status = EXIT_RUNTIME
     _say("stopped")
     return status
-
-
-def _batch_scheduling() -> None:
-    """Lockstep: ask Linux's scheduler to treat this process as batch work (SCHED_BATCH), so that the
-    setpoint which wakes it does not pre-empt its launcher in the middle of sending the other vehicles'
-    setpoints of the frame: the launcher sends them all, then waits, and the vehicles compute side by side.
-    Timing never changes a lockstep result; where the policy is not offered nothing changes."""
-    setter = getattr(os, "sched_setscheduler", None)
-    batch = getattr(os, "SCHED_BATCH", None)
-    if setter is None or batch is None:
-        return
-    try:
-        setter(0, batch, os.sched_param(0))
-    except OSError:
-        pass
 
 
 def _run_profiled(runner: object, profile_dir: str) -> None:
