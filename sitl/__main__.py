@@ -24,7 +24,7 @@ from autopilot.geodetic import DEFAULT_HOME, Home
 from autopilot.mavlink.endpoint import EndpointError
 from autopilot.mavlink.signing import signing_key_from_text
 from autopilot.storage import StorageError
-from sitl.kernels import DEFAULT_KERNELS, KERNELS
+from sitl.kernels import DEFAULT_KERNELS, SITL_KERNELS
 from sitl.vehicles import SIM_PROFILES
 
 if TYPE_CHECKING:
@@ -248,10 +248,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--kernels",
-        choices=KERNELS,
+        choices=SITL_KERNELS,
         default=DEFAULT_KERNELS,
-        help=f"the physics step: 'python' (the reference models) or 'compiled' (the same arithmetic compiled "
-        f"by numba, cached on disk; the same numbers); default {DEFAULT_KERNELS}",
+        help="'python': the reference models and inner loops; 'compiled': the same arithmetic compiled by "
+        "numba (cached on disk; the same numbers); 'auto' (default): compiled for the classes whose inner "
+        "loops are compiled (quad), python for the others",
     )
     p.add_argument(
         "--wind",

@@ -27,7 +27,7 @@ from sitl.environment import Current, Environment, Wind
 from sitl.environment.model import Disturbances
 from sitl.environment.params import ENVIRONMENT_SPECS, EnvironmentSettings
 from sitl.faults import FAULT_SPECS, thrust_factors
-from sitl.kernels import DEFAULT_KERNELS, check_kernels
+from sitl.kernels import DEFAULT_KERNELS, check_sitl_kernels, resolve_kernels
 from sitl.lifeline import Lifeline
 from sitl.paramfiles import ParamLine, read_defaults, read_schedule
 from sitl.sensors import SensorSuite
@@ -74,7 +74,7 @@ class SitlConfig:
     idle_exit_s: float = 0.0  # stop after this long (wall) without a MAVLink message; 0 = never
     defaults_files: tuple[str, ...] = ()  # --defaults: .parm files applied at boot as defaults, in order
     param_schedule: str | None = None  # --param-schedule: "T_S NAME VALUE" lines set at sim time T_S
-    kernels: str = DEFAULT_KERNELS  # --kernels: "python" (the reference) or "compiled" (autopilot/kernels.py)
+    kernels: str = DEFAULT_KERNELS  # --kernels: "python" (the reference), "compiled" or "auto" (sitl.kernels)
 
     def __post_init__(self) -> None:
         """Every start-up check: a ValueError whose text names the flag, the value and the fix."""
@@ -108,7 +108,7 @@ class SitlConfig:
         if not (math.isfinite(self.idle_exit_s) and self.idle_exit_s >= 0.0):
             raise ValueError(f"--idle-exit-s {self.idle_exit_s!r}: must be a finite number of seconds >= 0 "
                              "(0 = never)")
-        check_kernels(self.kernels)
+        check_sitl_kernels(self.kernels)
         if self.lifeline_fd is not None and self.lifeline_fd < 0:
             raise ValueError(f"--lifeline-fd {self.lifeline_fd}: must be an open file descriptor (>= 0)")
 
@@ -142,7 +142,7 @@ class SitlRunner:
             c.params,
             physics_dt_s=c.physics_dt_s,
             yaw_rad=home_yaw,
-            kernels=c.kernels,
+            kernels=resolve_kernels(c.kernels, c.vehicle),
             **profile.environment(environment),
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
@@ -276,7 +276,7 @@ class SitlRunner:
         """The firmware, its inner loops compiled with ``--kernels compiled`` (the same numbers)."""
         c = self.config
         fw = make_firmware(c.vehicle, c.params, c.home)
-        if c.kernels == "compiled":
+        if resolve_kernels(c.kernels, c.vehicle) == "compiled":
             from autopilot.control.quad_kernels import compiled_controller
 
             fw.controller = compiled_controller(fw.controller)  # type: ignore[attr-defined]

@@ -4,6 +4,28 @@ why they give the reference's numbers: autopilot/kernels.py."""
 
 from autopilot.kernels import KERNELS, check_kernels, njit, warm
 
-DEFAULT_KERNELS = "compiled"
+# --kernels auto (the default) compiles the classes whose inner loops have a compiled twin
+# (autopilot/control/quad_kernels.py): for the others the compiled hull alone saves less CPU than
+# numba's import and cache load cost a process (ASV: ~5 us a step, 0.4 s over the demo's 74 000
+# steps, against ~0.5 s of load; docs/performance.md).
+AUTO_COMPILED = ("quad",)
+DEFAULT_KERNELS = "auto"
+SITL_KERNELS = ("auto", *KERNELS)
 
-__all__ = ["DEFAULT_KERNELS", "KERNELS", "check_kernels", "njit", "warm"]
+
+def check_sitl_kernels(name: str) -> str:
+    """``name`` if it is a --kernels value, else a ValueError naming the flag, the value and the fix."""
+    if name not in SITL_KERNELS:
+        raise ValueError(f"--kernels {name!r} unknown; use {' or '.join(repr(k) for k in SITL_KERNELS)}")
+    return name
+
+
+def resolve_kernels(name: str, vehicle_class: str) -> str:
+    """The kernels ("python" or "compiled") a vehicle of ``vehicle_class`` runs for --kernels ``name``."""
+    if name == "auto":
+        return "compiled" if vehicle_class in AUTO_COMPILED else "python"
+    return check_kernels(name)
+
+
+__all__ = ["AUTO_COMPILED", "DEFAULT_KERNELS", "KERNELS", "SITL_KERNELS", "check_kernels",
+           "check_sitl_kernels", "njit", "resolve_kernels", "warm"]

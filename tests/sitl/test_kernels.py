@@ -22,7 +22,8 @@ from autopilot.control.quad import QuadController, QuadSetpoint, load_config
 from autopilot.control.quad_kernels import CompiledQuadController, compiled_controller
 from autopilot.firmware import make_firmware
 from sitl.environment import Current, Wind
-from sitl.runner import SitlConfig
+from sitl.kernels import resolve_kernels
+from sitl.runner import SitlConfig, SitlRunner
 from sitl.vehicles import make_vehicle
 
 pytest.importorskip("numba")
@@ -138,7 +139,18 @@ def test_the_firmware_flies_the_same_with_either_kernels(kind: str) -> None:
 
 
 def test_unknown_kernels_are_refused_with_the_fix() -> None:
-    with pytest.raises(ValueError, match=r"--kernels 'fast' unknown; use 'python' or 'compiled'"):
+    with pytest.raises(ValueError, match=r"--kernels 'fast' unknown; use 'auto' or 'python' or 'compiled'"):
         SitlConfig("quad", kernels="fast")
     with pytest.raises(ValueError, match="--kernels"):
         make_vehicle("asv", None, kernels="numba")
+
+
+def test_auto_compiles_the_quad_and_keeps_the_asv_on_the_reference() -> None:
+    assert resolve_kernels("auto", "quad") == "compiled" and resolve_kernels("auto", "asv") == "python"
+    assert resolve_kernels("python", "quad") == "python"
+    quad = SitlRunner(SitlConfig("quad", lockstep=True, tcp_port=-1, udp_out=(), state_dir=""))
+    try:
+        assert type(quad.firmware.controller) is CompiledQuadController
+        assert quad.vehicle.kernels == "compiled"
+    finally:
+        quad.endpoint.close()
