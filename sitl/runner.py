@@ -142,7 +142,7 @@ class SitlRunner:
             c.params,
             physics_dt_s=c.physics_dt_s,
             yaw_rad=home_yaw,
-            kernels=resolve_kernels(c.kernels, c.vehicle),
+            **({"kernels": "compiled"} if resolve_kernels(c.kernels, c.vehicle) == "compiled" else {}),
             **profile.environment(environment),
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to

@@ -9,6 +9,8 @@ from autopilot.kernels import KERNELS, check_kernels, njit, warm
 # numba's import and cache load cost a process (ASV: ~5 us a step, 0.4 s over the demo's 74 000
 # steps, against ~0.5 s of load; docs/performance.md).
 AUTO_COMPILED = ("quad",)
+# The classes with compiled physics (this package); any other (a plug-in) runs its own Python.
+COMPILED_CLASSES = ("quad", "asv")
 DEFAULT_KERNELS = "auto"
 SITL_KERNELS = ("auto", *KERNELS)
 
@@ -22,10 +24,13 @@ def check_sitl_kernels(name: str) -> str:
 
 def resolve_kernels(name: str, vehicle_class: str) -> str:
     """The kernels ("python" or "compiled") a vehicle of ``vehicle_class`` runs for --kernels ``name``."""
+    check_sitl_kernels(name)
+    if vehicle_class not in COMPILED_CLASSES:
+        return "python"
     if name == "auto":
         return "compiled" if vehicle_class in AUTO_COMPILED else "python"
-    return check_kernels(name)
+    return name
 
 
-__all__ = ["AUTO_COMPILED", "DEFAULT_KERNELS", "KERNELS", "SITL_KERNELS", "check_kernels",
+__all__ = ["AUTO_COMPILED", "COMPILED_CLASSES", "DEFAULT_KERNELS", "KERNELS", "SITL_KERNELS", "check_kernels",
            "check_sitl_kernels", "njit", "resolve_kernels", "warm"]

@@ -148,6 +148,7 @@ def test_unknown_kernels_are_refused_with_the_fix() -> None:
 def test_auto_compiles_the_quad_and_keeps_the_asv_on_the_reference() -> None:
     assert resolve_kernels("auto", "quad") == "compiled" and resolve_kernels("auto", "asv") == "python"
     assert resolve_kernels("python", "quad") == "python"
+    assert resolve_kernels("compiled", "toy") == "python"  # a plug-in class has no compiled physics
     quad = SitlRunner(SitlConfig("quad", lockstep=True, tcp_port=-1, udp_out=(), state_dir=""))
     try:
         assert type(quad.firmware.controller) is CompiledQuadController
