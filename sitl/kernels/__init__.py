@@ -6,8 +6,8 @@ from autopilot.kernels import KERNELS, check_kernels, njit, warm
 
 # --kernels auto (the default) compiles the classes whose inner loops have a compiled twin
 # (autopilot/control/quad_kernels.py): for the others the compiled hull alone saves less CPU than
-# numba's import and cache load cost a process (ASV: ~5 us a step, 0.4 s over the demo's 74 000
-# steps, against ~0.5 s of load; docs/performance.md).
+# numba's import and cache load cost a process (ASV: ~5.5 us a step, 0.4 s over the demo's 74 000
+# steps, against ~0.45 s of load; docs/performance.md).
 AUTO_COMPILED = ("quad",)
 # The classes with compiled physics (this package); any other (a plug-in) runs its own Python.
 COMPILED_CLASSES = ("quad", "asv")
