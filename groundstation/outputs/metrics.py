@@ -27,6 +27,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from groundstation.vehicles.truth import TruthState
+
 CONVERGED_S = 0.25  # true spread [s] that counts as converged (half the issue's 0.5 s target)
 CONVERGED_HOLD_S = 10.0  # ... for this long, in one stretch
 CAPTURE_M = 1.0  # |cross-track error| [m] below which a vehicle has captured its path
@@ -55,15 +57,7 @@ class TrueFrame:
     """One vehicle's true state in one frame (the simulator's SIM_STATE, in the mission's NED frame) and
     the truth metrics from it: the cross-track error and theta on the segment its agent follows."""
 
-    north_m: float
-    east_m: float
-    down_m: float
-    vn_mps: float
-    ve_mps: float
-    vd_mps: float
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
+    state: TruthState  # in the mission's NED frame
     cross_track_m: float
     gamma: float
     theta_s: float

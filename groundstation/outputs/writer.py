@@ -8,6 +8,7 @@ recorder, if any, buffers its copy the same way); the files are written once, at
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from collections.abc import Iterable, Mapping
@@ -100,7 +101,8 @@ class ResultsWriter:
                 eps_true_s,
             )
         else:
-            error_m = math.hypot(obs.north_m - truth.north_m, obs.east_m - truth.east_m)
+            true = truth.state
+            error_m = math.hypot(obs.north_m - true.north_m, obs.east_m - true.east_m)
             sample = metrics.Sample(
                 t_s,
                 track.segment_index,
@@ -116,22 +118,14 @@ class ResultsWriter:
             truth_row = {
                 "t_s": round(t_s, 6),
                 "vehicle": v.id,
-                "north_m": truth.north_m,
-                "east_m": truth.east_m,
-                "down_m": truth.down_m,
-                "vn_mps": truth.vn_mps,
-                "ve_mps": truth.ve_mps,
-                "vd_mps": truth.vd_mps,
-                "roll_rad": truth.roll_rad,
-                "pitch_rad": truth.pitch_rad,
-                "yaw_rad": truth.yaw_rad,
+                **dataclasses.asdict(true),
                 "cross_track_m": truth.cross_track_m,
                 "gamma": truth.gamma,
                 "theta_s": truth.theta_s,
-                "error_north_m": obs.north_m - truth.north_m,
-                "error_east_m": obs.east_m - truth.east_m,
-                "error_down_m": obs.down_m - truth.down_m,
-                "error_yaw_rad": wrap_pi(obs.yaw_rad - truth.yaw_rad),
+                "error_north_m": obs.north_m - true.north_m,
+                "error_east_m": obs.east_m - true.east_m,
+                "error_down_m": obs.down_m - true.down_m,
+                "error_yaw_rad": wrap_pi(obs.yaw_rad - true.yaw_rad),
                 "error_horizontal_m": error_m,
             }
             self.truth_rows.append(truth_row)

@@ -22,6 +22,7 @@ lost vehicles) in :mod:`groundstation.run.frames`, rows, events, summary and fil
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import signal
@@ -208,15 +209,7 @@ class MissionRun:
         k = track.segment_index
         proj = v.agent.path[k].project(north, east)
         return metrics.TrueFrame(
-            north,
-            east,
-            t.down_m,
-            t.vn_mps,
-            t.ve_mps,
-            t.vd_mps,
-            t.roll_rad,
-            t.pitch_rad,
-            t.yaw_rad,
+            dataclasses.replace(t, north_m=north, east_m=east),
             proj.cross_track_error_m,
             proj.gamma,
             v.agent.timetable.theta(k, proj.gamma_raw, track.finished),
@@ -345,7 +338,8 @@ class MissionRun:
         positions = {}
         for vid, o in observations.items():
             t = truths.get(vid)
-            positions[vid] = (o.north_m, o.east_m, o.down_m) if t is None else (t.north_m, t.east_m, t.down_m)
+            p = o if t is None else t.state
+            positions[vid] = (p.north_m, p.east_m, p.down_m)
         for ev in self.separation.update(self.t_s, positions):
             self.event(ev.a, ev.kind, ev.text)
         if self.recorder is not None:
