@@ -44,6 +44,9 @@ class UdpPeer:
         self.parser.robust_parsing = True
 
     def wait_vehicle(self, timeout_s: float = 20.0) -> None:
+        """The vehicle's address: from the next datagram, after dropping what a vehicle stopped before this
+        one left queued (its address is a dead port: a frame sent there is never answered)."""
+        self.drain()
         r, _, _ = select.select([self.sock], [], [], timeout_s)
         assert r, "no telemetry from the vehicle on this UDP link"
         _, self.vehicle = self.sock.recvfrom(65536)
