@@ -10,9 +10,19 @@ theory and applications"). h' = 2 (p_i - p_j).(u_i - u_j) is shared between the 
 ``share`` of it (the reciprocal split of Wang, Ames and Egerstedt 2017, "Safety barrier certificates
 for collision-free multirobot systems"), so agent i's own constraint is linear in u_i:
 
-    2 (p_i - p_j)_h . u_i  >=  share x (-alpha h_ij) - 2 (d_i - d_j) vd_i          (S3)
+    2 (p_i - p_j)_h . u_i  >=  share x (-alpha h_ij) - c_j - 2 (d_i - d_j) vd_i    (S3)
 
-(the vertical term only for 3-D pairs; the altitude hold keeps vd). The filter returns the u nearest the
+(the vertical term only for 3-D pairs; the altitude hold keeps vd). c_j credits the part of the
+neighbour's own motion that opens the pair, which the split alone would ignore (a vehicle following one
+that moves away from it at the same speed would otherwise be held back as if the other stood still):
+
+    c_j = max(0, -2 (p_i - p_j)_h . v_j - 2 |p_i - p_j|_h sigma_v)                 (S3c)
+
+with v_j the neighbour's reported velocity and sigma_v how far its velocity can have changed until the
+next state is due: a_max (age + dt), or, event-triggered, the sender's bound plus a_max over the time the
+bound cannot be counted on (as S4e). Only motion that opens the pair is credited: one that closes it is
+the neighbour's to share (its own filter takes its part), so two vehicles meeting head-on do not each
+brake for both. The filter returns the u nearest the
 nominal command that meets every (S3) and the class's limits (a quadratic programme: minimal deviation,
 solved by Dykstra's alternating projections, exact for this intersection of convex sets), or the
 nominal command untouched when it already meets them.
@@ -118,6 +128,9 @@ class Neighbour:
     max_accel_mps2: float  # the neighbour's class
     max_speed_mps: float
     rho_m: float | None = None  # the prediction's error bound (S4e); None: from the age alone (S4)
+    # How far its velocity can be from the reported one until its next state is due (S3c); None: from
+    # the age alone (a_max x age).
+    sigma_v_mps: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,6 +159,30 @@ def uncertainty_m(age_s: float, max_accel_mps2: float, max_speed_mps: float, spe
     if age_s <= 0.0:
         return 0.0
     return min(0.5 * max_accel_mps2 * age_s * age_s, (max_speed_mps + speed_mps) * age_s)
+
+
+def velocity_uncertainty_mps(
+    age_s: float, max_accel_mps2: float, max_speed_mps: float, speed_mps: float
+) -> float:
+    """(S3c): how far a neighbour's velocity can be from the one it reported ``age_s`` ago."""
+    if age_s <= 0.0:
+        return 0.0
+    return min(max_accel_mps2 * age_s, max_speed_mps + speed_mps)
+
+
+def event_velocity_uncertainty_mps(
+    age_s: float,
+    guarantee: EventGuarantee,
+    latency_s: float,
+    max_accel_mps2: float,
+    max_speed_mps: float,
+    speed_mps: float,
+) -> float:
+    """(S3c) for an event-triggered neighbour: the sender's velocity bound plus the growth over the time
+    it cannot be counted on (the ``tau`` of S4e). Never above the age's own bound."""
+    bound = velocity_uncertainty_mps(age_s, max_accel_mps2, max_speed_mps, speed_mps)
+    tau = max(latency_s, age_s - guarantee.max_silence_s)
+    return min(bound, guarantee.velocity_mps + max_accel_mps2 * max(tau, 0.0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,7 +255,12 @@ def constraints(
         a_n, a_e = 2.0 * dn, 2.0 * de
         if a_n == 0.0 and a_e == 0.0:
             a_n = 2.0 * 1e-3  # exactly on top of each other: any direction is as good; pick north
-        b = share * rhs - 2.0 * dz * own_vd_mps  # (S3)
+        sigma_v = nb.sigma_v_mps
+        if sigma_v is None:
+            sigma_v = velocity_uncertainty_mps(nb.age_s, nb.max_accel_mps2, nb.max_speed_mps, speed_j)
+        d_h = math.hypot(dn, de)
+        credit = max(0.0, -2.0 * (dn * nb.vn_mps + de * nb.ve_mps) - 2.0 * d_h * sigma_v)  # (S3c)
+        b = share * rhs - credit - 2.0 * dz * own_vd_mps  # (S3)
         out.append(Constraint(a_n, a_e, b, nb.vehicle_id))
     return out
 
@@ -389,16 +431,14 @@ class SafetyFilter:
             accel, speed = self._bounds[vid]
             age = t_s - s.sim_time_s
             rho = None
+            speed_j = math.hypot(vn, s.ve_mps)
+            # (S3c) until the next state is due: one guidance period on.
+            sigma_v = velocity_uncertainty_mps(age + self._dt_s, accel, speed, speed_j)
             near = own_ned is not None and self._near(own_ned, north, s.east_m, down, vn, s.ve_mps, age, rule)
             if self.guarantee is not None and not near:
-                rho = event_uncertainty_m(
-                    age,
-                    self.guarantee,
-                    self._latency_of(vid, s.sim_time_s, age),
-                    accel,
-                    speed,
-                    math.hypot(vn, s.ve_mps),
-                )
+                latency = self._latency_of(vid, s.sim_time_s, age)
+                rho = event_uncertainty_m(age, self.guarantee, latency, accel, speed, speed_j)
+                sigma_v = event_velocity_uncertainty_mps(age, self.guarantee, latency, accel, speed, speed_j)
             out.append(
                 Neighbour(
                     vid,
@@ -412,6 +452,7 @@ class SafetyFilter:
                     accel,
                     speed,
                     rho,
+                    sigma_v,
                 )
             )
         return out
