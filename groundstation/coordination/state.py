@@ -5,7 +5,7 @@ Wire format (little-endian, schema 2): 61 bytes + vehicle id (+ 8 per optional f
     magic  "CS"          2 s
     schema u8            1
     flags  u8            bit 0: north/east present, bit 1: speed present, bit 2: vn/ve present,
-                         bit 3: down present
+                         bit 3: down present, bit 4: nav_std present
     seq    u32           sender's frame counter when the state was taken (one per control period from 0;
                          with event-triggered broadcasting some numbers are never sent)
     segment u32          path segment index the vehicle is on (gamma is per segment, eq. 71-72)
@@ -19,6 +19,9 @@ Wire format (little-endian, schema 2): 61 bytes + vehicle id (+ 8 per optional f
     [speed_mps]          f64     (flag bit 1)
     [vn_mps, ve_mps]     2 x f64 (flag bit 2): NED velocity, for the safety layer
     [down_m]             f64     (flag bit 3): NED down, for the safety layer (3-D separation)
+    [nav_std_m]          f64     (flag bit 4): the sender's horizontal position uncertainty [m, 1 sigma]
+                         (its GNSS's reported accuracy while it navigates on its estimator), for the
+                         safety layer's margin (groundstation.safety.filter, S4g); absent: exact
     id_len u8, vehicle_id utf-8
 
 Schema 1 (no theta, no z) is refused: a schema-1 sender's gamma_rate on a switch frame belonged to the
@@ -44,6 +47,7 @@ _FLAG_NE = 0x01
 _FLAG_SPEED = 0x02
 _FLAG_VEL = 0x04
 _FLAG_DOWN = 0x08
+_FLAG_NAV_STD = 0x10
 _U32_MAX = 2**32 - 1
 _ID_FORBIDDEN = set("/*$?#@ ")
 
@@ -101,6 +105,7 @@ class CoordState:
     vn_mps: float | None = None
     ve_mps: float | None = None
     down_m: float | None = None
+    nav_std_m: float | None = None
 
     def __post_init__(self) -> None:
         check_key_chunk("CoordState.vehicle_id", self.vehicle_id)
@@ -117,6 +122,9 @@ class CoordState:
         _finite("vn_mps", self.vn_mps, optional=True)
         _finite("ve_mps", self.ve_mps, optional=True)
         _finite("down_m", self.down_m, optional=True)
+        _finite("nav_std_m", self.nav_std_m, optional=True)
+        if self.nav_std_m is not None and self.nav_std_m < 0.0:
+            raise CoordStateError(f"CoordState.nav_std_m must be >= 0 m, got {self.nav_std_m!r}")
         if (self.north_m is None) != (self.east_m is None):
             raise CoordStateError("CoordState.north_m and east_m go together: give both or neither")
         if (self.vn_mps is None) != (self.ve_mps is None):
@@ -142,6 +150,9 @@ def encode(state: CoordState) -> bytes:
     if state.down_m is not None:
         flags |= _FLAG_DOWN
         tail += _F64.pack(state.down_m)
+    if state.nav_std_m is not None:
+        flags |= _FLAG_NAV_STD
+        tail += _F64.pack(state.nav_std_m)
     vid = state.vehicle_id.encode()
     head = _HEAD.pack(
         _MAGIC,
@@ -177,10 +188,10 @@ def decode(payload: bytes) -> CoordState:
         raise CoordStateError(
             f"coordination-state schema {schema} is not supported; this build reads {SCHEMA}"
         )
-    if flags & ~(_FLAG_NE | _FLAG_SPEED | _FLAG_VEL | _FLAG_DOWN):
+    if flags & ~(_FLAG_NE | _FLAG_SPEED | _FLAG_VEL | _FLAG_DOWN | _FLAG_NAV_STD):
         raise CoordStateError(f"unknown flag bits 0x{flags:02x} in a schema-{SCHEMA} coordination state")
     pos = _HEAD.size
-    north = east = speed = vn = ve = down = None
+    north = east = speed = vn = ve = down = nav_std = None
     try:
         if flags & _FLAG_NE:
             north, east = _NE.unpack_from(data, pos)
@@ -193,6 +204,9 @@ def decode(payload: bytes) -> CoordState:
             pos += _NE.size
         if flags & _FLAG_DOWN:
             (down,) = _F64.unpack_from(data, pos)
+            pos += _F64.size
+        if flags & _FLAG_NAV_STD:
+            (nav_std,) = _F64.unpack_from(data, pos)
             pos += _F64.size
         id_len = data[pos]
     except (struct.error, IndexError):
@@ -223,4 +237,5 @@ def decode(payload: bytes) -> CoordState:
         vn_mps=vn,
         ve_mps=ve,
         down_m=down,
+        nav_std_m=nav_std,
     )

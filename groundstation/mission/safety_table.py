@@ -13,6 +13,7 @@ and the minimum separation per class pair. Part of :mod:`groundstation.mission.r
     event_near_m = 15.0         # ... and every period within the minimum + this of a partner (S4n)
     pass_margin_m = 1.0         # overtaking on a shared lane: clearance beyond the pair's distance (S9)
     pass_angle_deg = 20.0       # ... and the lane offset's rate, U sin(angle); 0: no passes
+    nav_error_sigmas = 2.0      # navigation error: keep estimates this many sigmas more apart (S4g)
 
     [safety.min_separation_m]   # per class pair, either order; default from the classes' profiles
     "asv-asv" = 2.5
@@ -50,6 +51,9 @@ def read_safety(t: Table | None) -> SafetySettings:
     pass_margin = t.number("pass_margin_m", base.pass_margin_m, example="1.0", min_value=0.0, max_value=100.0)
     pass_angle = t.number(
         "pass_angle_deg", base.pass_angle_deg, example="20.0", min_value=0.0, max_value=60.0
+    )
+    nav_sigmas = t.number(
+        "nav_error_sigmas", base.nav_error_sigmas, example="2.0", min_value=0.0, max_value=10.0
     )
     minimums: dict[str, float] = {}
     mt = t.table("min_separation_m")
@@ -93,5 +97,6 @@ def read_safety(t: Table | None) -> SafetySettings:
         event_near_m=near,
         pass_margin_m=pass_margin,
         pass_angle_deg=pass_angle,
+        nav_error_sigmas=nav_sigmas,
         min_separation_m=types.MappingProxyType(minimums),
     )

@@ -53,6 +53,8 @@ class Observation:
     vn_mps: float
     ve_mps: float
     yaw_rad: float
+    # Horizontal position uncertainty [m, 1 sigma] (the safety layer's S4g); None: the position is exact.
+    nav_std_m: float | None = None
 
     @property
     def speed_mps(self) -> float:
@@ -283,7 +285,7 @@ class VehicleAgent:
         neighbours = []
         guided = track
         if self.safety is not None:
-            neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+            neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned, obs.nav_std_m)
             # (S9) A vehicle ahead on the own lane is passed on a lane offset to one side.
             target, rate = self.safety.passing.request(
                 own_ned,
@@ -359,7 +361,7 @@ class VehicleAgent:
         if size > top:
             vn, ve = vn * top / size, ve * top / size
         vd = self._altitude_rate(obs)
-        neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+        neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned, obs.nav_std_m)
         res = self.safety.filter(
             own_ned, (obs.vn_mps, obs.ve_mps), obs.yaw_rad, (vn, ve), vd, neighbours, dt_s
         )

@@ -41,6 +41,7 @@ class RunVehicle:
     # Mission-frame NED position of the vehicle's local origin (its own home, where it starts).
     origin_north_m: float = field(init=False)
     origin_east_m: float = field(init=False)
+    _last_h_acc_m: float | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         self.origin_north_m = self.spec.start.north_m
@@ -82,6 +83,17 @@ class RunVehicle:
             tel.truth_pitch_rad,
             tel.truth_yaw_rad,
         )
+
+    def nav_std_m(self) -> float | None:
+        """The vehicle's horizontal position uncertainty [m, 1 sigma] for the safety layer (S4g): its
+        GNSS's reported accuracy while it navigates on an estimate (the last one reported, through a
+        fix loss), None on the simulator's truth (exact) or before any GPS_RAW_INT."""
+        if not self.truth_wanted or self.link is None:
+            return None
+        h_acc = self.link.telemetry.gnss_h_acc_m
+        if h_acc == h_acc:  # not NaN
+            self._last_h_acc_m = h_acc
+        return self._last_h_acc_m
 
 
 class FrameClock:

@@ -196,6 +196,7 @@ class MissionRun:
             tel.vn_mps,
             tel.ve_mps,
             tel.yaw_rad,
+            v.nav_std_m(),
         )
 
     def _true_frame(self, v: RunVehicle, obs: Observation) -> metrics.TrueFrame | None:
@@ -270,6 +271,7 @@ class MissionRun:
                 vn_mps=obs.vn_mps,
                 ve_mps=obs.ve_mps,
                 down_m=obs.down_m,
+                nav_std_m=obs.nav_std_m,
             )
             self.bus_agents[v.id].publish(state)
             self.last_sent[v.id] = k

@@ -131,6 +131,9 @@ class Neighbour:
     # How far its velocity can be from the reported one until its next state is due (S3c); None: from
     # the age alone (a_max x age).
     sigma_v_mps: float | None = None
+    # (S4g) The pair's navigation margin: how far apart the two estimates may be from the truth along
+    # the line between them (k sigmas of the two position uncertainties); 0: both exact.
+    nav_margin_m: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -240,13 +243,14 @@ def constraints(
         rho = nb.rho_m
         if rho is None:
             rho = uncertainty_m(nb.age_s, nb.max_accel_mps2, nb.max_speed_mps, speed_j)
-        if d > rule.min_separation_m + rho + settings.horizon_m:
+        d_min = rule.min_separation_m + nb.nav_margin_m  # (S4g)
+        if d > d_min + rho + settings.horizon_m:
             continue
         closing = 0.0
         if d > 1e-9:
             closing = max(0.0, -(dn * (own_vel_ne[0] - nb.vn_mps) + de * (own_vel_ne[1] - nb.ve_mps)) / d)
         # (S5): the speed loop's lag, then braking this vehicle's half of the closing speed.
-        d0 = rule.min_separation_m + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
+        d0 = d_min + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
         # (S4): the uncertainty counts for a pair that closes; parallel or parting neighbours (adjacent
         # lanes in a burst of loss) are not held off their paths by what they might do.
         du = d0 + (rho if closing > 0.0 else 0.0)
@@ -414,12 +418,18 @@ class SafetyFilter:
         )
 
     def neighbours(
-        self, states: Iterable[object], t_s: float, own_ned: tuple[float, float, float] | None = None
+        self,
+        states: Iterable[object],
+        t_s: float,
+        own_ned: tuple[float, float, float] | None = None,
+        own_nav_std_m: float | None = None,
     ) -> list[Neighbour]:
         """The neighbours known from bus states (``CoordState``: those carrying position, velocity and
         down; a state without them cannot be used and is left out). ``own_ned``: this vehicle's
-        position, for the near rule (S4n); None: every neighbour counted as apart."""
+        position, for the near rule (S4n); None: every neighbour counted as apart. ``own_nav_std_m``:
+        this vehicle's position uncertainty (S4g; None: exact)."""
         out = []
+        k_nav = self.settings.nav_error_sigmas
         for s in states:
             vid = getattr(s, "vehicle_id", None)
             rule = self._rules.get(vid)
@@ -429,12 +439,18 @@ class SafetyFilter:
                 continue
             down = getattr(s, "down_m", None)
             accel, speed = self._bounds[vid]
+            their_std = getattr(s, "nav_std_m", None)
+            nav_margin = 0.0
+            if own_nav_std_m is not None or their_std is not None:
+                nav_margin = k_nav * math.hypot(own_nav_std_m or 0.0, their_std or 0.0)
             age = t_s - s.sim_time_s
             rho = None
             speed_j = math.hypot(vn, s.ve_mps)
             # (S3c) until the next state is due: one guidance period on.
             sigma_v = velocity_uncertainty_mps(age + self._dt_s, accel, speed, speed_j)
-            near = own_ned is not None and self._near(own_ned, north, s.east_m, down, vn, s.ve_mps, age, rule)
+            near = own_ned is not None and self._near(
+                own_ned, north, s.east_m, down, vn, s.ve_mps, age, rule, nav_margin
+            )
             if self.guarantee is not None and not near:
                 latency = self._latency_of(vid, s.sim_time_s, age)
                 rho = event_uncertainty_m(age, self.guarantee, latency, accel, speed, speed_j)
@@ -453,11 +469,12 @@ class SafetyFilter:
                     speed,
                     rho,
                     sigma_v,
+                    nav_margin,
                 )
             )
         return out
 
-    def _near(self, own_ned, north, east, down, vn, ve, age_s, rule: PairRule) -> bool:
+    def _near(self, own_ned, north, east, down, vn, ve, age_s, rule: PairRule, nav_margin_m=0.0) -> bool:
         """(S4n): whether the neighbour, at its predicted position, is in scope and within the pair's
         minimum + event_near_m."""
         pn, pe = north + vn * max(age_s, 0.0), east + ve * max(age_s, 0.0)
@@ -466,7 +483,7 @@ class SafetyFilter:
             return False
         dz = own_ned[2] - d_down if rule.three_d else 0.0
         d = math.sqrt((own_ned[0] - pn) ** 2 + (own_ned[1] - pe) ** 2 + dz * dz)
-        return d < rule.min_separation_m + self.settings.event_near_m
+        return d < rule.min_separation_m + nav_margin_m + self.settings.event_near_m
 
     def _latency_of(self, vid: str, sent_s: float, age_s: float) -> float:
         """The latency to count for ``vid``'s next state (S4e): the largest age at which one of its
@@ -490,7 +507,17 @@ class SafetyFilter:
         cs = constraints(own_ned, own_vel_ne, vd_mps, neighbours, self.limits, self.settings)
         self.in_range = bool(cs)
         self.near = any(
-            self._near(own_ned, nb.north_m, nb.east_m, nb.down_m, nb.vn_mps, nb.ve_mps, nb.age_s, nb.rule)
+            self._near(
+                own_ned,
+                nb.north_m,
+                nb.east_m,
+                nb.down_m,
+                nb.vn_mps,
+                nb.ve_mps,
+                nb.age_s,
+                nb.rule,
+                nb.nav_margin_m,
+            )
             for nb in neighbours
         )
         worst = max(cs, key=lambda c: c.b - (c.a_n * nominal_ne[0] + c.a_e * nominal_ne[1]), default=None)

@@ -129,7 +129,7 @@ class Passing:
             )
             if nb.rho_m is not None:
                 rho = nb.rho_m
-            d_min = rule.min_separation_m
+            d_min = rule.min_separation_m + nb.nav_margin_m  # (S4g)
             dist = distance_m(d_min, closing, rho, self.limits)
             o_c = clearance_m(dist, speed_ref_mps, self.share_alpha, self.margin_m)
             along = math.hypot(v_along, v_across) < STILL_MPS or (

@@ -51,5 +51,12 @@ class SafetySettings:
     # U sin(pass_angle_deg) (20 deg: a heading change the ASV makes in 1 s at its 0.35 rad/s). 0: no
     # passes (the barrier alone holds the overtaker behind).
     pass_margin_m: float = 1.0
+    # Navigation error (S4g): a vehicle navigating on an estimate is where its estimate says only to
+    # within its position uncertainty sigma (its GNSS's reported h_acc); the filter keeps the two
+    # estimates apart by the minimum + nav_error_sigmas x sqrt(sigma_i^2 + sigma_j^2), so the TRUE
+    # separation stays above the minimum unless the relative error along the line between them exceeds
+    # that many sigmas (2: 2.3 % of the time for a Gaussian error, one-sided). 0: the estimates are
+    # trusted as the truth (the minimum holds between estimates only).
+    nav_error_sigmas: float = 2.0
     pass_angle_deg: float = 20.0
     min_separation_m: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))

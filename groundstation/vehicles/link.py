@@ -64,12 +64,14 @@ UNUSED_STREAMS = (
 
 def ground_station_streams(frame_s: float, *, truth: bool = False) -> dict[str, float]:
     """Stream intervals [s] for a ground station running one guidance frame every ``frame_s``:
-    position and attitude once a frame, landed state once a second, the rest off; with ``truth`` also
-    the simulator's SIM_STATE once a frame (groundstation.vehicles.truth)."""
+    position and attitude once a frame, landed state once a second, the rest off; with ``truth`` (the
+    vehicle navigates on an estimate) also the simulator's SIM_STATE once a frame
+    (groundstation.vehicles.truth) and GPS_RAW_INT once a second (its h_acc: the safety margin)."""
     intervals = {"LOCAL_POSITION_NED": frame_s, "ATTITUDE": frame_s, "EXTENDED_SYS_STATE": 1.0}
     intervals.update({name: -1.0 for name in UNUSED_STREAMS})
     if truth:
         intervals["SIM_STATE"] = frame_s
+        intervals["GPS_RAW_INT"] = 1.0  # its h_acc, for the safety layer's margin (changes slowly)
     return intervals
 
 
@@ -112,6 +114,9 @@ class VehicleTelemetry:
     # has no time stamp of its own; a SITL sends it before the LOCAL_POSITION_NED of the same instant.
     truth_time_boot_ms: int = -1
     truth_pending: bool = False
+    # GPS_RAW_INT's h_acc: the receiver's own horizontal accuracy estimate [m] (NaN: none reported). What
+    # the safety layer counts as the vehicle's position uncertainty while it navigates on an estimate.
+    gnss_h_acc_m: float = math.nan
     statustext: list[tuple[int, str]] = field(default_factory=list)
 
     @property
@@ -185,6 +190,9 @@ class VehicleLink:
             tel.truth_vn_mps, tel.truth_ve_mps, tel.truth_vd_mps = msg.vn, msg.ve, msg.vd
             tel.truth_roll_rad, tel.truth_pitch_rad, tel.truth_yaw_rad = msg.roll, msg.pitch, msg.yaw
             tel.truth_pending = True
+        elif t == "GPS_RAW_INT":
+            h_acc_mm = getattr(msg, "h_acc", 0)  # a MAVLink 2 extension: 0 = not reported
+            tel.gnss_h_acc_m = h_acc_mm * 1e-3 if h_acc_mm and msg.fix_type >= 3 else math.nan
         elif t == "EXTENDED_SYS_STATE":
             tel.landed_state = msg.landed_state
         elif t == "COMMAND_ACK":
@@ -380,7 +388,10 @@ class VehicleLink:
         """PARAM_SET, not waited for: the vehicle answers with PARAM_VALUE, and a lockstep SITL applies
         it before the next setpoint on this link, so it takes effect from the next frame on."""
         self.mav.mav.param_set_send(
-            self.target_system, self.target_component, name.encode("ascii"), float(value),
+            self.target_system,
+            self.target_component,
+            name.encode("ascii"),
+            float(value),
             mavlink.MAV_PARAM_TYPE_REAL32,
         )
 
