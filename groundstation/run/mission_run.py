@@ -49,6 +49,7 @@ from groundstation.run.options import RunError, RunOptions
 from groundstation.safety.filter import SafetyFilter
 from groundstation.safety.monitor import SeparationMonitor
 from groundstation.safety.pairs import partners
+from groundstation.safety.plan import planned_pairs
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, mavlink
 
@@ -580,6 +581,8 @@ class MissionRun:
                                 f"{AGENTS_APPEAR_S:.0f} s"
                             )
                         self.interrupts.check()
+                    for planned in planned_pairs(self.mission):  # before anything moves
+                        self.event(None, "plan", planned.text())
                     self.bring_up.run()
                     self.fly()
                     self.finish()
