@@ -129,8 +129,13 @@ class Passing:
             )
             if nb.rho_m is not None:
                 rho = nb.rho_m
-            d_min = rule.min_separation_m + nb.nav_margin_m  # (S4g)
+            # (S4g) The lane passed on clears the navigation margin too, but whether a neighbour is in
+            # the way is judged without it: a partner on an adjacent lane nearer than the margin is held
+            # off by the barrier while they go on side by side, never "passed" (a coordinated partner is
+            # never left behind, so such a pass would never end).
+            d_min = rule.min_separation_m + nb.nav_margin_m
             dist = distance_m(d_min, closing, rho, self.limits)
+            in_way = distance_m(rule.min_separation_m, closing, rho, self.limits)
             o_c = clearance_m(dist, speed_ref_mps, self.share_alpha, self.margin_m)
             along = math.hypot(v_along, v_across) < STILL_MPS or (
                 v_along > 0.0 and abs(v_across) <= v_along * math.tan(math.radians(PARALLEL_DEG))
@@ -139,8 +144,8 @@ class Passing:
             if p is not None:
                 # Where it will be across the path when the vehicle reaches it, at its cross speed.
                 t_reach = min(max(s, 0.0) / max(closing, CLOSING_MPS), REACH_HORIZON_S)
-                leaving = abs(l_j + v_across * t_reach) >= dist
-                if s < -(d_min + self.margin_m) or abs(l_j) >= dist or (leaving and not along):
+                leaving = abs(l_j + v_across * t_reach) >= in_way
+                if s < -(d_min + self.margin_m) or abs(l_j) >= in_way or (leaving and not along):
                     # Passed (behind by its distance), or no longer in the way of the path or no longer
                     # going along it (it leaves the lane: a vehicle started on another's lane going to
                     # its own; passing it on its way would follow it there).
@@ -149,7 +154,7 @@ class Passing:
                 p = Pass(p.vehicle_id, p.side, max(p.clearance_m, o_c))
             else:
                 reach = filter_reach_m(dist, speed_ref_mps, self.share_alpha) + max(closing, 0.0) * o_c / rate
-                ahead = dist < s < reach and abs(l_j - offset_m) < dist  # in the way, not beside
+                ahead = dist < s < reach and abs(l_j - offset_m) < in_way  # in the way, not beside
                 if not (along and closing > CLOSING_MPS and ahead):
                     continue
                 p = Pass(nb.vehicle_id, -1 if l_j > SIDE_M else 1, o_c)
