@@ -8,6 +8,7 @@ through each other). The table in docs/results.md ("Keeping vehicles apart").
     .venv/bin/python -m bench.conflicts --seeds 1-3 --kinds crossing,head_on --classes quad
     .venv/bin/python -m bench.conflicts --broadcast event --losses bernoulli50,ge30x20
     .venv/bin/python -m bench.conflicts --kinds crossing --classes asv_quad_low,asv_quad_high
+    .venv/bin/python -m bench.conflicts --environment moderate   # navigating on standard GNSS (S4g)
 
 Classes: asv, quad (two of one class), asv_quad_low / asv_quad_high (an ASV crossed by a quadcopter at
 1 m, below the pair's 1.43 m minimum, or at 6 m, above the 3 m surface clearance: out of scope, the
@@ -42,10 +43,16 @@ def _finish_s(summary: dict) -> float | None:
 MIXED_ALTITUDES_M = {"asv_quad_low": 1.0, "asv_quad_high": 6.0}
 
 
+ENVIRONMENT = {"preset": "ideal"}  # set by --environment
+
+
 def _conflict(kind: str, vclass: str, seed: int, **kw) -> dict:
     if vclass in MIXED_ALTITUDES_M:
-        return conflict(kind, "asv_quad", seed, altitude_m=MIXED_ALTITUDES_M[vclass], **kw)
-    return conflict(kind, vclass, seed, **kw)
+        m = conflict(kind, "asv_quad", seed, altitude_m=MIXED_ALTITUDES_M[vclass], **kw)
+    else:
+        m = conflict(kind, vclass, seed, **kw)
+    m["environment"] = dict(ENVIRONMENT)
+    return m
 
 
 def _mission(kind: str, vclass: str, seed: int, loss: str, broadcast: str) -> dict:
@@ -66,7 +73,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--losses", default=",".join(LOSSES))
     ap.add_argument("--broadcast", default="periodic", help="periodic, event or both: periodic,event")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument(
+        "--environment",
+        default="ideal",
+        help="[environment] preset of every mission (docs/environment.md); the separations are the TRUE ones",
+    )
     args = ap.parse_args(argv)
+    ENVIRONMENT["preset"] = args.environment
     cases = [
         (k, c, s, loss, b)
         for s in parse_seeds(args.seeds)

@@ -109,6 +109,7 @@ class MissionRun:
                     safety,
                     event_max_silence_s=settings.event_max_silence_s if self.event_triggered else None,
                     dt_s=self.dt_s,
+                    lanes=paths,
                 )
                 if safety.enabled
                 else None,

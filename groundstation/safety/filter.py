@@ -380,6 +380,7 @@ class SafetyFilter:
         *,
         event_max_silence_s: float | None = None,
         dt_s: float = 0.1,
+        lanes: Mapping[str, object] | None = None,
     ) -> None:
         """``event_max_silence_s``: the neighbours broadcast event-triggered with this maximum silence
         (their guarantee is S4e); None: periodic (S4)."""
@@ -415,6 +416,7 @@ class SafetyFilter:
             self.settings.pass_margin_m,
             self.settings.pass_angle_deg,
             self.settings.share * self.settings.alpha_1ps,
+            lanes,
         )
 
     def neighbours(

@@ -32,9 +32,12 @@ and ends when the one passed is behind by d_min + margin (s < -(d_min + margin))
 the way of the path (|l_j| >= D), or it no longer goes along it and, at its cross speed, will be out of
 the way by the time the vehicle reaches it (|l_j + v_j.n s / c| >= D: it leaves the lane, as a vehicle
 started on another's lane does for its own; passing it on its way would follow it there; a holder's
-jitter does not count); the offset then decays to 0 at w. The side is starboard (as S6) unless the
-neighbour is already more than ``SIDE_M`` to starboard of the path; the filter's give-way (S6) turns
-to the same side for that neighbour, so the two never pull apart.
+jitter does not count); the offset then decays to 0 at w. The side (S9d) is away from the neighbour's
+own lane when that lies more than ``SIDE_M`` to one side of where the neighbour is (every agent knows
+every vehicle's path from the mission: a vehicle started on another's lane is passed on the side it
+is not leaving for), else starboard (as S6) unless the neighbour is already more than ``SIDE_M`` to
+starboard of the path; the filter's give-way (S6) turns to the same side for that neighbour, so the
+two never pull apart.
 
 Not a pass: a neighbour coming the other way (head-on: S6 alone), one crossing (its velocity more than
 ``PARALLEL_DEG`` off the path's), one the vehicle does not close on.
@@ -43,9 +46,10 @@ Not a pass: a neighbour coming the other way (head-on: S6 alone), one crossing (
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+from groundstation.mission.path import Path
 from groundstation.safety.filter import Limits, Neighbour, uncertainty_m
 
 PARALLEL_DEG = 30.0  # a neighbour moving within this of the path's heading is on the lane, going along it
@@ -84,7 +88,16 @@ def filter_reach_m(distance: float, speed_mps: float, share_alpha_1ps: float) ->
 class Passing:
     """One vehicle's passes: which neighbours it is passing, and the offset it asks guidance for."""
 
-    def __init__(self, limits: Limits, margin_m: float, angle_deg: float, share_alpha_1ps: float) -> None:
+    def __init__(
+        self,
+        limits: Limits,
+        margin_m: float,
+        angle_deg: float,
+        share_alpha_1ps: float,
+        lanes: Mapping[str, Path] | None = None,
+    ) -> None:
+        """``lanes``: every vehicle's path (the mission's), for the side of a pass (S9d); None: unknown."""
+        self.lanes = dict(lanes or {})
         self.limits = limits
         self.share_alpha = share_alpha_1ps
         self.margin_m = margin_m
@@ -157,7 +170,7 @@ class Passing:
                 ahead = dist < s < reach and abs(l_j - offset_m) < in_way  # in the way, not beside
                 if not (along and closing > CLOSING_MPS and ahead):
                     continue
-                p = Pass(nb.vehicle_id, -1 if l_j > SIDE_M else 1, o_c)
+                p = Pass(nb.vehicle_id, self._side(nb, own_ned, cross_track_m, tn, te, l_j), o_c)
             self.passes[nb.vehicle_id] = p
             seen.add(nb.vehicle_id)
             want = l_j + p.side * p.clearance_m
@@ -167,3 +180,17 @@ class Passing:
             if vid not in seen:
                 del self.passes[vid]
         return target, rate
+
+    def _side(self, nb: Neighbour, own_ned, cross_track_m: float, tn: float, te: float, l_j: float) -> int:
+        """(S9d) +1 starboard, -1 port: away from the side the neighbour's own lane lies on, if it lies
+        to one side of it; else starboard unless it is already to starboard of the path."""
+        lane = self.lanes.get(nb.vehicle_id)
+        if lane is not None:
+            age = max(nb.age_s, 0.0)
+            pn, pe = nb.north_m + nb.vn_mps * age, nb.east_m + nb.ve_mps * age
+            best = min((seg.project(pn, pe) for seg in lane), key=lambda p: p.distance_m)
+            rn, re = best.nearest_north_m - own_ned[0], best.nearest_east_m - own_ned[1]
+            l_lane = cross_track_m + (-rn * te + re * tn)
+            if abs(l_lane - l_j) > SIDE_M:
+                return -1 if l_lane > l_j else 1
+        return -1 if l_j > SIDE_M else 1
