@@ -296,6 +296,11 @@ class VehicleAgent:
                 self.lane_offset.offset_m,
                 neighbours,
             )
+            if not self.safety.passing.passes:
+                # (S11) No pass: partners abeam on lanes too close for the filter's distance spread out.
+                target = self.safety.spacing.request(
+                    own_ned, track.cross_track_error_m, track.path_heading_rad, obs.nav_std_m, neighbours
+                )
             before = self.lane_offset.offset_m
             guided = offset_track(track, self.lane_offset.step(target, rate, dt_s))
             # (S9c) While the offset moves at w the vehicle crosses at w too: sqrt(U^2 + w^2) keeps its

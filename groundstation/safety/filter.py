@@ -134,6 +134,7 @@ class Neighbour:
     # (S4g) The pair's navigation margin: how far apart the two estimates may be from the truth along
     # the line between them (k sigmas of the two position uncertainties); 0: both exact.
     nav_margin_m: float = 0.0
+    nav_std_m: float | None = None  # its own position uncertainty (S4g, S11)
 
 
 @dataclass(frozen=True, slots=True)
@@ -418,6 +419,20 @@ class SafetyFilter:
             self.settings.share * self.settings.alpha_1ps,
             lanes,
         )
+        # Parallel lanes too close for the distance the filter keeps (S11): flown spread apart.
+        from groundstation.safety.spacing import LaneSpacing
+
+        rules = {
+            (a, b): pair_rule(ca, cb, self.settings) for a, ca in classes.items() for b, cb in classes.items()
+        }
+        self.spacing = LaneSpacing(
+            vehicle_id,
+            lanes,
+            lambda a, b: rules[(a, b)].min_separation_m,
+            self.settings.nav_error_sigmas,
+            0.5 * self.settings.pass_margin_m,
+            self.settings.horizon_m,
+        )
 
     def neighbours(
         self,
@@ -472,6 +487,7 @@ class SafetyFilter:
                     rho,
                     sigma_v,
                     nav_margin,
+                    their_std,
                 )
             )
         return out
