@@ -22,6 +22,7 @@ from groundstation.safety.filter import Neighbour, SafetyFilter, constraints
 from groundstation.safety.pairs import pair_rule
 from groundstation.safety.plan import planned_pairs
 from groundstation.safety.settings import SafetySettings
+from groundstation.safety.spacing import spread
 from tests.generators.missions import generate
 
 DT_S = 0.1
@@ -273,3 +274,63 @@ def test_the_plan_names_paths_timed_to_meet():
     assert p.planned_m < 0.5 and "inside their" in p.text()
     data["safety"] = {"enabled": False}
     assert planned_pairs(parse_mission(data)) == []
+
+
+# ------------------------------------------------------------------------------------------- S11
+@pytest.mark.parametrize("seed", range(20))
+def test_spread_is_the_least_squares_spacing(seed):
+    """(S11) against scipy's SLSQP on the same problem (random lanes and gaps): feasible to 1e-9 and no
+    worse than the reference optimum (to 1e-6 m^2, the reference's own tolerance)."""
+    from scipy.optimize import minimize
+
+    rng = random.Random(seed)
+    n = rng.randint(2, 6)
+    x = sorted(rng.uniform(-6.0, 6.0) for _ in range(n))
+    gaps = [rng.uniform(1.0, 9.0) for _ in range(n - 1)]
+    y = spread(x, gaps)
+    assert all(y[i + 1] - y[i] >= gaps[i] - 1e-9 for i in range(n - 1))
+    cost = sum((a - b) ** 2 for a, b in zip(y, x, strict=True))
+    cons = [{"type": "ineq", "fun": (lambda v, i=i: v[i + 1] - v[i] - gaps[i])} for i in range(n - 1)]
+    ref = minimize(lambda v: sum((v[i] - x[i]) ** 2 for i in range(n)), x, constraints=cons, tol=1e-12)
+    assert cost <= ref.fun + 1e-6, (cost, ref.fun)
+
+
+def _spacing_for(own: str, lanes_east: dict[str, float], nav_std: dict[str, float | None]):
+    from groundstation.mission.path import Line, Path
+
+    lanes = {v: Path([Line((0.0, e), (60.0, e))]) for v, e in lanes_east.items()}
+    classes = {v: "asv" for v in lanes}
+    f = SafetyFilter(own, classes, lanes=lanes)
+    states = [
+        CoordState(
+            v,
+            0,
+            0.0,
+            0.0,
+            0.0,
+            0,
+            north_m=20.0,
+            east_m=e,
+            vn_mps=0.5,
+            ve_mps=0.0,
+            down_m=0.0,
+            nav_std_m=nav_std[v],
+        )
+        for v, e in lanes_east.items()
+        if v != own
+    ]
+    own_ned = (20.0, lanes_east[own], 0.0)
+    nbs = f.neighbours(states, 0.0, own_ned, nav_std[own])
+    return f.spacing.request(own_ned, 0.0, 0.0, nav_std[own], nbs)
+
+
+def test_lanes_too_close_for_the_navigation_margin_are_spread_symmetrically():
+    lanes = {"a": 0.0, "b": 2.0, "c": 4.0}
+    std = {v: 2.5 for v in lanes}
+    offs = {v: _spacing_for(v, lanes, std) for v in lanes}
+    r = pair_rule("asv", "asv").min_separation_m + 2.0 * math.hypot(2.5, 2.5) + 0.5  # + half pass margin
+    assert offs["b"] == pytest.approx(0.0, abs=1e-9)  # the middle lane stays
+    assert offs["a"] == pytest.approx(-(r - 2.0), rel=1e-9) and offs["c"] == pytest.approx(r - 2.0, rel=1e-9)
+    # Exact navigation: 2 m lanes leave room for the 1.65 m minimum; nothing moves.
+    exact = {v: None for v in lanes}
+    assert all(_spacing_for(v, lanes, exact) == 0.0 for v in lanes)
