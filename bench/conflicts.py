@@ -119,6 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for k, c, s, loss, b in cases:
         on, off = summaries[f"{k}-{c}-{s}-{loss}-{b}"], summaries[f"{k}-{c}-{s}-off"]
+        failed = on.get("error") or off.get("error")
+        if failed:  # a run that did not finish: its row says so, the table goes on
+            print(f"| {k} | {c} | {s} | {loss} | {b} | run failed: {failed} |||||||")
+            continue
         (p_on,) = on["separation"]["pairs"].values()
         (p_off,) = off["separation"]["pairs"].values()
         f_on, f_off = _finish_s(on), _finish_s(off)
