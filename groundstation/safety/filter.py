@@ -244,8 +244,8 @@ def constraints(
         rho = nb.rho_m
         if rho is None:
             rho = uncertainty_m(nb.age_s, nb.max_accel_mps2, nb.max_speed_mps, speed_j)
-        d_min = rule.min_separation_m + nb.nav_margin_m  # (S4g)
-        if d > d_min + rho + settings.horizon_m:
+        d_min = rule.min_separation_m
+        if d > d_min + nb.nav_margin_m + rho + settings.horizon_m:
             continue
         closing = 0.0
         if d > 1e-9:
@@ -254,7 +254,12 @@ def constraints(
         d0 = d_min + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
         # (S4): the uncertainty counts for a pair that closes; parallel or parting neighbours (adjacent
         # lanes in a burst of loss) are not held off their paths by what they might do.
-        du = d0 + (rho if closing > 0.0 else 0.0)
+        # (S4g): the navigation margin is an uncertainty margin too (where the two are is known only to
+        # within it), counted whether or not the pair closes (the errors are offsets, not motion): inside
+        # it the pair may not close, and lane spacing (S11) moves them apart; only inside the minimum
+        # itself are they pushed (pushing at the barrier's rate for a statistical margin threw a vehicle
+        # started inside it 7 m back along its lane).
+        du = d0 + nb.nav_margin_m + (rho if closing > 0.0 else 0.0)
         h0, hu = d2 - d0 * d0, d2 - du * du  # (S1)
         rhs = -alpha * max(hu, min(h0, 0.0))  # (S2), see the module's docstring
         a_n, a_e = 2.0 * dn, 2.0 * de

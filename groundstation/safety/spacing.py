@@ -8,16 +8,22 @@ standard GNSS). The barrier alone keeps them apart, but as a constraint fighting
 schedule). A formation that cannot be flown as planned is flown wider: the lanes are spread, each by as
 little as the spacing needs.
 
-Every agent sees, abeam of it within the filter's horizon, the neighbours whose own lanes (the mission's
-paths, known to all) run parallel to its own (within ``PARALLEL_DEG``) and where those lanes lie across
-its path: x_j (its own lane at 0, its frame: > 0 starboard). Sorted, consecutive lanes a, b need
-R_ab = d_min,ab + nav_margin_ab (the pair's minimum and S4g) apart; if any gap is short of it, the lanes
-are moved to the y nearest x that keeps every gap at R_ab + ``margin_m``:
+Every agent sees, within the filter's horizon, the neighbours whose own lanes (the mission's paths, known
+to all) run parallel to its own (within ``PARALLEL_DEG``), abeam or not (a pair the barrier pushed into
+column, one ahead of the other by the distance, is spaced too: abreast again, the barrier goes slack
+and coordination closes the gap), and where those lanes lie across its path: x_j (its own lane at 0,
+its frame: > 0 starboard). Sorted, consecutive lanes a, b need R_ab = d_min,ab + nav_margin_ab (the
+pair's minimum and S4g) apart; if any gap is short of it, the lanes are moved to the y nearest x that
+keeps every gap at R_ab + ``margin_m``:
 
     minimise sum_i (y_i - x_i)^2   subject to   y_{i+1} - y_i >= R_i + margin   (S11)
 
 With c_i = sum_{k<i} (R_k + margin) and z_i = y_i - c_i this is isotonic regression of x_i - c_i (z
-non-decreasing), solved exactly by pooling adjacent violators. Each agent solves it on the same lanes, so
+non-decreasing), solved exactly by pooling adjacent violators. A neighbour standing still (holding
+at its path's end, stopped: slower than ``STILL_MPS``) will not move aside, so its lane weighs
+``FIXED_WEIGHT`` and the others take the whole spacing (measured: a quadcopter whose partner held at
+the end of the lane beside its own, 2 m away, never finished while it took only half). Each agent
+solves it on the same lanes, so
 all agree on the widened formation and each takes its own y as its lane offset (groundstation.guidance
 .offset, the offset S9 uses; a pass, when there is one, takes precedence). A pair whose lanes already
 leave room asks for nothing: with exact navigation (`ideal`) the shipped missions' lanes, 2 m and more
@@ -36,29 +42,35 @@ from groundstation.safety.filter import Neighbour
 
 PARALLEL_DEG = 30.0  # lanes within this of each other's heading are parallel
 SHARED_M = 0.5  # lanes nearer than this across are one lane (S9's case)
+STILL_MPS = 0.1  # slower than this a neighbour stands (as S9's)
 
 
-def isotonic(values: Sequence[float]) -> list[float]:
-    """The non-decreasing sequence nearest ``values`` in least squares (pool adjacent violators)."""
-    blocks: list[list[float]] = []  # [mean, count]
-    for v in values:
-        blocks.append([v, 1.0])
+FIXED_WEIGHT = 1e6  # a neighbour that stands still (holding at its end, stopped) is not moved aside
+
+
+def isotonic(values: Sequence[float], weights: Sequence[float] | None = None) -> list[float]:
+    """The non-decreasing sequence nearest ``values`` in weighted least squares (pool adjacent
+    violators)."""
+    weights = [1.0] * len(values) if weights is None else weights
+    blocks: list[list[float]] = []  # [weighted mean, weight, count]
+    for v, w in zip(values, weights, strict=True):
+        blocks.append([v, w, 1])
         while len(blocks) > 1 and blocks[-2][0] > blocks[-1][0]:
-            m2, n2 = blocks.pop()
-            m1, n1 = blocks.pop()
-            blocks.append([(m1 * n1 + m2 * n2) / (n1 + n2), n1 + n2])
+            m2, w2, n2 = blocks.pop()
+            m1, w1, n1 = blocks.pop()
+            blocks.append([(m1 * w1 + m2 * w2) / (w1 + w2), w1 + w2, n1 + n2])
     out: list[float] = []
-    for mean, count in blocks:
-        out.extend([mean] * int(count))
+    for mean, _, count in blocks:
+        out.extend([mean] * count)
     return out
 
 
-def spread(x: Sequence[float], gaps: Sequence[float]) -> list[float]:
-    """(S11) The y nearest ``x`` (sorted ascending) with y[i+1] - y[i] >= gaps[i]."""
+def spread(x: Sequence[float], gaps: Sequence[float], weights: Sequence[float] | None = None) -> list[float]:
+    """(S11) The y nearest ``x`` (sorted ascending; weighted least squares) with y[i+1] - y[i] >= gaps[i]."""
     c = [0.0]
     for g in gaps:
         c.append(c[-1] + g)
-    z = isotonic([xi - ci for xi, ci in zip(x, c, strict=True)])
+    z = isotonic([xi - ci for xi, ci in zip(x, c, strict=True)], weights)
     return [zi + ci for zi, ci in zip(z, c, strict=True)]
 
 
@@ -96,7 +108,7 @@ class LaneSpacing:
         if not self.lanes:
             return 0.0
         tn, te = math.cos(path_heading_rad), math.sin(path_heading_rad)
-        lanes = [(0.0, self.vehicle_id, own_nav_std_m)]
+        lanes = [(0.0, self.vehicle_id, own_nav_std_m, 1.0)]
         for nb in neighbours:
             rule = nb.rule
             if rule.ceiling_m is not None and min(own_ned[2], nb.down_m) < -rule.ceiling_m:
@@ -113,24 +125,23 @@ class LaneSpacing:
             if abs(wrap_pi(best.path_heading_rad - path_heading_rad)) > math.radians(PARALLEL_DEG):
                 continue
             rn, re = best.nearest_north_m - own_ned[0], best.nearest_east_m - own_ned[1]
-            along = rn * tn + re * te
-            if abs(along) > rule.min_separation_m + nb.nav_margin_m:
-                continue  # not abeam: ahead or behind on its lane (the barrier's, or S9's)
             x = cross_track_m + (-rn * te + re * tn)
-            lanes.append((x, nb.vehicle_id, nb.nav_std_m))
+            # One that stands still (holding at its end, stopped) will not move aside: the others do.
+            still = math.hypot(nb.vn_mps, nb.ve_mps) < STILL_MPS
+            lanes.append((x, nb.vehicle_id, nb.nav_std_m, FIXED_WEIGHT if still else 1.0))
         if len(lanes) < 2:
             return 0.0
         lanes.sort()
-        xs = [x for x, _, _ in lanes]
+        xs = [lane[0] for lane in lanes]
         if any(b - a < SHARED_M for a, b in zip(xs, xs[1:], strict=False)):
             return 0.0  # a shared lane: an overtaking (S9), not a spacing
         need = []
-        for (_, a, sa), (_, b, sb) in zip(lanes, lanes[1:], strict=False):
+        for (_, a, sa, _), (_, b, sb, _) in zip(lanes, lanes[1:], strict=False):
             nav = self.k_nav * math.hypot(sa or 0.0, sb or 0.0) if (sa is not None or sb is not None) else 0.0
             need.append(self.pair_minimum_m(a, b) + nav)
         if all(b - a >= r for (a, b), r in zip(zip(xs, xs[1:], strict=False), need, strict=True)):
             return 0.0
-        ys = spread(xs, [r + self.margin_m for r in need])
+        ys = spread(xs, [r + self.margin_m for r in need], [lane[3] for lane in lanes])
         self.active = True
-        own = next(i for i, (_, vid, _) in enumerate(lanes) if vid == self.vehicle_id)
+        own = next(i for i, lane in enumerate(lanes) if lane[1] == self.vehicle_id)
         return ys[own] - xs[own]

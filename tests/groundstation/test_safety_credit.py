@@ -210,8 +210,16 @@ def test_the_navigation_margin_keeps_estimates_apart_by_k_sigmas():
     (nb,) = f.neighbours([state], 0.0, (0.0, 0.0, -5.0), 1.0)
     assert nb.nav_margin_m == pytest.approx(2.0 * math.sqrt(2.0))  # k = 2, sqrt(1 + 1)
     closing = f.filter((0.0, 0.0, -5.0), (0.0, 0.0), 0.0, (0.3, 0.0), 0.0, [nb])
-    # 3 m apart, inside 1.21 + 2.83 m: it may not close, and is pushed out.
-    assert closing.active and closing.vn_mps < 0.0
+    # 3 m apart, inside 1.21 + 2.83 m but outside the minimum: it may not close (it is not pushed: the
+    # margin is an uncertainty, and lane spacing S11 moves lanes apart).
+    assert closing.active and closing.vn_mps <= 1e-6
+    assert SafetyFilter("q1", classes, SafetySettings(nav_error_sigmas=0.0)).filter(
+        (0.0, 0.0, -5.0), (0.0, 0.0), 0.0, (0.3, 0.0), 0.0, [_nb("q2", 3.0, 0.0, 0.0, 0.0)]
+    ).vn_mps == pytest.approx(0.3)  # without the margin 3 m leaves room: the command passes
+    inside = SafetyFilter("q1", classes).filter(
+        (0.0, 0.0, -5.0), (0.0, 0.0), 0.0, (0.0, 0.0), 0.0, [_nb("q2", 1.0, 0.0, 0.0, 0.0, margin=2.83)]
+    )
+    assert inside.vn_mps < -0.01  # inside the minimum itself: pushed out (at the S8 ramp, 0.05 m/s a period)
     (exact,) = f.neighbours([state], 0.0, (0.0, 0.0, -5.0), None)
     assert exact.nav_margin_m == pytest.approx(2.0)  # only the neighbour's own uncertainty
     none = SafetyFilter("q1", classes, SafetySettings(nav_error_sigmas=0.0))
@@ -279,20 +287,22 @@ def test_the_plan_names_paths_timed_to_meet():
 # ------------------------------------------------------------------------------------------- S11
 @pytest.mark.parametrize("seed", range(20))
 def test_spread_is_the_least_squares_spacing(seed):
-    """(S11) against scipy's SLSQP on the same problem (random lanes and gaps): feasible to 1e-9 and no
-    worse than the reference optimum (to 1e-6 m^2, the reference's own tolerance)."""
+    """(S11) against scipy's SLSQP on the same problem (random lanes, gaps and weights: a still neighbour
+    weighs 1e3 here, enough to be all but fixed while SLSQP stays well conditioned): feasible to 1e-9 and
+    no worse than the reference optimum (to 1e-6 of its cost, the reference's own tolerance)."""
     from scipy.optimize import minimize
 
     rng = random.Random(seed)
     n = rng.randint(2, 6)
     x = sorted(rng.uniform(-6.0, 6.0) for _ in range(n))
     gaps = [rng.uniform(1.0, 9.0) for _ in range(n - 1)]
-    y = spread(x, gaps)
+    w = [rng.choice([1.0, 1.0, 1e3]) for _ in range(n)]
+    y = spread(x, gaps, w)
     assert all(y[i + 1] - y[i] >= gaps[i] - 1e-9 for i in range(n - 1))
-    cost = sum((a - b) ** 2 for a, b in zip(y, x, strict=True))
+    cost = sum(wi * (a - b) ** 2 for wi, a, b in zip(w, y, x, strict=True))
     cons = [{"type": "ineq", "fun": (lambda v, i=i: v[i + 1] - v[i] - gaps[i])} for i in range(n - 1)]
-    ref = minimize(lambda v: sum((v[i] - x[i]) ** 2 for i in range(n)), x, constraints=cons, tol=1e-12)
-    assert cost <= ref.fun + 1e-6, (cost, ref.fun)
+    ref = minimize(lambda v: sum(w[i] * (v[i] - x[i]) ** 2 for i in range(n)), x, constraints=cons, tol=1e-12)
+    assert cost <= ref.fun * (1 + 1e-6) + 1e-9, (cost, ref.fun)
 
 
 def _spacing_for(own: str, lanes_east: dict[str, float], nav_std: dict[str, float | None]):

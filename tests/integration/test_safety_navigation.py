@@ -46,6 +46,8 @@ def _lanes(vclass: str, seed: int, nav_error_sigmas: float | None) -> dict:
                 "segments": [{"type": "line", "start": at(-half, i * GAP_M), "end": at(half, i * GAP_M)}]
             },
         }
+        start = at(-half, i * GAP_M)  # on its lane's start, heading along it
+        v["start"] = {"north_m": start[0], "east_m": start[1], "yaw_deg": round(math.degrees(heading), 2)}
         if vclass == "quad":
             v["altitude_m"] = 6.0
         vehicles.append(v)
