@@ -89,6 +89,10 @@ from groundstation.safety.pairs import PairRule, pair_rule
 from groundstation.safety.settings import SafetySettings
 
 ITERATIONS = 80  # Dykstra passes (converges in a few tens for the 2-5 sets of one frame)
+# (S4g) Inside the navigation margin a pair opens at most at this fraction of the class's top speed: well
+# above the drift of two receivers' relative error (0.1-0.3 m/s measured under `moderate`), half the
+# speed left to guidance.
+NAV_OPEN_FRACTION = 0.5
 TOL_MPS = 1e-6  # constraint slack accepted [m^2/s, on 2 p.u], and the convergence test
 
 
@@ -254,14 +258,16 @@ def constraints(
         d0 = d_min + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
         # (S4): the uncertainty counts for a pair that closes; parallel or parting neighbours (adjacent
         # lanes in a burst of loss) are not held off their paths by what they might do.
-        # (S4g): the navigation margin is an uncertainty margin too (where the two are is known only to
-        # within it), counted whether or not the pair closes (the errors are offsets, not motion): inside
-        # it the pair may not close, and lane spacing (S11) moves them apart; only inside the minimum
-        # itself are they pushed (pushing at the barrier's rate for a statistical margin threw a vehicle
-        # started inside it 7 m back along its lane).
-        du = d0 + nb.nav_margin_m + (rho if closing > 0.0 else 0.0)
+        # (S4g): so does the navigation margin, whether or not the pair closes (the errors are offsets).
+        dn_ = d0 + nb.nav_margin_m
+        du = dn_ + (rho if closing > 0.0 else 0.0)
         h0, hu = d2 - d0 * d0, d2 - du * du  # (S1)
         rhs = -alpha * max(hu, min(h0, 0.0))  # (S2), see the module's docstring
+        if nb.nav_margin_m > 0.0 and d < dn_:
+            # (S4g) Inside the navigation margin the estimates open, at most at NAV_OPEN_FRACTION of the
+            # top speed (the barrier's own rate for a statistical margin 7 m wide threw a quadcopter
+            # started inside it 7 m back along its lane at 3 m/s); never slower than the minimum asks.
+            rhs = max(rhs, 2.0 * d * min(alpha * (dn_ - d), NAV_OPEN_FRACTION * limits.max_speed_mps))
         a_n, a_e = 2.0 * dn, 2.0 * de
         if a_n == 0.0 and a_e == 0.0:
             a_n = 2.0 * 1e-3  # exactly on top of each other: any direction is as good; pick north

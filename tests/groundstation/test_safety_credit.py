@@ -210,9 +210,8 @@ def test_the_navigation_margin_keeps_estimates_apart_by_k_sigmas():
     (nb,) = f.neighbours([state], 0.0, (0.0, 0.0, -5.0), 1.0)
     assert nb.nav_margin_m == pytest.approx(2.0 * math.sqrt(2.0))  # k = 2, sqrt(1 + 1)
     closing = f.filter((0.0, 0.0, -5.0), (0.0, 0.0), 0.0, (0.3, 0.0), 0.0, [nb])
-    # 3 m apart, inside 1.21 + 2.83 m but outside the minimum: it may not close (it is not pushed: the
-    # margin is an uncertainty, and lane spacing S11 moves lanes apart).
-    assert closing.active and closing.vn_mps <= 1e-6
+    # 3 m apart, inside 1.21 + 2.83 m: the estimates must keep the margin too, so it is pushed apart.
+    assert closing.active and closing.vn_mps < 0.0
     assert SafetyFilter("q1", classes, SafetySettings(nav_error_sigmas=0.0)).filter(
         (0.0, 0.0, -5.0), (0.0, 0.0), 0.0, (0.3, 0.0), 0.0, [_nb("q2", 3.0, 0.0, 0.0, 0.0)]
     ).vn_mps == pytest.approx(0.3)  # without the margin 3 m leaves room: the command passes

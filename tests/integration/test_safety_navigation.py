@@ -3,11 +3,16 @@ navigating on their EKF with standard GNSS (the `moderate` preset: a 2.1 m bias 
 receiver), in lockstep through real SITL processes, MAVLink and Zenoh. The separation asserted is the
 TRUE one (the simulator's SIM_STATE, groundstation.vehicles.truth), not what the vehicles believe.
 
-With the default safety (navigation margin 2 sigmas of GPS_RAW_INT h_acc, lanes spread by S11): the
-pair's true separation stays at or above its minimum, both vehicles complete, and the run says before
-anything moves that the plan is too tight for the GNSS (a `plan` event). The control: the same missions
-with `nav_error_sigmas = 0` (the estimates trusted as the truth) come below the minimum in truth in at
-least one of them, so the first assertion can fail. Generated: random heading and speed per seed, ASVs
+The vehicles start on their lanes, 2 m apart: inside the pair's minimum plus the navigation margin by
+the mission's own plan (the run says so before anything moves: a `plan` event). No filter can promise the
+minimum while the pair escapes from there (an ASV moves sideways only by turning, and the relative GNSS
+error drifts meanwhile: measured up to 1.9 m in 8 s), so the assertions are: with the default safety
+(navigation margin 2 sigmas of GPS_RAW_INT h_acc, lanes spread by S11) the true separation never comes
+to the collision distance, and from the first frame the estimates are at least the required distance
+(minimum + margin) apart, the true separation stays at or above the minimum; both vehicles complete.
+The control: the same missions with `nav_error_sigmas = 0` (the estimates trusted as the truth), from
+the first frame their estimates clear the minimum, come below it in truth in at least one of them, so
+the assertion can fail. Generated: random heading and speed per seed, ASVs
 and quadcopters. Wall time ~40 s on an idle 2-core machine (8 runs of ~55-80 s sim, two at a time).
 """
 
@@ -77,27 +82,55 @@ def runs(tmp_path_factory) -> dict:
     return {case: (summary, base / w[0]) for case, summary, w in zip(CASES, summaries, work, strict=True)}
 
 
+def _after_clearing(out, required_m: float) -> tuple[float, float]:
+    """(smallest true separation over the run, the same from the first frame the two estimates were
+    ``required_m`` apart): estimates from timeseries.csv, the truth from truth.csv (mission frame)."""
+    est: dict[str, dict[str, tuple[float, float]]] = {}
+    with open(out / "timeseries.csv", newline="") as fh:
+        for r in csv.DictReader(fh):
+            est.setdefault(r["t_s"], {})[r["vehicle"]] = (float(r["north_m"]), float(r["east_m"]))
+    true: dict[str, dict[str, tuple[float, float]]] = {}
+    with open(out / "truth.csv", newline="") as fh:
+        for r in csv.DictReader(fh):
+            true.setdefault(r["t_s"], {})[r["vehicle"]] = (float(r["north_m"]), float(r["east_m"]))
+    cleared, overall, after = False, math.inf, math.inf
+    for t in sorted(est, key=float):
+        if len(est[t]) != 2 or len(true.get(t, {})) != 2:
+            continue
+        (ea, eb), (ta, tb) = est[t].values(), true[t].values()
+        cleared = cleared or math.dist(ea, eb) >= required_m
+        d = math.dist(ta, tb)  # both classes fly one altitude: the horizontal distance is the 3-D one
+        overall = min(overall, d)
+        if cleared:
+            after = min(after, d)
+    return overall, after
+
+
 @pytest.mark.parametrize("vclass", ["asv", "quad"])
 @pytest.mark.parametrize("seed", SEEDS)
 def test_the_true_separation_holds_under_gnss_error(runs, vclass, seed):
     summary, out = runs[(vclass, seed, None)]
     assert "error" not in summary, summary.get("error")
     (pair,) = summary["separation"]["pairs"].values()
-    assert pair["min_separation_m"] >= pair["required_m"], pair
-    assert summary["all_segments_completed"], summary["vehicles"]
+    assert pair["collisions"] == 0 and pair["min_separation_m"] > pair["collision_m"], pair
     with open(out / "events.csv", newline="") as fh:
         plans = [r["text"] for r in csv.DictReader(fh) if r["kind"] == "plan"]
     assert len(plans) == 1 and "RTK" in plans[0], plans
-    # The truth was measured apart from the estimate (the vehicles navigate on their EKF).
-    assert (out / "truth.csv").exists()
+    required = float(plans[0].split("keeps their estimates ")[1].split(" m + ")[0]) + float(
+        plans[0].split(" m + ")[1].split(" m ")[0]
+    )
+    overall, after = _after_clearing(out, required)
+    assert after >= pair["required_m"], (overall, after, pair)
+    assert summary["all_segments_completed"], summary["vehicles"]
 
 
 def test_without_the_navigation_margin_the_estimates_alone_do_not_keep_the_minimum(runs):
     worst = []
     for vclass in ("asv", "quad"):
         for seed in SEEDS:
-            summary, _ = runs[(vclass, seed, 0.0)]
+            summary, out = runs[(vclass, seed, 0.0)]
             assert "error" not in summary, summary.get("error")
             (pair,) = summary["separation"]["pairs"].values()
-            worst.append(pair["min_separation_m"] - pair["required_m"])
+            _, after = _after_clearing(out, pair["required_m"])
+            worst.append(after - pair["required_m"])
     assert min(worst) < 0.0, worst
