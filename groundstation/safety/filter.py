@@ -45,6 +45,11 @@ D_ij and the neighbour's position:
   its minimum + ``event_near_m`` sends every period (``near``), and a receiver counts (S4) for a
   neighbour that near by its own view (valid whatever the sender did). Out of every neighbour's
   horizon (``in_range`` False) a sender drops its position trigger: nobody's filter uses its position;
+- (S4g) a vehicle navigating on GNSS is where its estimate says only to within its position uncertainty
+  sigma (the receiver's h_acc, on the bus as ``nav_std_m``): the pair's minimum grows by the navigation
+  margin k sqrt(sigma_i^2 + sigma_j^2) (k = ``nav_error_sigmas``), counted closing or not; inside it the
+  estimates open at most at NAV_OPEN_FRACTION of the top speed (the margin is statistical); lane
+  spacing (S11, groundstation.safety.spacing) keeps partners on close lanes out of it;
 - the vehicles respond to a velocity command with their speed loop's lag T, and the filter changes
   the command at most at the class's speed ramp a_r (S8): a closing pair needs T c + c^2 / (4 a_r)
   more room for a closing speed c (S5: the lag, then each vehicle braking its half of c);
