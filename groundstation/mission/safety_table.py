@@ -14,6 +14,7 @@ and the minimum separation per class pair. Part of :mod:`groundstation.mission.r
     pass_margin_m = 1.0         # overtaking on a shared lane: clearance beyond the pair's distance (S9)
     pass_angle_deg = 20.0       # ... and the lane offset's rate, U sin(angle); 0: no passes
     nav_error_sigmas = 2.0      # navigation error: keep estimates this many sigmas more apart (S4g)
+    nav_common_share = 0.9      # ... of which this share of the variance is common to all receivers
 
     [safety.min_separation_m]   # per class pair, either order; default from the classes' profiles
     "asv-asv" = 2.5
@@ -54,6 +55,12 @@ def read_safety(t: Table | None) -> SafetySettings:
     )
     nav_sigmas = t.number(
         "nav_error_sigmas", base.nav_error_sigmas, example="2.0", min_value=0.0, max_value=10.0
+    )
+    share_given = "nav_common_share" in t.data
+    common = (
+        t.number("nav_common_share", 0.0, example="0.9", min_value=0.0, max_value=0.99)
+        if share_given
+        else None
     )
     minimums: dict[str, float] = {}
     mt = t.table("min_separation_m")
@@ -98,5 +105,6 @@ def read_safety(t: Table | None) -> SafetySettings:
         pass_margin_m=pass_margin,
         pass_angle_deg=pass_angle,
         nav_error_sigmas=nav_sigmas,
+        nav_common_share=common,
         min_separation_m=types.MappingProxyType(minimums),
     )

@@ -49,7 +49,7 @@ from groundstation.run.options import RunError, RunOptions
 from groundstation.safety.filter import SafetyFilter
 from groundstation.safety.monitor import SeparationMonitor
 from groundstation.safety.pairs import partners
-from groundstation.safety.plan import planned_pairs
+from groundstation.safety.plan import planned_pairs, resolved_settings
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, mavlink
 
@@ -77,7 +77,7 @@ class MissionRun:
         # them every frame (so which states arrived never depends on timing when the topology changes).
         self.neighbours = mission.heard()
         classes = mission.classes
-        safety = mission.safety
+        safety = resolved_settings(mission)  # (S4g) the common GNSS share resolved from the mission
         if safety.enabled:  # the safety filter hears every vehicle it could collide with, too
             for vid, others in partners(classes).items():
                 self.neighbours[vid] = tuple(dict.fromkeys(self.neighbours[vid] + others))

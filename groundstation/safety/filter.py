@@ -174,6 +174,11 @@ def uncertainty_m(age_s: float, max_accel_mps2: float, max_speed_mps: float, spe
     return min(0.5 * max_accel_mps2 * age_s * age_s, (max_speed_mps + speed_mps) * age_s)
 
 
+def nav_factor(settings: SafetySettings) -> float:
+    """(S4g) k sqrt(1 - common share): the navigation margin per metre of hypot(sigma_i, sigma_j)."""
+    return settings.nav_error_sigmas * math.sqrt(1.0 - (settings.nav_common_share or 0.0))
+
+
 def velocity_uncertainty_mps(
     age_s: float, max_accel_mps2: float, max_speed_mps: float, speed_mps: float
 ) -> float:
@@ -445,7 +450,7 @@ class SafetyFilter:
             vehicle_id,
             lanes,
             lambda a, b: rules[(a, b)].min_separation_m,
-            self.settings.nav_error_sigmas,
+            nav_factor(self.settings),
             0.5 * self.settings.pass_margin_m,
             self.settings.horizon_m,
         )
@@ -462,7 +467,7 @@ class SafetyFilter:
         position, for the near rule (S4n); None: every neighbour counted as apart. ``own_nav_std_m``:
         this vehicle's position uncertainty (S4g; None: exact)."""
         out = []
-        k_nav = self.settings.nav_error_sigmas
+        k_nav = nav_factor(self.settings)
         for s in states:
             vid = getattr(s, "vehicle_id", None)
             rule = self._rules.get(vid)

@@ -9,9 +9,11 @@ lanes the filter must hold apart cost path following for the whole run, not one 
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 from dataclasses import dataclass
 
+from groundstation.safety.filter import nav_factor
 from groundstation.safety.pairs import mission_pairs, separation_m
 from groundstation.vehicles.truth import wants_truth
 
@@ -58,6 +60,23 @@ def gnss_accuracy_m(sitl_defaults: dict[str, float]) -> float | None:
     return None if acc is None else float(acc)
 
 
+def gnss_common_share(mission) -> float:
+    """(S4g) The share of the GNSS error variance common to the mission's receivers: the [safety] key,
+    or, unset, the SITLs' SIM_GPS1_BCOM when the ground station launches every vehicle (the smallest
+    over them), else 0: nothing is known to cancel between vehicles it did not start."""
+    given = mission.safety.nav_common_share
+    if given is not None:
+        return given
+    if any(v.connection != "launch" for v in mission.vehicles):
+        return 0.0
+    return min(float(mission.sitl_defaults(v.id).get("SIM_GPS1_BCOM", 0.0)) for v in mission.vehicles)
+
+
+def resolved_settings(mission):
+    """The mission's [safety] settings with the common share resolved (what every agent's filter uses)."""
+    return dataclasses.replace(mission.safety, nav_common_share=gnss_common_share(mission))
+
+
 def _position(mission, vid: str, theta_s: float) -> tuple[float, float, float]:
     table = mission.schedule[vid]
     path = mission.paths()[vid]
@@ -72,7 +91,7 @@ def _position(mission, vid: str, theta_s: float) -> tuple[float, float, float]:
 def planned_pairs(mission) -> list[PlannedPair]:
     """Every pair in scope that the schedule brings closer than what the filter will keep between
     their estimates, closest first (nothing with the safety filter off, or with one vehicle)."""
-    settings = mission.safety
+    settings = resolved_settings(mission)
     if not settings.enabled:
         return []
     classes = {v.id: v.vehicle_class for v in mission.vehicles}
@@ -85,7 +104,7 @@ def planned_pairs(mission) -> list[PlannedPair]:
     for (a, b), rule in pairs.items():
         margin = 0.0
         if acc[a] is not None or acc[b] is not None:
-            margin = settings.nav_error_sigmas * math.hypot(acc[a] or 0.0, acc[b] or 0.0)
+            margin = nav_factor(settings) * math.hypot(acc[a] or 0.0, acc[b] or 0.0)
         best, at = math.inf, 0.0
         for th, pa, pb in zip(thetas, track[a], track[b], strict=True):
             d = separation_m(rule, pa, pb)

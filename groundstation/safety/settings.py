@@ -58,5 +58,10 @@ class SafetySettings:
     # that many sigmas (2: 2.3 % of the time for a Gaussian error, one-sided). 0: the estimates are
     # trusted as the truth (the minimum holds between estimates only).
     nav_error_sigmas: float = 2.0
+    # The share of a receiver's error variance common to the fleet's receivers (the same sky: satellite
+    # orbits and clocks, the ionosphere), which cancels between neighbours: the margin counts the
+    # relative error, k sqrt((1 - share) (sigma_i^2 + sigma_j^2)). None: from the mission's GNSS model
+    # (the SITLs' SIM_GPS1_BCOM) when the ground station launches every vehicle, else 0 (independent).
+    nav_common_share: float | None = None
     pass_angle_deg: float = 20.0
     min_separation_m: Mapping[str, float] = field(default_factory=lambda: types.MappingProxyType({}))

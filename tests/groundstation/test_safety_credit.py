@@ -343,3 +343,28 @@ def test_lanes_too_close_for_the_navigation_margin_are_spread_symmetrically():
     # Exact navigation: 2 m lanes leave room for the 1.65 m minimum; nothing moves.
     exact = {v: None for v in lanes}
     assert all(_spacing_for(v, lanes, exact) == 0.0 for v in lanes)
+
+
+def test_the_margin_counts_only_the_error_not_common_to_the_receivers():
+    """(S4g) Receivers under one sky share most of their bias: the margin is k sqrt(1 - share) hypot."""
+    from groundstation.safety.plan import gnss_common_share, resolved_settings
+
+    data = _lanes(3.0, "moderate")
+    assert gnss_common_share(parse_mission(data)) == 0.0  # nothing said, independent
+    data["environment"]["params"] = {"SIM_GPS1_BCOM": 0.9}
+    m = parse_mission(data)
+    assert gnss_common_share(m) == 0.9  # the SITLs' GNSS model, the ground station launching them
+    f = SafetyFilter("v1", {"v1": "asv", "v2": "asv"}, resolved_settings(m))
+    state = CoordState(
+        "v2", 0, 0.0, 0.0, 0.0, 0, north_m=0.0, east_m=3.0, vn_mps=0.0, ve_mps=0.0, down_m=0.0, nav_std_m=2.5
+    )
+    (nb,) = f.neighbours([state], 0.0, (0.0, 0.0, 0.0), 2.5)
+    assert nb.nav_margin_m == pytest.approx(2.0 * math.sqrt(0.1) * math.hypot(2.5, 2.5))
+    data["safety"] = {"nav_common_share": 0.0}  # the mission says otherwise: its word counts
+    assert gnss_common_share(parse_mission(data)) == 0.0
+    data["vehicles"][0]["connection"] = "udpin:127.0.0.1:14550"  # a vehicle it did not start
+    del data["safety"]
+    assert gnss_common_share(parse_mission(data)) == 0.0
+    data["safety"] = {"nav_common_share": 1.0}
+    with pytest.raises(MissionError, match="nav_common_share"):
+        parse_mission(data)
