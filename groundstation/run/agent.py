@@ -53,6 +53,8 @@ class Observation:
     vn_mps: float
     ve_mps: float
     yaw_rad: float
+    # Horizontal position uncertainty [m, 1 sigma] (the safety layer's S4g); None: the position is exact.
+    nav_std_m: float | None = None
 
     @property
     def speed_mps(self) -> float:
@@ -283,7 +285,7 @@ class VehicleAgent:
         neighbours = []
         guided = track
         if self.safety is not None:
-            neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+            neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned, obs.nav_std_m)
             # (S9) A vehicle ahead on the own lane is passed on a lane offset to one side.
             target, rate = self.safety.passing.request(
                 own_ned,
@@ -294,6 +296,11 @@ class VehicleAgent:
                 self.lane_offset.offset_m,
                 neighbours,
             )
+            if not self.safety.passing.passes:
+                # (S11) No pass: partners abeam on lanes too close for the filter's distance spread out.
+                target = self.safety.spacing.request(
+                    own_ned, track.cross_track_error_m, track.path_heading_rad, obs.nav_std_m, neighbours
+                )
             before = self.lane_offset.offset_m
             guided = offset_track(track, self.lane_offset.step(target, rate, dt_s))
             # (S9c) While the offset moves at w the vehicle crosses at w too: sqrt(U^2 + w^2) keeps its
@@ -359,7 +366,7 @@ class VehicleAgent:
         if size > top:
             vn, ve = vn * top / size, ve * top / size
         vd = self._altitude_rate(obs)
-        neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned)
+        neighbours = self.safety.neighbours(neighbour_states, obs.t_s, own_ned, obs.nav_std_m)
         res = self.safety.filter(
             own_ned, (obs.vn_mps, obs.ve_mps), obs.yaw_rad, (vn, ve), vd, neighbours, dt_s
         )

@@ -49,6 +49,7 @@ from groundstation.run.options import RunError, RunOptions
 from groundstation.safety.filter import SafetyFilter
 from groundstation.safety.monitor import SeparationMonitor
 from groundstation.safety.pairs import partners
+from groundstation.safety.plan import planned_pairs, resolved_settings
 from groundstation.vehicles.fleet import Fleet
 from groundstation.vehicles.link import LinkError, mavlink
 
@@ -76,7 +77,7 @@ class MissionRun:
         # them every frame (so which states arrived never depends on timing when the topology changes).
         self.neighbours = mission.heard()
         classes = mission.classes
-        safety = mission.safety
+        safety = resolved_settings(mission)  # (S4g) the common GNSS share resolved from the mission
         if safety.enabled:  # the safety filter hears every vehicle it could collide with, too
             for vid, others in partners(classes).items():
                 self.neighbours[vid] = tuple(dict.fromkeys(self.neighbours[vid] + others))
@@ -108,6 +109,7 @@ class MissionRun:
                     safety,
                     event_max_silence_s=settings.event_max_silence_s if self.event_triggered else None,
                     dt_s=self.dt_s,
+                    lanes=paths,
                 )
                 if safety.enabled
                 else None,
@@ -196,6 +198,7 @@ class MissionRun:
             tel.vn_mps,
             tel.ve_mps,
             tel.yaw_rad,
+            v.nav_std_m(),
         )
 
     def _true_frame(self, v: RunVehicle, obs: Observation) -> metrics.TrueFrame | None:
@@ -270,6 +273,7 @@ class MissionRun:
                 vn_mps=obs.vn_mps,
                 ve_mps=obs.ve_mps,
                 down_m=obs.down_m,
+                nav_std_m=obs.nav_std_m,
             )
             self.bus_agents[v.id].publish(state)
             self.last_sent[v.id] = k
@@ -578,6 +582,8 @@ class MissionRun:
                                 f"{AGENTS_APPEAR_S:.0f} s"
                             )
                         self.interrupts.check()
+                    for planned in planned_pairs(self.mission):  # before anything moves
+                        self.event(None, "plan", planned.text())
                     self.bring_up.run()
                     self.fly()
                     self.finish()

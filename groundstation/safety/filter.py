@@ -10,9 +10,19 @@ theory and applications"). h' = 2 (p_i - p_j).(u_i - u_j) is shared between the 
 ``share`` of it (the reciprocal split of Wang, Ames and Egerstedt 2017, "Safety barrier certificates
 for collision-free multirobot systems"), so agent i's own constraint is linear in u_i:
 
-    2 (p_i - p_j)_h . u_i  >=  share x (-alpha h_ij) - 2 (d_i - d_j) vd_i          (S3)
+    2 (p_i - p_j)_h . u_i  >=  share x (-alpha h_ij) - c_j - 2 (d_i - d_j) vd_i    (S3)
 
-(the vertical term only for 3-D pairs; the altitude hold keeps vd). The filter returns the u nearest the
+(the vertical term only for 3-D pairs; the altitude hold keeps vd). c_j credits the part of the
+neighbour's own motion that opens the pair, which the split alone would ignore (a vehicle following one
+that moves away from it at the same speed would otherwise be held back as if the other stood still):
+
+    c_j = max(0, -2 (p_i - p_j)_h . v_j - 2 |p_i - p_j|_h sigma_v)                 (S3c)
+
+with v_j the neighbour's reported velocity and sigma_v how far its velocity can have changed until the
+next state is due: a_max (age + dt), or, event-triggered, the sender's bound plus a_max over the time the
+bound cannot be counted on (as S4e). Only motion that opens the pair is credited: one that closes it is
+the neighbour's to share (its own filter takes its part), so two vehicles meeting head-on do not each
+brake for both. The filter returns the u nearest the
 nominal command that meets every (S3) and the class's limits (a quadratic programme: minimal deviation,
 solved by Dykstra's alternating projections, exact for this intersection of convex sets), or the
 nominal command untouched when it already meets them.
@@ -35,6 +45,11 @@ D_ij and the neighbour's position:
   its minimum + ``event_near_m`` sends every period (``near``), and a receiver counts (S4) for a
   neighbour that near by its own view (valid whatever the sender did). Out of every neighbour's
   horizon (``in_range`` False) a sender drops its position trigger: nobody's filter uses its position;
+- (S4g) a vehicle navigating on GNSS is where its estimate says only to within its position uncertainty
+  sigma (the receiver's h_acc, on the bus as ``nav_std_m``): the pair's minimum grows by the navigation
+  margin k sqrt(sigma_i^2 + sigma_j^2) (k = ``nav_error_sigmas``), counted closing or not; inside it the
+  estimates open at most at NAV_OPEN_FRACTION of the top speed (the margin is statistical); lane
+  spacing (S11, groundstation.safety.spacing) keeps partners on close lanes out of it;
 - the vehicles respond to a velocity command with their speed loop's lag T, and the filter changes
   the command at most at the class's speed ramp a_r (S8): a closing pair needs T c + c^2 / (4 a_r)
   more room for a closing speed c (S5: the lag, then each vehicle braking its half of c);
@@ -79,6 +94,10 @@ from groundstation.safety.pairs import PairRule, pair_rule
 from groundstation.safety.settings import SafetySettings
 
 ITERATIONS = 80  # Dykstra passes (converges in a few tens for the 2-5 sets of one frame)
+# (S4g) Inside the navigation margin a pair opens at most at this fraction of the class's top speed: well
+# above the drift of two receivers' relative error (0.1-0.3 m/s measured under `moderate`), half the
+# speed left to guidance.
+NAV_OPEN_FRACTION = 0.5
 TOL_MPS = 1e-6  # constraint slack accepted [m^2/s, on 2 p.u], and the convergence test
 
 
@@ -118,6 +137,13 @@ class Neighbour:
     max_accel_mps2: float  # the neighbour's class
     max_speed_mps: float
     rho_m: float | None = None  # the prediction's error bound (S4e); None: from the age alone (S4)
+    # How far its velocity can be from the reported one until its next state is due (S3c); None: from
+    # the age alone (a_max x age).
+    sigma_v_mps: float | None = None
+    # (S4g) The pair's navigation margin: how far apart the two estimates may be from the truth along
+    # the line between them (k sigmas of the two position uncertainties); 0: both exact.
+    nav_margin_m: float = 0.0
+    nav_std_m: float | None = None  # its own position uncertainty (S4g, S11)
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,6 +172,35 @@ def uncertainty_m(age_s: float, max_accel_mps2: float, max_speed_mps: float, spe
     if age_s <= 0.0:
         return 0.0
     return min(0.5 * max_accel_mps2 * age_s * age_s, (max_speed_mps + speed_mps) * age_s)
+
+
+def nav_factor(settings: SafetySettings) -> float:
+    """(S4g) k sqrt(1 - common share): the navigation margin per metre of hypot(sigma_i, sigma_j)."""
+    return settings.nav_error_sigmas * math.sqrt(1.0 - (settings.nav_common_share or 0.0))
+
+
+def velocity_uncertainty_mps(
+    age_s: float, max_accel_mps2: float, max_speed_mps: float, speed_mps: float
+) -> float:
+    """(S3c): how far a neighbour's velocity can be from the one it reported ``age_s`` ago."""
+    if age_s <= 0.0:
+        return 0.0
+    return min(max_accel_mps2 * age_s, max_speed_mps + speed_mps)
+
+
+def event_velocity_uncertainty_mps(
+    age_s: float,
+    guarantee: EventGuarantee,
+    latency_s: float,
+    max_accel_mps2: float,
+    max_speed_mps: float,
+    speed_mps: float,
+) -> float:
+    """(S3c) for an event-triggered neighbour: the sender's velocity bound plus the growth over the time
+    it cannot be counted on (the ``tau`` of S4e). Never above the age's own bound."""
+    bound = velocity_uncertainty_mps(age_s, max_accel_mps2, max_speed_mps, speed_mps)
+    tau = max(latency_s, age_s - guarantee.max_silence_s)
+    return min(bound, guarantee.velocity_mps + max_accel_mps2 * max(tau, 0.0))
 
 
 @dataclass(frozen=True, slots=True)
@@ -203,22 +258,35 @@ def constraints(
         rho = nb.rho_m
         if rho is None:
             rho = uncertainty_m(nb.age_s, nb.max_accel_mps2, nb.max_speed_mps, speed_j)
-        if d > rule.min_separation_m + rho + settings.horizon_m:
+        d_min = rule.min_separation_m
+        if d > d_min + nb.nav_margin_m + rho + settings.horizon_m:
             continue
         closing = 0.0
         if d > 1e-9:
             closing = max(0.0, -(dn * (own_vel_ne[0] - nb.vn_mps) + de * (own_vel_ne[1] - nb.ve_mps)) / d)
         # (S5): the speed loop's lag, then braking this vehicle's half of the closing speed.
-        d0 = rule.min_separation_m + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
+        d0 = d_min + limits.lag_s * closing + closing * closing / (4.0 * limits.ramp_mps2)
         # (S4): the uncertainty counts for a pair that closes; parallel or parting neighbours (adjacent
         # lanes in a burst of loss) are not held off their paths by what they might do.
-        du = d0 + (rho if closing > 0.0 else 0.0)
+        # (S4g): so does the navigation margin, whether or not the pair closes (the errors are offsets).
+        dn_ = d0 + nb.nav_margin_m
+        du = dn_ + (rho if closing > 0.0 else 0.0)
         h0, hu = d2 - d0 * d0, d2 - du * du  # (S1)
         rhs = -alpha * max(hu, min(h0, 0.0))  # (S2), see the module's docstring
+        if nb.nav_margin_m > 0.0 and d < dn_:
+            # (S4g) Inside the navigation margin the estimates open, at most at NAV_OPEN_FRACTION of the
+            # top speed (the barrier's own rate for a statistical margin 7 m wide threw a quadcopter
+            # started inside it 7 m back along its lane at 3 m/s); never slower than the minimum asks.
+            rhs = max(rhs, 2.0 * d * min(alpha * (dn_ - d), NAV_OPEN_FRACTION * limits.max_speed_mps))
         a_n, a_e = 2.0 * dn, 2.0 * de
         if a_n == 0.0 and a_e == 0.0:
             a_n = 2.0 * 1e-3  # exactly on top of each other: any direction is as good; pick north
-        b = share * rhs - 2.0 * dz * own_vd_mps  # (S3)
+        sigma_v = nb.sigma_v_mps
+        if sigma_v is None:
+            sigma_v = velocity_uncertainty_mps(nb.age_s, nb.max_accel_mps2, nb.max_speed_mps, speed_j)
+        d_h = math.hypot(dn, de)
+        credit = max(0.0, -2.0 * (dn * nb.vn_mps + de * nb.ve_mps) - 2.0 * d_h * sigma_v)  # (S3c)
+        b = share * rhs - credit - 2.0 * dz * own_vd_mps  # (S3)
         out.append(Constraint(a_n, a_e, b, nb.vehicle_id))
     return out
 
@@ -334,6 +402,7 @@ class SafetyFilter:
         *,
         event_max_silence_s: float | None = None,
         dt_s: float = 0.1,
+        lanes: Mapping[str, object] | None = None,
     ) -> None:
         """``event_max_silence_s``: the neighbours broadcast event-triggered with this maximum silence
         (their guarantee is S4e); None: periodic (S4)."""
@@ -369,15 +438,36 @@ class SafetyFilter:
             self.settings.pass_margin_m,
             self.settings.pass_angle_deg,
             self.settings.share * self.settings.alpha_1ps,
+            lanes,
+        )
+        # Parallel lanes too close for the distance the filter keeps (S11): flown spread apart.
+        from groundstation.safety.spacing import LaneSpacing
+
+        rules = {
+            (a, b): pair_rule(ca, cb, self.settings) for a, ca in classes.items() for b, cb in classes.items()
+        }
+        self.spacing = LaneSpacing(
+            vehicle_id,
+            lanes,
+            lambda a, b: rules[(a, b)].min_separation_m,
+            nav_factor(self.settings),
+            0.5 * self.settings.pass_margin_m,
+            self.settings.horizon_m,
         )
 
     def neighbours(
-        self, states: Iterable[object], t_s: float, own_ned: tuple[float, float, float] | None = None
+        self,
+        states: Iterable[object],
+        t_s: float,
+        own_ned: tuple[float, float, float] | None = None,
+        own_nav_std_m: float | None = None,
     ) -> list[Neighbour]:
         """The neighbours known from bus states (``CoordState``: those carrying position, velocity and
         down; a state without them cannot be used and is left out). ``own_ned``: this vehicle's
-        position, for the near rule (S4n); None: every neighbour counted as apart."""
+        position, for the near rule (S4n); None: every neighbour counted as apart. ``own_nav_std_m``:
+        this vehicle's position uncertainty (S4g; None: exact)."""
         out = []
+        k_nav = nav_factor(self.settings)
         for s in states:
             vid = getattr(s, "vehicle_id", None)
             rule = self._rules.get(vid)
@@ -387,18 +477,22 @@ class SafetyFilter:
                 continue
             down = getattr(s, "down_m", None)
             accel, speed = self._bounds[vid]
+            their_std = getattr(s, "nav_std_m", None)
+            nav_margin = 0.0
+            if own_nav_std_m is not None or their_std is not None:
+                nav_margin = k_nav * math.hypot(own_nav_std_m or 0.0, their_std or 0.0)
             age = t_s - s.sim_time_s
             rho = None
-            near = own_ned is not None and self._near(own_ned, north, s.east_m, down, vn, s.ve_mps, age, rule)
+            speed_j = math.hypot(vn, s.ve_mps)
+            # (S3c) until the next state is due: one guidance period on.
+            sigma_v = velocity_uncertainty_mps(age + self._dt_s, accel, speed, speed_j)
+            near = own_ned is not None and self._near(
+                own_ned, north, s.east_m, down, vn, s.ve_mps, age, rule, nav_margin
+            )
             if self.guarantee is not None and not near:
-                rho = event_uncertainty_m(
-                    age,
-                    self.guarantee,
-                    self._latency_of(vid, s.sim_time_s, age),
-                    accel,
-                    speed,
-                    math.hypot(vn, s.ve_mps),
-                )
+                latency = self._latency_of(vid, s.sim_time_s, age)
+                rho = event_uncertainty_m(age, self.guarantee, latency, accel, speed, speed_j)
+                sigma_v = event_velocity_uncertainty_mps(age, self.guarantee, latency, accel, speed, speed_j)
             out.append(
                 Neighbour(
                     vid,
@@ -412,11 +506,14 @@ class SafetyFilter:
                     accel,
                     speed,
                     rho,
+                    sigma_v,
+                    nav_margin,
+                    their_std,
                 )
             )
         return out
 
-    def _near(self, own_ned, north, east, down, vn, ve, age_s, rule: PairRule) -> bool:
+    def _near(self, own_ned, north, east, down, vn, ve, age_s, rule: PairRule, nav_margin_m=0.0) -> bool:
         """(S4n): whether the neighbour, at its predicted position, is in scope and within the pair's
         minimum + event_near_m."""
         pn, pe = north + vn * max(age_s, 0.0), east + ve * max(age_s, 0.0)
@@ -425,7 +522,7 @@ class SafetyFilter:
             return False
         dz = own_ned[2] - d_down if rule.three_d else 0.0
         d = math.sqrt((own_ned[0] - pn) ** 2 + (own_ned[1] - pe) ** 2 + dz * dz)
-        return d < rule.min_separation_m + self.settings.event_near_m
+        return d < rule.min_separation_m + nav_margin_m + self.settings.event_near_m
 
     def _latency_of(self, vid: str, sent_s: float, age_s: float) -> float:
         """The latency to count for ``vid``'s next state (S4e): the largest age at which one of its
@@ -449,7 +546,17 @@ class SafetyFilter:
         cs = constraints(own_ned, own_vel_ne, vd_mps, neighbours, self.limits, self.settings)
         self.in_range = bool(cs)
         self.near = any(
-            self._near(own_ned, nb.north_m, nb.east_m, nb.down_m, nb.vn_mps, nb.ve_mps, nb.age_s, nb.rule)
+            self._near(
+                own_ned,
+                nb.north_m,
+                nb.east_m,
+                nb.down_m,
+                nb.vn_mps,
+                nb.ve_mps,
+                nb.age_s,
+                nb.rule,
+                nb.nav_margin_m,
+            )
             for nb in neighbours
         )
         worst = max(cs, key=lambda c: c.b - (c.a_n * nominal_ne[0] + c.a_e * nominal_ne[1]), default=None)
