@@ -451,7 +451,7 @@ class SafetyFilter:
             lanes,
             lambda a, b: rules[(a, b)].min_separation_m,
             nav_factor(self.settings),
-            0.5 * self.settings.pass_margin_m,
+            self.settings.pass_margin_m,
             self.settings.horizon_m,
         )
 

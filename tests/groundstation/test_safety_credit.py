@@ -337,7 +337,7 @@ def test_lanes_too_close_for_the_navigation_margin_are_spread_symmetrically():
     lanes = {"a": 0.0, "b": 2.0, "c": 4.0}
     std = {v: 2.5 for v in lanes}
     offs = {v: _spacing_for(v, lanes, std) for v in lanes}
-    r = pair_rule("asv", "asv").min_separation_m + 2.0 * math.hypot(2.5, 2.5) + 0.5  # + half pass margin
+    r = pair_rule("asv", "asv").min_separation_m + 2.0 * math.hypot(2.5, 2.5) + 1.0  # + pass_margin_m
     assert offs["b"] == pytest.approx(0.0, abs=1e-9)  # the middle lane stays
     assert offs["a"] == pytest.approx(-(r - 2.0), rel=1e-9) and offs["c"] == pytest.approx(r - 2.0, rel=1e-9)
     # Exact navigation: 2 m lanes leave room for the 1.65 m minimum; nothing moves.
