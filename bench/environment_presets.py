@@ -91,7 +91,7 @@ def step_cost(presets: list[str]) -> None:
             spec = next((s for s in ENVIRONMENT_SPECS if s.name == key), None)
             if spec is not None:
                 values[key] = spec.to_si(spec.coerce(wire))
-        d = Disturbances(Environment(), 0.01, 1)
+        d = Disturbances(Environment(), 0.01)
         d.configure(EnvironmentSettings.from_params(values.__getitem__))
         n = 20_000
         t0 = time.perf_counter()

@@ -24,7 +24,7 @@ from autopilot.nav import NavState
 from autopilot.storage import StorageError, VehicleStore, default_state_dir, state_file
 from sitl.clock import DeadlineStats, LockstepClock, PacedClock, frame_steps
 from sitl.environment import Current, Environment, Wind
-from sitl.environment.model import Disturbances
+from sitl.environment.model import Disturbances, shared_origin_ne_m
 from sitl.environment.params import ENVIRONMENT_SPECS, EnvironmentSettings
 from sitl.faults import FAULT_SPECS, thrust_factors
 from sitl.kernels import DEFAULT_KERNELS, check_sitl_kernels, resolve_kernels
@@ -147,8 +147,9 @@ class SitlRunner:
         )
         self._idle_actuators = profile.idle_actuators()  # what a failed step falls back to
         self._actuator_count = profile.actuator_count
-        self.disturbances = Disturbances(environment, self.vehicle.physics_dt_s, c.resolved_sysid,
-                                         body_length_m=getattr(self.vehicle, "length_m", 0.0))
+        self.disturbances = Disturbances(environment, self.vehicle.physics_dt_s,
+                                         body_length_m=getattr(self.vehicle, "length_m", 0.0),
+                                         origin_ne_m=shared_origin_ne_m(c.home))
         self.warnings: list[str] = []  # start-up warnings (unknown names in the parameter files)
         self._defaults = [line for path in c.defaults_files for line in read_defaults(path)]
         self._schedule = read_schedule(c.param_schedule) if c.param_schedule else []

@@ -29,6 +29,8 @@ GNSS_SPECS = [
       description="horizontal bias (first-order Gauss-Markov), stationary 1 sigma per axis"),
     p("SIM_GPS1_BIAS_V", 3.4, 0.0, 100.0, unit="m", description="vertical bias, stationary 1 sigma"),
     p("SIM_GPS1_BTAU", 300.0, 1.0, 100_000.0, unit="s", description="bias correlation time"),
+    p("SIM_GPS1_BCOM", 0.0, 0.0, 1.0,
+      description="share of the bias variance common to every receiver of the run (0 = independent)"),
     p("SIM_GPS1_VERR_X", 0.05, 0.0, 10.0, unit="m/s", description="north velocity noise, 1 sigma"),
     p("SIM_GPS1_VERR_Y", 0.05, 0.0, 10.0, unit="m/s", description="east velocity noise, 1 sigma"),
     p("SIM_GPS1_VERR_Z", 0.1, 0.0, 10.0, unit="m/s", description="down velocity noise, 1 sigma"),
@@ -80,6 +82,9 @@ class GnssParams:
     bias_h_m: float = 2.1
     bias_v_m: float = 3.4
     bias_tau_s: float = 300.0
+    # Share of the bias variance every receiver of the run has in common (the atmospheric, satellite
+    # clock and orbit errors nearby receivers share; docs/sensors.md): 0 = each receiver its own.
+    bias_common_share: float = 0.0
     vel_noise_mps: tuple[float, float, float] = (0.05, 0.05, 0.1)
     h_acc_m: float = 2.5
     glitch_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -92,7 +97,7 @@ class GnssParams:
         return cls(
             g("SIM_GPS1_ENABLE") != 0, g("SIM_GPS1_LAG_MS") / 1000.0, g("SIM_GPS1_HZ"),
             int(g("SIM_GPS1_NUMSATS")), g("SIM_GPS1_LCKTIME"), g("SIM_GPS1_NOISE"), g("SIM_GPS1_NOISE_V"),
-            g("SIM_GPS1_BIAS"), g("SIM_GPS1_BIAS_V"), g("SIM_GPS1_BTAU"),
+            g("SIM_GPS1_BIAS"), g("SIM_GPS1_BIAS_V"), g("SIM_GPS1_BTAU"), g("SIM_GPS1_BCOM"),
             (g("SIM_GPS1_VERR_X"), g("SIM_GPS1_VERR_Y"), g("SIM_GPS1_VERR_Z")), g("SIM_GPS1_ACC"),
             # degrees -> metres at home (ArduPilot adds them to lat/lon); z is an altitude: down = -z
             (g("SIM_GPS1_GLTCH_X") * M_PER_DEG_LAT, g("SIM_GPS1_GLTCH_Y") * m_per_deg_lon,

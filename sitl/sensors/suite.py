@@ -26,6 +26,7 @@ from sitl.sensors.params import (
     MagParams,
 )
 
+COMMON_STREAM = 1_000_000  # in place of the instance (0..250) for what every vehicle of a run shares
 COMPASS_PERIOD_S = 0.01  # every physics step at the default 100 Hz (ArduPilot SITL's compass runs at 100 Hz)
 
 
@@ -41,7 +42,8 @@ class SensorSuite:
 
     def _build(self, gnss: GnssParams, imu: ImuParams, mag: MagParams, baro: BaroParams) -> None:
         self.normals = Normals(self._seed, self.instance)
-        self.gnss = Gnss(gnss, self.normals)
+        # The stream every receiver of the run shares (seeded without the instance): the common GNSS bias.
+        self.gnss = Gnss(gnss, self.normals, Normals(self._seed, COMMON_STREAM))
         self.imu = Imu(imu, self.normals)
         self.compass = Compass(mag, self.normals)
         self.baro = Barometer(baro, self.normals)

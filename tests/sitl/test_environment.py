@@ -4,6 +4,7 @@ leaving the vehicle alone while everything is off."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -192,26 +193,40 @@ def test_everything_off_by_default() -> None:
     defaults = EnvironmentSettings.from_params(table.__getitem__)
     assert defaults == EnvironmentSettings()
     assert not defaults.active
-    d = Disturbances(Environment(Current(0.1, 0.0), Wind()), DT_S, 1)
+    d = Disturbances(Environment(Current(0.1, 0.0), Wind()), DT_S)
     d.configure(defaults)
     assert not d.active  # the runner never calls the vehicle's feel()
 
 
-def test_disturbances_are_seeded_per_vehicle_and_repeatable() -> None:
+def test_disturbances_are_one_field_per_run_and_repeatable() -> None:
+    """Every vehicle of a run feels the same wind series (its correlation length, 67 m at 10 m, is long
+    beside a fleet's metres) and the same sea at its own position; the seed alone changes them."""
     s = EnvironmentSettings(wind_speed_mps=5.0, wind_turbulence_mps=1.0, seed=7)
 
-    def run(key: int) -> list[tuple[float, float, float]]:
-        d = Disturbances(Environment(), DT_S, key)
-        d.configure(s)
+    def run(settings: EnvironmentSettings) -> list[tuple[float, float, float]]:
+        d = Disturbances(Environment(), DT_S)
+        d.configure(settings)
         state = nav(0.0, down_m=-10.0)
         return [(e.wind.north_mps, e.wind.east_mps, e.wind.down_mps) for e in (d.sample(0.0, state)
                                                                             for _ in range(200))]
 
-    assert run(1) == run(1)
-    assert run(1) != run(2)
+    assert run(s) == run(s)
+    assert run(s) != run(dataclasses.replace(s, seed=8))
+    # The sea: two boats 2 m apart across waves from the west (crests run north-south) are carried alike;
+    # the same boat 2 m further east (a fifth of the peak wavelength in sea state 2) is not.
+    sea = EnvironmentSettings(wave_mode=WaveMode.IRREGULAR, sea_state=2, wave_from_rad=1.5 * math.pi, seed=3)
+
+    def carried(origin_ne_m: tuple[float, float]) -> list[float]:
+        d = Disturbances(Environment(), DT_S, body_length_m=1.0, origin_ne_m=origin_ne_m)
+        d.configure(sea)
+        return [d.sample(k * DT_S, nav(0.0)).current.east_mps for k in range(300)]
+
+    assert carried((0.0, 0.0)) == carried((0.0, 0.0))
+    assert carried((2.0, 0.0)) == pytest.approx(carried((0.0, 0.0)), abs=1e-12)
+    assert max(abs(a - b) for a, b in zip(carried((0.0, 2.0)), carried((0.0, 0.0)), strict=True)) > 0.01
     # No turbulence: the mean alone, from 180 deg (the south) toward the north, at 10 m under the square
     # law up to 60 m (ArduPilot's defaults).
-    d = Disturbances(Environment(), DT_S, 1)
+    d = Disturbances(Environment(), DT_S)
     d.configure(EnvironmentSettings(wind_speed_mps=5.0))
     e = d.sample(0.0, nav(0.0, down_m=-10.0))
     expected = (5.0 * math.sqrt(10.0 / 60.0), 0.0)

@@ -59,7 +59,7 @@ def test_gusts_blow_along_the_mean_wind_and_leave_the_rest_alone():
     base = EnvironmentSettings(wind_speed_mps=5.0, wind_from_rad=math.radians(270.0), wind_turbulence_mps=0.5,
                                wind_profile_alt_m=10.0)
     gusty = dataclasses.replace(base, gust_speed_mps=3.0, gust_length_m=10.0, gust_rate_per_min=30.0)
-    calm, windy = Disturbances(Environment(), DT_S, 1), Disturbances(Environment(), DT_S, 1)
+    calm, windy = Disturbances(Environment(), DT_S), Disturbances(Environment(), DT_S)
     calm.configure(base)
     windy.configure(gusty)
     n = nav(0.0, down_m=-10.0)
@@ -76,6 +76,6 @@ def test_gusts_blow_along_the_mean_wind_and_leave_the_rest_alone():
 def test_gusts_off_by_default():
     s = EnvironmentSettings()
     assert s.gust_speed_mps == 0.0 and not s.gusts_active and not s.active
-    d = Disturbances(Environment(), DT_S, 1)
+    d = Disturbances(Environment(), DT_S)
     d.configure(dataclasses.replace(s, gust_rate_per_min=5.0))  # a rate alone blows nothing
     assert not d.active

@@ -120,6 +120,30 @@ def test_gnss_bias_is_gauss_markov_with_its_stationary_std_and_correlation_time(
         assert abs(r1 - phi) < K * math.sqrt((1 - phi ** 2) / n)
 
 
+@pytest.mark.parametrize("share", [0.0, 0.9])
+def test_gnss_bias_share_common_to_every_receiver_of_the_run(share):
+    """SIM_GPS1_BCOM: each receiver's bias keeps its stationary std sigma, and two receivers (instances
+    0 and 1, one seed) differ by a bias of variance 2 (1 - share) sigma^2: the common part cancels in
+    their difference as in differential GNSS. share 0 gives today's independent receivers."""
+    tau, sigma = 2.0, 1.5
+    params = GnssParams(noise_h_m=0.0, noise_v_m=0.0, bias_h_m=sigma, bias_v_m=sigma, bias_tau_s=tau,
+                        bias_common_share=share, lag_s=0.0)
+    biases = []
+    for instance in (0, 1):
+        s = SensorSuite(instance=instance, seed=5)
+        s.gnss.params = params
+        fixes = _run_gnss(s, 1000.0)
+        biases.append(np.array([(f.north_m - 1.0, f.east_m - 2.0) for _, f in fixes]))
+    phi = math.exp(-0.1 / tau)
+    n_eff = len(biases[0]) * (1 - phi ** 2) / (1 + phi ** 2)
+    tol = K / math.sqrt(2 * n_eff)  # relative error of a std from n_eff independent samples
+    for b in biases:
+        assert np.all(np.abs(b.std(axis=0) / sigma - 1.0) < tol)
+    diff = biases[1] - biases[0]
+    expected = sigma * math.sqrt(2.0 * (1.0 - share))
+    assert np.all(np.abs(diff.std(axis=0) / expected - 1.0) < tol)
+
+
 def test_gnss_fix_changes_outage_satellites_lock_time_and_rtk():
     s = _suite(1)
     base = GnssParams(lag_s=0.0)

@@ -22,7 +22,7 @@ SPAN_S = 240.0  # ~90 peak periods of sea state 2
 
 def _drift(settings: EnvironmentSettings) -> tuple[float, float, float]:
     """A free-floating hull's mean velocity over SPAN_S (north, east) and the whole Stokes drift."""
-    d = Disturbances(Environment(), DT_S, 1, body_length_m=1.04)
+    d = Disturbances(Environment(), DT_S, body_length_m=1.04)
     d.configure(settings)
     n = e = 0.0
     for k in range(int(SPAN_S / DT_S)):
