@@ -255,3 +255,27 @@ def test_gnss_grades_are_valid_parameter_sets_and_match_their_datasheet_cep():
         assert 1.1774 * sigma == pytest.approx(cep_m[name], rel=0.05)  # CEP = 1.1774 sigma (Rayleigh median)
     with pytest.raises(ValueError, match="'standard' or 'rtk'"):
         gnss_grade("survey")
+
+
+def test_two_sitls_of_a_run_share_the_common_bias_and_the_sea():
+    """The wiring, SITL to SITL: two runners (instances 0 and 1, homes 2 m apart north, one seed) under the
+    standard grade with every bias common (BCOM 1) and no white noise see the very same GNSS bias; and in a
+    sea from the west (crests north-south) both hulls are carried alike."""
+    from autopilot.geodetic import Home
+
+    fixes = []
+    for instance in (0, 1):
+        home = Home(38.6936 + instance * 2.0 / M_PER_DEG_LAT, -9.2232, 0.0)
+        r = SitlRunner(SitlConfig(vehicle="asv", instance=instance, home=home, lockstep=True, tcp_port=-1,
+                                  udp_out=(), state_dir=""))
+        for name, value in {"AHRS_EKF_TYPE": 3, "SIM_GPS1_BCOM": 1.0, "SIM_GPS1_NOISE": 0.0,
+                            "SIM_GPS1_NOISE_V": 0.0, "SIM_WAVE_ENABLE": 3, "SIM_WAVE_SS": 2,
+                            "SIM_WAVE_DIR": 270.0}.items():
+            assert r.firmware.params.set(name, value).accepted
+        for _ in range(300):
+            r.step()
+        fixes.append((r.sensors.gnss.bias, r.disturbances.sample(r.sim_time_s, r.vehicle.nav()).current))
+    (b0, c0), (b1, c1) = fixes
+    assert b0 == b1 and math.hypot(b0[0], b0[1]) > 0.0
+    assert (c0.north_mps, c0.east_mps) == pytest.approx((c1.north_mps, c1.east_mps), abs=1e-9)
+    assert math.hypot(c0.north_mps, c0.east_mps) > 0.0
