@@ -50,18 +50,13 @@ def _worst_extra(summary: dict, key: str) -> float | None:
     return max(values) if values else None
 
 
-# The report's arc tests overlay independent single-vehicle runs on one start point: the safety filter (on
-# by default, docs/safety.md) would push them apart, so they run with it off, as the report ran each alone.
-SAFETY_OFF = ("table9_asv_arcs", "table10_quad_arcs")
+# The report's arc tests (table9/table10) overlay independent single-vehicle runs on one start point: their
+# mission files switch the safety filter off themselves ([safety] enabled = false), as the report ran
+# each alone.
 
 
 def _run(mission: str, preset: str, out: Path) -> tuple[dict | None, float, str]:
     mission_file = REPO / "missions" / f"{mission}.toml"
-    if mission in SAFETY_OFF:
-        out.mkdir(parents=True, exist_ok=True)
-        copy = out / f"{mission}.toml"
-        copy.write_text(mission_file.read_text() + "\n[safety]\nenabled = false\n")
-        mission_file = copy
     cmd = [str(Path(sys.executable).with_name("groundstation")), "run", str(mission_file),
            "--lockstep", "--no-record", "--quiet", "--port-base", "auto", "--environment", preset,
            "--out", str(out)]
