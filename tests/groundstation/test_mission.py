@@ -16,6 +16,23 @@ REPO = FsPath(__file__).resolve().parents[2]
 MISSIONS = REPO / "missions"
 
 
+# What a run spends besides following its path at the nominal speed: the start from rest (the ASV's 1.5 s
+# speed filter, the quadcopter's ramp) and capturing the path from where the vehicle drifted while the
+# fleet armed and took off (~10-20 s on the demo); a margin below this would end a mission in its last
+# segment on any disturbance.
+START_ALLOWANCE_S = 20.0
+
+
+def test_every_shipped_mission_lasts_long_enough_for_its_own_path():
+    """A mission whose duration ends before its vehicles can have flown their paths at their nominal speeds
+    cannot complete every segment under any preset (asv_lawnmower's 540 s for its 614 s path did not)."""
+    for f in shipped_missions(MISSIONS):
+        m = load_mission(f)
+        for v in m.vehicles:
+            needed_s = m.paths()[v.id].length_m / v.nominal_speed_mps + START_ALLOWANCE_S
+            assert m.duration_s >= needed_s, (f.stem, v.id, m.duration_s, round(needed_s))
+
+
 def test_every_shipped_mission_loads():
     files = shipped_missions(MISSIONS)
     names = {f.stem for f in files}
