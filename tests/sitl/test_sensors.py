@@ -120,6 +120,30 @@ def test_gnss_bias_is_gauss_markov_with_its_stationary_std_and_correlation_time(
         assert abs(r1 - phi) < K * math.sqrt((1 - phi ** 2) / n)
 
 
+@pytest.mark.parametrize("share", [0.0, 0.9])
+def test_gnss_bias_share_common_to_every_receiver_of_the_run(share):
+    """SIM_GPS1_BCOM: each receiver's bias keeps its stationary std sigma, and two receivers (instances
+    0 and 1, one seed) differ by a bias of variance 2 (1 - share) sigma^2: the common part cancels in
+    their difference as in differential GNSS. share 0 gives today's independent receivers."""
+    tau, sigma = 2.0, 1.5
+    params = GnssParams(noise_h_m=0.0, noise_v_m=0.0, bias_h_m=sigma, bias_v_m=sigma, bias_tau_s=tau,
+                        bias_common_share=share, lag_s=0.0)
+    biases = []
+    for instance in (0, 1):
+        s = SensorSuite(instance=instance, seed=5)
+        s.gnss.params = params
+        fixes = _run_gnss(s, 1000.0)
+        biases.append(np.array([(f.north_m - 1.0, f.east_m - 2.0) for _, f in fixes]))
+    phi = math.exp(-0.1 / tau)
+    n_eff = len(biases[0]) * (1 - phi ** 2) / (1 + phi ** 2)
+    tol = K / math.sqrt(2 * n_eff)  # relative error of a std from n_eff independent samples
+    for b in biases:
+        assert np.all(np.abs(b.std(axis=0) / sigma - 1.0) < tol)
+    diff = biases[1] - biases[0]
+    expected = sigma * math.sqrt(2.0 * (1.0 - share))
+    assert np.all(np.abs(diff.std(axis=0) / expected - 1.0) < tol)
+
+
 def test_gnss_fix_changes_outage_satellites_lock_time_and_rtk():
     s = _suite(1)
     base = GnssParams(lag_s=0.0)
@@ -231,3 +255,27 @@ def test_gnss_grades_are_valid_parameter_sets_and_match_their_datasheet_cep():
         assert 1.1774 * sigma == pytest.approx(cep_m[name], rel=0.05)  # CEP = 1.1774 sigma (Rayleigh median)
     with pytest.raises(ValueError, match="'standard' or 'rtk'"):
         gnss_grade("survey")
+
+
+def test_two_sitls_of_a_run_share_the_common_bias_and_the_sea():
+    """The wiring, SITL to SITL: two runners (instances 0 and 1, homes 2 m apart north, one seed) under the
+    standard grade with every bias common (BCOM 1) and no white noise see the very same GNSS bias; and in a
+    sea from the west (crests north-south) both hulls are carried alike."""
+    from autopilot.geodetic import Home
+
+    fixes = []
+    for instance in (0, 1):
+        home = Home(38.6936 + instance * 2.0 / M_PER_DEG_LAT, -9.2232, 0.0)
+        r = SitlRunner(SitlConfig(vehicle="asv", instance=instance, home=home, lockstep=True, tcp_port=-1,
+                                  udp_out=(), state_dir=""))
+        for name, value in {"AHRS_EKF_TYPE": 3, "SIM_GPS1_BCOM": 1.0, "SIM_GPS1_NOISE": 0.0,
+                            "SIM_GPS1_NOISE_V": 0.0, "SIM_WAVE_ENABLE": 3, "SIM_WAVE_SS": 2,
+                            "SIM_WAVE_DIR": 270.0}.items():
+            assert r.firmware.params.set(name, value).accepted
+        for _ in range(300):
+            r.step()
+        fixes.append((r.sensors.gnss.bias, r.disturbances.sample(r.sim_time_s, r.vehicle.nav()).current))
+    (b0, c0), (b1, c1) = fixes
+    assert b0 == b1 and math.hypot(b0[0], b0[1]) > 0.0
+    assert (c0.north_mps, c0.east_mps) == pytest.approx((c1.north_mps, c1.east_mps), abs=1e-9)
+    assert math.hypot(c0.north_mps, c0.east_mps) > 0.0
