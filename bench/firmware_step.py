@@ -26,7 +26,7 @@ def _setup(kind: str, kernels: str = "python"):
     fw = make_firmware(kind)
     sim = make_vehicle(kind, None, kernels=kernels)
     if kernels == "compiled":
-        from autopilot.control.quad_kernels import compiled_controller
+        from autopilot.control import compiled_controller
 
         fw.controller = compiled_controller(fw.controller)  # as sitl.runner does
     dt = sim.physics_dt_s

@@ -277,7 +277,7 @@ class SitlRunner:
         c = self.config
         fw = make_firmware(c.vehicle, c.params, c.home)
         if resolve_kernels(c.kernels, c.vehicle) == "compiled":
-            from autopilot.control.quad_kernels import compiled_controller
+            from autopilot.control import compiled_controller
 
             fw.controller = compiled_controller(fw.controller)  # type: ignore[attr-defined]
         return fw

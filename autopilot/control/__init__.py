@@ -43,3 +43,20 @@ class RotorSpeedController(Protocol):
     def with_gains(self, gains: QuadGains) -> RotorSpeedController: ...
 
     def update(self, nav: NavState, sp: QuadSetpoint, dt_s: float) -> tuple[float, ...]: ...
+
+
+def compiled_controller(controller: object) -> object:
+    """The compiled twin of a firmware's controller where one exists (quad_kernels, asv_kernels: the
+    same numbers), else the controller itself; numba is imported only here."""
+    from autopilot.control.asv import AsvController
+    from autopilot.control.quad import QuadController
+
+    if type(controller) is QuadController:
+        from autopilot.control.quad_kernels import CompiledQuadController
+
+        return CompiledQuadController(controller.gains, controller.airframe)
+    if type(controller) is AsvController:
+        from autopilot.control.asv_kernels import CompiledAsvController
+
+        return CompiledAsvController(controller.gains)
+    return controller

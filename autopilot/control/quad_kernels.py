@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from autopilot.control import compiled_controller  # the dispatcher (quad or ASV), re-exported
 from autopilot.control.quad import QuadAirframe, QuadController, QuadGains, QuadSetpoint
 from autopilot.kernels import njit, py_max, py_min, warm
 from autopilot.nav import NavState
@@ -221,8 +222,4 @@ class CompiledQuadController(QuadController):
         return self.last_rotor_speeds
 
 
-def compiled_controller(controller: object) -> object:
-    """The compiled twin of a firmware's controller where one exists (the quad's), else itself."""
-    if type(controller) is QuadController:
-        return CompiledQuadController(controller.gains, controller.airframe)
-    return controller
+__all__ = ["CompiledQuadController", "compiled_controller"]

@@ -29,6 +29,11 @@ ARM_WITHIN_S = 60.0  # sim time
 # Launched vehicles per SITL process (docs/performance.md, "Vehicles per SITL process": measured).
 DEFAULT_VEHICLES_PER_SITL = 1
 TAKEOFF_WITHIN_S = 120.0  # sim time
+# Runs at least this long (sim time) launch their SITLs with every compiled kernel (--kernels compiled);
+# shorter ones leave the SITL's `auto` (the quad's). Compiling the ASV too costs a SITL ~0.3 s more CPU at
+# start-up (numba's import and cache load) and saves ~13.6 us a physics step (23.7 -> 10.1 us): it pays
+# after ~22 000 steps, 220 s at 100 Hz (docs/performance.md, "Compiled kernels"); 300 s leaves a margin.
+COMPILED_KERNELS_AFTER_S = 300.0
 
 
 class BringUp:
@@ -60,11 +65,15 @@ class BringUp:
 
     # ----------------------------------------------------------------- connect
     def _sitl_clock_args(self) -> list[str]:
+        """The options every launched SITL process shares: its clock, and its kernels for a long run."""
+        kernels = []
+        if (self.opt.duration_s or self.mission.duration_s) >= COMPILED_KERNELS_AFTER_S:
+            kernels = ["--kernels", "compiled"]
         if self.opt.clock == "lockstep":
-            return ["--lockstep", "--frame-ms", str(self.clock.frame_ms)]
+            return ["--lockstep", "--frame-ms", str(self.clock.frame_ms), *kernels]
         if self.opt.clock == "speedup":
-            return ["--speedup", f"{self.opt.speedup:g}"]
-        return []
+            return ["--speedup", f"{self.opt.speedup:g}", *kernels]
+        return kernels
 
     def _launched(self, v: RunVehicle) -> bool:
         return v.id not in self.opt.connect and not self.opt.attach and v.spec.connection == "launch"

@@ -111,22 +111,41 @@ class FrameClock:
         self.interrupts = interrupts
         self.wall0_s = time.monotonic()
         self.frames = 0
+        self._sent_early: set[str] = set()
 
     def start(self) -> None:
         """Frame 0 starts now (pacing counts from here)."""
         self.wall0_s = time.monotonic()
         self.frames = 0
 
+    def may_send_early(self) -> bool:
+        """Whether this frame's setpoints may go out one by one as they are computed (``send_early``):
+        in lockstep, where a SITL computes its frame while the ground station computes the next
+        vehicle's setpoint (the same numbers: a setpoint depends only on this frame's telemetry and
+        states), and only when no signal is pending, so that the frame boundary still comes first."""
+        return self.lockstep and not (self.interrupts is not None and self.interrupts.requested)
+
+    def send_early(self, vid: str, send: Callable[[], None]) -> None:
+        """Send ``vid``'s setpoint of this frame now (if ``may_send_early``); ``frame`` waits for it."""
+        v = self.vehicles[vid]
+        if v.live:
+            v.sent_at_ms = v.mav.telemetry.time_boot_ms
+            send()
+        self._sent_early.add(vid)
+
     def frame(self, senders: dict[str, Callable[[], None]]) -> None:
-        """Send each vehicle its setpoint for this frame, then wait for (lockstep) or pace to the next.
+        """Send each vehicle its setpoint for this frame (those not sent early), then wait for
+        (lockstep) or pace to the next.
 
         A signal that came since the last frame raises RunInterrupted here, before anything is sent:
-        frames are never cut half-way (groundstation.run.interrupts)."""
-        if self.interrupts is not None:
+        frames are never cut half-way (groundstation.run.interrupts). A frame whose setpoints began to go
+        out early is completed first; the next frame's boundary then raises."""
+        early, self._sent_early = self._sent_early, set()
+        if self.interrupts is not None and not early:
             self.interrupts.check()
         for vid, send in senders.items():
             v = self.vehicles[vid]
-            if not v.live:
+            if not v.live or vid in early:
                 continue
             v.sent_at_ms = v.mav.telemetry.time_boot_ms
             send()

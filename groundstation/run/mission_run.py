@@ -242,6 +242,10 @@ class MissionRun:
             v.mav.send_param(name, value)
             self.event(vid, "fault", f"{name} = {value:g} (fault due at {t_s:g} s)")
 
+    def _faults_now(self) -> bool:
+        """Whether a fault's parameter change is due by this frame (``_faults_due`` sends it)."""
+        return bool(self._fault_changes) and self._fault_changes[0][0] <= self.t_s + 1e-9
+
     def _publish(self, v: RunVehicle, obs: Observation, k: int) -> None:
         """This frame's coordination state of ``v`` (if due: event-triggered sending) and frame marker."""
         agent = v.agent
@@ -389,6 +393,9 @@ class MissionRun:
                             self.event(n, "lost", why)
                             self._remote_lost.add(n)
             senders = {}
+            # Each setpoint goes out as soon as it is computed (lockstep), unless a fault's parameter
+            # change must reach a vehicle before this frame's setpoints do (_faults_due, below).
+            early = k < n_frames and self.clock.may_send_early() and not self._faults_now()
             for v in live:
                 heard = bus_agents[v.id].neighbour_states(self.t_s)
                 # A lost neighbour's last state stays on the bus; coordinating with it would make the
@@ -401,6 +408,8 @@ class MissionRun:
                 if v.agent.track is not None and v.agent.track.switched:
                     self.event(v.id, "segment", f"segment {v.agent.track.segment_index} ({kind})")
                 senders[v.id] = self._command_sender(v, cmd)
+                if early:
+                    self.clock.send_early(v.id, senders[v.id])
             if k == n_frames:
                 break
             if k % 10 == 0:

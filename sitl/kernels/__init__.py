@@ -4,10 +4,11 @@ why they give the reference's numbers: autopilot/kernels.py."""
 
 from autopilot.kernels import KERNELS, check_kernels, njit, warm
 
-# --kernels auto (the default) compiles the classes whose inner loops have a compiled twin
-# (autopilot/control/quad_kernels.py): for the others the compiled hull alone saves less CPU than
-# numba's import and cache load cost a process (ASV: ~5.5 us a step, 0.4 s over the demo's 74 000
-# steps, against ~0.45 s of load; docs/performance.md).
+# --kernels auto (the default) compiles the quad only: its kernels repay numba's import and cache load
+# (~0.45 s of CPU a process) after ~180 s of flight. The ASV's (hull, autopilot/control/asv_kernels.py)
+# save ~13.6 us a step for ~0.3 s more at start-up, repaid after ~220 s, longer than most short runs
+# (the tests) last: the ground station asks for `compiled` itself for runs of 300 s or more
+# (groundstation/run/bringup.py, COMPILED_KERNELS_AFTER_S; docs/performance.md).
 AUTO_COMPILED = ("quad",)
 # The classes with compiled physics (this package); any other (a plug-in) runs its own Python.
 COMPILED_CLASSES = ("quad", "asv")

@@ -11,6 +11,8 @@ import time
 
 def main() -> None:
     c0, t0 = time.process_time(), time.perf_counter()
+    from autopilot.control.asv import AsvController
+    from autopilot.control.asv_kernels import CompiledAsvController
     from autopilot.control.quad import load_config
     from autopilot.control.quad_kernels import CompiledQuadController
     from sitl.vehicles import make_vehicle
@@ -19,6 +21,7 @@ def main() -> None:
     make_vehicle("asv", None, kernels="compiled")
     cfg = load_config()
     CompiledQuadController(cfg.gains, cfg.airframe)
+    CompiledAsvController(AsvController.from_params().gains)
     print(f"kernels ready (compiled or loaded from the cache): {time.process_time() - c0:.2f} s CPU, "
           f"{time.perf_counter() - t0:.2f} s wall")
 

@@ -1,4 +1,5 @@
-"""The compiled kernels (``--kernels compiled``: sitl/kernels, autopilot/control/quad_kernels.py) against
+"""The compiled kernels (``--kernels compiled``: sitl/kernels, autopilot/control/quad_kernels.py and
+asv_kernels.py) against
 the pure-Python reference, over 60 s of flight of seeded random cases for both classes.
 
 Tolerance: TOL = 1e-9 (m, m/s, rad, rad/s, N, N m). The kernels are the reference's operations in
@@ -11,13 +12,15 @@ term or a different operation order shows at 1e-6 or more within seconds).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from autopilot.control.asv import AsvController
+from autopilot.control.asv import AsvController, SpeedMeasurement
+from autopilot.control.asv_kernels import CompiledAsvController
 from autopilot.control.quad import QuadController, QuadSetpoint, load_config
 from autopilot.control.quad_kernels import CompiledQuadController, compiled_controller
 from autopilot.firmware import make_firmware
@@ -101,6 +104,73 @@ def test_asv_physics_matches_the_reference(seed: int) -> None:
     assert math.hypot(ref[-1][0], ref[-1][1]) > 5.0  # it went somewhere
 
 
+def _asv_gains(seed: int):
+    """MEDUSA's gains with every option of the loops drawn at random: both speed measurements, the
+    reference filter and its feed-forward on or off, command rounding on or off (with or without a
+    dead zone), a derivative filter on the speed loop, random limits."""
+    rng = random.Random(seed)
+    g = AsvController.from_params("medusa").gains
+    speed = dataclasses.replace(g.speed, kd=rng.choice((0.0, rng.uniform(0, 5))),
+                                d_filter_s=rng.choice((0.0, rng.uniform(0.01, 0.5))),
+                                i_zone=rng.choice((math.inf, rng.uniform(0.05, 0.5))),
+                                i_limit=rng.choice((math.inf, rng.uniform(5, 40))))
+    heading = dataclasses.replace(g.heading, ki=rng.choice((0.0, rng.uniform(0.05, 1.0))),
+                                  i_zone=rng.choice((math.inf, rng.uniform(0.02, 0.5))))
+    return dataclasses.replace(
+        g, heading=heading, speed=speed,
+        speed_measurement=rng.choice(tuple(SpeedMeasurement)).value,
+        speed_ref_filter_s=rng.choice((0.0, rng.uniform(0.3, 3.0))),
+        ff_mass_kg=rng.choice((0.0, rng.uniform(10, 60))),
+        drag_lin_kgps=rng.uniform(0, 5),
+        command_quantum_pct=rng.choice((0.0, 1.0, rng.uniform(0.3, 3.0))),
+        command_dead_zone_pct=rng.choice((0.0, 8.6)),
+    )
+
+
+def _fly_asv_loops(compiled: bool, seed: int) -> list[tuple[float, ...]]:
+    """60 s of the ASV's loops on the (reference) hull: references changing every 2 s, some of them
+    non-finite or outside [0, speed_max], a reset now and then (as the firmware does on arming and mode
+    changes), in a random current."""
+    rng = random.Random(seed + 2000)
+    asv = make_vehicle("asv", "medusa", current=Current(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)))
+    gains = _asv_gains(seed)
+    ctl = (CompiledAsvController if compiled else AsvController)(gains)
+    trace = []
+    for k in range(round(SECONDS / DT_S)):
+        if k % 200 == 0:
+            heading = rng.choice((rng.uniform(-4.0, 4.0), rng.uniform(-4.0, 4.0), math.nan))
+            speed = rng.choice((rng.uniform(-0.2, 1.3), rng.uniform(0.0, 1.0), math.inf))
+            if rng.random() < 0.15:
+                ctl.reset()
+        port, stbd = ctl.update(asv.nav(), heading, speed, DT_S)
+        asv.step((port, stbd))
+        ref = ctl.speed_ref_filtered_mps
+        trace.append(tuple(asv.x) + (port, stbd, ctl.u1_nm, ctl.u2_n, math.nan if ref is None else ref))
+    return trace
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_asv_loops_match_the_reference(seed: int) -> None:
+    ref = _fly_asv_loops(False, seed)
+    fast = _fly_asv_loops(True, seed)
+    # NaN (no filtered reference yet) must sit where the reference has it; nan != nan, so compare as 0.
+    assert [math.isnan(r[-1]) for r in ref] == [math.isnan(r[-1]) for r in fast]
+    strip = [[tuple(0.0 if math.isnan(x) else x for x in row) for row in t] for t in (ref, fast)]
+    assert _max_diff(*strip) <= TOL
+    assert math.hypot(ref[-1][0], ref[-1][1]) > 5.0  # it went somewhere
+    assert max(abs(r[6]) for r in ref) > 20.0  # the thrusters were driven hard, not idling
+
+
+def test_asv_loop_cases_cover_every_option() -> None:
+    """The generator above reaches every branch of the loops (so a twin that differs in one shows)."""
+    cases = [_asv_gains(seed) for seed in range(6)]
+    assert {c.speed_measurement for c in cases} == {m.value for m in SpeedMeasurement}
+    assert {c.speed_ref_filter_s > 0.0 for c in cases} == {True, False}
+    assert {c.command_quantum_pct > 0.0 for c in cases} == {True, False}
+    assert any(c.command_dead_zone_pct > 0.0 and c.command_quantum_pct > 0.0 for c in cases)
+    assert any(c.speed.d_filter_s > 0.0 and c.speed.kd > 0.0 for c in cases)
+
+
 def _fly_firmware(kind: str, kernels: str) -> list[tuple[float, ...]]:
     """The firmware in GUIDED (velocity + yaw setpoints at 10 Hz, as the ground station sends them),
     as the SITL runner composes it: the firmware's own mode logic around the kernels."""
@@ -155,3 +225,24 @@ def test_auto_compiles_the_quad_and_keeps_the_asv_on_the_reference() -> None:
         assert quad.vehicle.kernels == "compiled"
     finally:
         quad.endpoint.close()
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "speedup", "realtime"])
+def test_long_runs_launch_every_kernel_compiled(clock: str) -> None:
+    """The ground station asks its SITLs for every compiled kernel from COMPILED_KERNELS_AFTER_S of
+    sim time on (where the ASV's repay their start-up, docs/performance.md), and leaves `auto` below."""
+    from types import SimpleNamespace
+
+    from groundstation.run.bringup import COMPILED_KERNELS_AFTER_S, BringUp
+
+    def args(duration_s: float | None, mission_s: float) -> list[str]:
+        opt = SimpleNamespace(duration_s=duration_s, clock=clock, speedup=10.0)
+        up = BringUp(SimpleNamespace(duration_s=mission_s), opt, {}, None, SimpleNamespace(frame_ms=100),
+                     lambda *_: None)
+        return up._sitl_clock_args()
+
+    long_s = COMPILED_KERNELS_AFTER_S
+    assert args(None, long_s)[-2:] == ["--kernels", "compiled"]
+    assert "--kernels" not in args(None, long_s - 0.1)
+    assert "--kernels" not in args(10.0, 740.0)  # --duration overrides the mission's
+    assert args(long_s, 10.0)[-2:] == ["--kernels", "compiled"]
