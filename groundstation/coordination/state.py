@@ -103,6 +103,10 @@ class CoordState:
     down_m: float | None = None
 
     def __post_init__(self) -> None:
+        if not _plainly_valid(self):  # the common case in a few type checks and one sum; else name the field
+            self._validate()
+
+    def _validate(self) -> None:
         check_key_chunk("CoordState.vehicle_id", self.vehicle_id)
         _count("segment", self.segment)
         _count("seq", self.seq)
@@ -125,6 +129,44 @@ class CoordState:
             raise CoordStateError(
                 f"CoordState.schema {self.schema!r} is not supported; this build writes {SCHEMA}"
             )
+
+
+_VALID_IDS: set[str] = set()  # vehicle ids check_key_chunk accepted (a few per mission; bounded below)
+_OPTIONAL = ("north_m", "east_m", "speed_mps", "vn_mps", "ve_mps", "down_m")
+
+
+def _plainly_valid(s: CoordState) -> bool:
+    """True only for a state ``CoordState._validate`` accepts: an id accepted before, counts that are ints
+    in range, every number a float (or an absent optional one) and their sum finite (a NaN or an infinity
+    anywhere makes it non-finite; an overflowing sum of finite numbers only sends it to the full check),
+    the pairs paired and this schema. False sends it to ``_validate``, which names what is wrong."""
+    if s.vehicle_id not in _VALID_IDS:
+        try:
+            check_key_chunk("CoordState.vehicle_id", s.vehicle_id)
+        except CoordStateError:
+            return False
+        if len(_VALID_IDS) < 4096:
+            _VALID_IDS.add(s.vehicle_id)
+    if type(s.segment) is not int or type(s.seq) is not int:
+        return False
+    if not (0 <= s.segment <= _U32_MAX and 0 <= s.seq <= _U32_MAX):
+        return False
+    if not (type(s.gamma) is type(s.gamma_rate) is type(s.sim_time_s) is float
+            and type(s.theta_s) is type(s.theta_rate) is type(s.z) is float):
+        return False
+    total = s.gamma + s.gamma_rate + s.sim_time_s + s.theta_s + s.theta_rate + s.z
+    for name in _OPTIONAL:
+        v = getattr(s, name)
+        if v is not None:
+            if type(v) is not float:
+                return False
+            total += v
+    return (
+        math.isfinite(total)
+        and (s.north_m is None) == (s.east_m is None)
+        and (s.vn_mps is None) == (s.ve_mps is None)
+        and s.schema == SCHEMA
+    )
 
 
 def encode(state: CoordState) -> bytes:
