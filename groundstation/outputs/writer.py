@@ -11,9 +11,9 @@ import csv
 import dataclasses
 import json
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 from groundstation.angles import wrap_pi
 from groundstation.mission import Mission
@@ -289,10 +289,7 @@ class ResultsWriter:
         out = self.out_dir
         out.mkdir(parents=True, exist_ok=True)
         with open(out / TIMESERIES_CSV, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=TIMESERIES_FIELDS)
-            w.writeheader()
-            for row in self.rows:
-                w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
+            _write_dict_rows(f, TIMESERIES_FIELDS, self.rows)
         with open(out / EVENTS_CSV, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(EVENTS_FIELDS)
@@ -305,10 +302,7 @@ class ResultsWriter:
                 w.writerow((f"{round(t, 6):.6f}", pair, f"{d:.6f}"))
         if self.truth_rows:  # none when no vehicle navigates on an estimate (the ideal preset)
             with open(out / TRUTH_CSV, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=TRUTH_FIELDS)
-                w.writeheader()
-                for row in self.truth_rows:
-                    w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
+                _write_dict_rows(f, TRUTH_FIELDS, self.truth_rows)
         text = json.dumps(metrics.strict_json(summary), indent=2, sort_keys=True, allow_nan=False)
         (out / SUMMARY_JSON).write_text(text)
         (out / PATHS_JSON).write_text(json.dumps(metrics.strict_json(polylines), indent=1, allow_nan=False))
@@ -335,3 +329,18 @@ def path_polylines(vehicles: Iterable[RunVehicle]) -> dict[str, list[list[float]
                 pts.append([round(p[0], 4), round(p[1], 4), v.agent.down_ref_m])
         out[v.id] = pts
     return out
+
+
+def _write_dict_rows(f: TextIO, fields: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> None:
+    """What ``csv.DictWriter(f, fields)`` writes for ``rows`` (header, then floats as %.6f, a missing
+    field empty, an unknown one a ValueError), without its per-row dict and generator: a demo run writes
+    ~30 000 rows."""
+    w = csv.writer(f)
+    w.writerow(fields)
+    names = set(fields)
+    for row in rows:
+        extra = row.keys() - names
+        if extra:
+            raise ValueError("dict contains fields not in fieldnames: " + ", ".join(repr(x) for x in extra))
+        cells = [row.get(k, "") for k in fields]
+        w.writerow([f"{v:.6f}" if isinstance(v, float) else v for v in cells])
