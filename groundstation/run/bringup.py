@@ -31,8 +31,9 @@ DEFAULT_VEHICLES_PER_SITL = 1
 TAKEOFF_WITHIN_S = 120.0  # sim time
 # Runs at least this long (sim time) launch their SITLs with every compiled kernel (--kernels compiled);
 # shorter ones leave the SITL's `auto` (the quad's). Compiling the ASV too costs a SITL ~0.3 s more CPU at
-# start-up (numba's import and cache load) and saves ~13.6 us a physics step (23.7 -> 10.1 us): it pays
-# after ~22 000 steps, 220 s at 100 Hz (docs/performance.md, "Compiled kernels"); 300 s leaves a margin.
+# start-up (numba's import and cache load) and saves ~63 % of its physics step (firmware + thrusters +
+# hull: 23.7 -> ~8.7 us on an idle machine): it pays after ~20 000 steps, 200 s at 100 Hz
+# (docs/performance.md, section 5); 300 s leaves a margin.
 COMPILED_KERNELS_AFTER_S = 300.0
 
 

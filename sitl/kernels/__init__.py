@@ -5,8 +5,9 @@ why they give the reference's numbers: autopilot/kernels.py."""
 from autopilot.kernels import KERNELS, check_kernels, njit, warm
 
 # --kernels auto (the default) compiles the quad only: its kernels repay numba's import and cache load
-# (~0.45 s of CPU a process) after ~180 s of flight. The ASV's (hull, autopilot/control/asv_kernels.py)
-# save ~13.6 us a step for ~0.3 s more at start-up, repaid after ~220 s, longer than most short runs
+# (~0.45 s of CPU a process) after ~180 s of flight. The ASV's (thrusters and hull, asv.py; its loops,
+# autopilot/control/asv_kernels.py) save ~15 us a step for ~0.3 s more at start-up, repaid after ~200 s,
+# longer than most short runs
 # (the tests) last: the ground station asks for `compiled` itself for runs of 300 s or more
 # (groundstation/run/bringup.py, COMPILED_KERNELS_AFTER_S; docs/performance.md).
 AUTO_COMPILED = ("quad",)

@@ -67,10 +67,16 @@ class SimAsv:
         if kernels == "compiled":
             from sitl.kernels import asv as asv_kernels
 
-            self._rk4_step = asv_kernels.rk4_step
+            self._rk4_step = asv_kernels.step  # the thruster chains, allocation and hull in one call
             self._packed = asv_kernels.pack_params(params)
+            self._thruster = asv_kernels.pack_thruster(self.port)
+            self._whole = self.port._whole
+            # The two thrusters' state lives here (self.port / self.stbd stay at rest, unused).
+            self._lines, self._rows = asv_kernels.thruster_state(self.port)
             # Compile (or load from the cache) now, at start-up, not in the first frame.
-            warm(self._rk4_step, self._packed, tuple(self.x), 0.0, 0.0, 0.0, 0.0, self.physics_dt_s)
+            lines, rows = asv_kernels.thruster_state(self.port)
+            warm(self._rk4_step, self._packed, self._thruster, self._whole, lines, rows, tuple(self.x),
+                 0.0, 0.0, False, 1.0, 1.0, params.arm_m, 0.0, 0.0, self.physics_dt_s)
 
     @classmethod
     def from_params(
@@ -114,18 +120,20 @@ class SimAsv:
         """Advance ``physics_dt_s`` with [port_pct, stbd_pct] held; non-finite commands count as 0."""
         if len(actuators) != 2:
             raise ValueError(f"ASV actuators are [port_pct, stbd_pct]; got {len(actuators)} values")
-        port_n = self.port.step(float(actuators[0]))
-        stbd_n = self.stbd.step(float(actuators[1]))
-        if self._thrust_factors is not None:
-            port_n *= self._thrust_factors[0]
-            stbd_n *= self._thrust_factors[1]
-        self._tau_x_n, self._tau_psi_nm = allocate(self.params.arm_m, port_n, stbd_n)
         if self._rk4_step is not None:
-            c = self.current
-            x = list(self._rk4_step(self._packed, tuple(self.x), float(self._tau_x_n),
-                                    float(self._tau_psi_nm), float(c.north_mps), float(c.east_mps),
-                                    self.physics_dt_s))
+            c, f = self.current, self._thrust_factors
+            fp, fs = (1.0, 1.0) if f is None else f
+            *x, self._tau_x_n, self._tau_psi_nm = self._rk4_step(
+                self._packed, self._thruster, self._whole, self._lines, self._rows, tuple(self.x),
+                float(actuators[0]), float(actuators[1]), f is not None, float(fp), float(fs),
+                self.params.arm_m, float(c.north_mps), float(c.east_mps), self.physics_dt_s)
         else:
+            port_n = self.port.step(float(actuators[0]))
+            stbd_n = self.stbd.step(float(actuators[1]))
+            if self._thrust_factors is not None:
+                port_n *= self._thrust_factors[0]
+                stbd_n *= self._thrust_factors[1]
+            self._tau_x_n, self._tau_psi_nm = allocate(self.params.arm_m, port_n, stbd_n)
             x = rk4_step(self._f, self.x, self.physics_dt_s)
         x[2] = wrap_pi(x[2])
         self.x = x
@@ -163,11 +171,15 @@ class SimAsv:
 
     def actuator_outputs(self) -> tuple[float, ...]:
         """Delivered thruster percentages now (lag output), [port, stbd]."""
+        if self._rk4_step is not None:
+            return (float(self._rows[0, 1]), float(self._rows[1, 1]))
         return (self.port.output_pct, self.stbd.output_pct)
 
     @property
     def thrusts_n(self) -> tuple[float, float]:
         """True thrusts [N] held over the last step, [port, stbd]."""
+        if self._rk4_step is not None:
+            return (float(self._rows[0, 4]), float(self._rows[1, 4]))
         return (self.port.thrust_n, self.stbd.thrust_n)
 
     @property

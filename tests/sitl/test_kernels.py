@@ -92,12 +92,17 @@ def _fly_asv(kernels: str, seed: int) -> list[tuple[float, ...]]:
     trace = []
     for k in range(round(SECONDS / DT_S)):
         heading, speed = refs[k // 500]
-        asv.step(ctl.update(asv.nav(), heading, speed, DT_S))
-        trace.append(tuple(asv.x) + asv.tau + asv.thrusts_n)
+        if k == 2000:  # a degraded thruster (sitl.faults) for the rest of the flight, on odd seeds
+            asv.set_thrust_factors((0.4, 1.0) if seed % 2 else None)
+        port, stbd = ctl.update(asv.nav(), heading, speed, DT_S)
+        if k % 700 == 350:  # a bad command now and then: non-finite counts as 0, beyond 100 % saturates
+            port, stbd = rng.choice(((math.nan, stbd), (port, math.inf), (250.0, -250.0)))
+        asv.step((port, stbd))
+        trace.append(tuple(asv.x) + asv.tau + asv.thrusts_n + asv.actuator_outputs())
     return trace
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_asv_physics_matches_the_reference(seed: int) -> None:
     ref = _fly_asv("python", seed)
     assert _max_diff(ref, _fly_asv("compiled", seed)) <= TOL
