@@ -132,8 +132,13 @@ def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 
     client = None
     load0 = os.getloadavg()[0]
     try:
-        ports = [free_port() for _ in kinds]
-        for g in range(0, n, per_process):
+        ports = [0] * n
+        groups = list(range(0, n, per_process))
+
+        def start(g: int) -> subprocess.Popen:
+            """The SITL process of the group starting at vehicle g, on ports free right now."""
+            for i in range(g, min(n, g + per_process)):
+                ports[i] = free_port()
             if per_process == 1:
                 i, kind, port = g, kinds[g], ports[g]
                 argv = [sys.executable, "-m", "sitl", "--vehicle", kind, "--state-dir", "",
@@ -149,19 +154,38 @@ def probe(n: int, seconds: float, minimal: bool, work: Path, per_process: int = 
                 ))
                 argv = [sys.executable, "-m", "sitl", "--fleet", str(fleet), "--state-dir", "", "--no-udp",
                         "--stats", str(work / f"group-{g}.json"), "--kernels", kernels]
-            procs.append(subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL,
-                                          stderr=open(work / f"sitl-{g}.log", "wb"),  # noqa: SIM115
-                                          stdin=subprocess.DEVNULL))
-        for port in ports:
-            deadline = time.monotonic() + 60.0
-            while True:
-                try:
-                    with socket.create_connection(("127.0.0.1", port), timeout=0.5):
-                        break
-                except OSError:
-                    if time.monotonic() > deadline:
-                        raise SystemExit(f"SITL on port {port} never came up") from None
-                    time.sleep(0.05)
+            return subprocess.Popen(argv, cwd=REPO, stdout=subprocess.DEVNULL,
+                                    stderr=open(work / f"sitl-{g}.log", "wb"),  # noqa: SIM115
+                                    stdin=subprocess.DEVNULL)
+
+        procs += [start(g) for g in groups]
+        # A port free when chosen can be taken before the SITL binds it (other processes' outgoing
+        # connections draw from the same range on a busy machine): a SITL that exits then is started
+        # again on new ports, up to 3 times.
+        def up(gi: int, g: int) -> bool:
+            """Wait for the group's ports; False if its process exited first."""
+            for i in range(g, min(n, g + per_process)):
+                deadline = time.monotonic() + 60.0
+                while True:
+                    try:
+                        with socket.create_connection(("127.0.0.1", ports[i]), timeout=0.5):
+                            break
+                    except OSError:
+                        if procs[gi].poll() is not None:
+                            return False
+                        if time.monotonic() > deadline:
+                            raise SystemExit(f"SITL on port {ports[i]} never came up") from None
+                        time.sleep(0.05)
+            return True
+
+        for gi, g in enumerate(groups):
+            for _ in range(3):
+                if up(gi, g):
+                    break
+                procs[gi] = start(g)
+            else:
+                if not up(gi, g):
+                    raise SystemExit(f"the SITL of vehicles {g}.. exited 4 times at start-up (sitl-{g}.log)")
         client_out = work / "client.json"
         argv = [sys.executable, "-m", "bench.realtime_capacity", "--client", json.dumps([ports, kinds]),
                 "--seconds", str(seconds), "--client-out", str(client_out)]
