@@ -63,11 +63,11 @@ class SimAsv:
         self._tau_psi_nm = 0.0
         self._thrust_factors: tuple[float, ...] | None = None  # sitl.faults; None = healthy thrusters
         self.kernels = check_kernels(kernels)
-        self._rk4_step = None  # the compiled hull step (sitl.kernels.asv); None = the Python reference
+        self._kernel_step = None  # the compiled step (sitl.kernels.asv.step); None = the Python reference
         if kernels == "compiled":
             from sitl.kernels import asv as asv_kernels
 
-            self._rk4_step = asv_kernels.step  # the thruster chains, allocation and hull in one call
+            self._kernel_step = asv_kernels.step  # the thruster chains, allocation and hull in one call
             self._packed = asv_kernels.pack_params(params)
             self._thruster = asv_kernels.pack_thruster(self.port)
             self._whole = self.port._whole
@@ -75,7 +75,7 @@ class SimAsv:
             self._lines, self._rows = asv_kernels.thruster_state(self.port)
             # Compile (or load from the cache) now, at start-up, not in the first frame.
             lines, rows = asv_kernels.thruster_state(self.port)
-            warm(self._rk4_step, self._packed, self._thruster, self._whole, lines, rows, tuple(self.x),
+            warm(self._kernel_step, self._packed, self._thruster, self._whole, lines, rows, tuple(self.x),
                  0.0, 0.0, False, 1.0, 1.0, params.arm_m, 0.0, 0.0, self.physics_dt_s)
 
     @classmethod
@@ -120,10 +120,10 @@ class SimAsv:
         """Advance ``physics_dt_s`` with [port_pct, stbd_pct] held; non-finite commands count as 0."""
         if len(actuators) != 2:
             raise ValueError(f"ASV actuators are [port_pct, stbd_pct]; got {len(actuators)} values")
-        if self._rk4_step is not None:
+        if self._kernel_step is not None:
             c, f = self.current, self._thrust_factors
             fp, fs = (1.0, 1.0) if f is None else f
-            *x, self._tau_x_n, self._tau_psi_nm = self._rk4_step(
+            *x, self._tau_x_n, self._tau_psi_nm = self._kernel_step(
                 self._packed, self._thruster, self._whole, self._lines, self._rows, tuple(self.x),
                 float(actuators[0]), float(actuators[1]), f is not None, float(fp), float(fs),
                 self.params.arm_m, float(c.north_mps), float(c.east_mps), self.physics_dt_s)
@@ -171,14 +171,14 @@ class SimAsv:
 
     def actuator_outputs(self) -> tuple[float, ...]:
         """Delivered thruster percentages now (lag output), [port, stbd]."""
-        if self._rk4_step is not None:
+        if self._kernel_step is not None:
             return (float(self._rows[0, 1]), float(self._rows[1, 1]))
         return (self.port.output_pct, self.stbd.output_pct)
 
     @property
     def thrusts_n(self) -> tuple[float, float]:
         """True thrusts [N] held over the last step, [port, stbd]."""
-        if self._rk4_step is not None:
+        if self._kernel_step is not None:
             return (float(self._rows[0, 4]), float(self._rows[1, 4]))
         return (self.port.thrust_n, self.stbd.thrust_n)
 
