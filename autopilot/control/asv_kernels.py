@@ -23,6 +23,12 @@ from autopilot.nav import NavState
 from autopilot.pid import PidGains
 
 HEADING, SPEED = 0, 1  # rows of the gain and PID-state arrays
+# Every AsvGains field the twin reads (tests/sitl/test_kernels.py: a new field fails until the twin, and
+# the test's case generator, follow it).
+GAINS_FIELDS = ("heading", "speed", "speed_max_mps", "arm_m", "thrust_max_n", "drag_lin_kgps",
+                "drag_quad_kgpm", "command_quantum_pct", "command_dead_zone_pct", "speed_ref_filter_s",
+                "ff_mass_kg", "speed_measurement")
+PID_FIELDS = ("kp", "ki", "kd", "out_min", "out_max", "i_limit", "i_zone", "d_filter_s")  # _gains_row's order
 # aux: the filtered speed reference, whether it has started (0/1), the port and starboard residuals [N].
 REF, REF_SET, RES_PORT, RES_STBD = range(4)
 
@@ -31,7 +37,7 @@ _min = njit(py_min)
 
 
 def _gains_row(g: PidGains) -> list[float]:
-    return [g.kp, g.ki, g.kd, g.out_min, g.out_max, g.i_limit, g.i_zone, g.d_filter_s]
+    return [float(getattr(g, name)) for name in PID_FIELDS]
 
 
 def _wrap_pi(angle):

@@ -167,7 +167,15 @@ def test_asv_loops_match_the_reference(seed: int) -> None:
 
 
 def test_asv_loop_cases_cover_every_option() -> None:
-    """The generator above reaches every branch of the loops (so a twin that differs in one shows)."""
+    """The generator above reaches every branch of the loops (so a twin that differs in one shows), and
+    the twin reads every field of the gains: a field added to the reference fails here until the twin
+    and this generator follow it."""
+    from autopilot.control.asv import AsvGains
+    from autopilot.control.asv_kernels import GAINS_FIELDS, PID_FIELDS
+    from autopilot.pid import PidGains
+
+    assert {f.name for f in dataclasses.fields(AsvGains)} == set(GAINS_FIELDS)
+    assert tuple(f.name for f in dataclasses.fields(PidGains)) == PID_FIELDS
     cases = [_asv_gains(seed) for seed in range(6)]
     assert {c.speed_measurement for c in cases} == {m.value for m in SpeedMeasurement}
     assert {c.speed_ref_filter_s > 0.0 for c in cases} == {True, False}
