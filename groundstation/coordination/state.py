@@ -140,7 +140,7 @@ class CoordState:
 
 
 _VALID_IDS: set[str] = set()  # vehicle ids check_key_chunk accepted (a few per mission; bounded below)
-_OPTIONAL = ("north_m", "east_m", "speed_mps", "vn_mps", "ve_mps", "down_m")
+_OPTIONAL = ("north_m", "east_m", "speed_mps", "vn_mps", "ve_mps", "down_m", "nav_std_m")
 
 
 def _plainly_valid(s: CoordState) -> bool:
@@ -173,6 +173,7 @@ def _plainly_valid(s: CoordState) -> bool:
         math.isfinite(total)
         and (s.north_m is None) == (s.east_m is None)
         and (s.vn_mps is None) == (s.ve_mps is None)
+        and (s.nav_std_m is None or s.nav_std_m >= 0.0)
         and s.schema == SCHEMA
     )
 

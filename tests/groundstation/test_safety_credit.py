@@ -349,11 +349,12 @@ def test_the_margin_counts_only_the_error_not_common_to_the_receivers():
     """(S4g) Receivers under one sky share most of their bias: the margin is k sqrt(1 - share) hypot."""
     from groundstation.safety.plan import gnss_common_share, resolved_settings
 
-    data = _lanes(3.0, "moderate")
-    assert gnss_common_share(parse_mission(data)) == 0.0  # nothing said, independent
-    data["environment"]["params"] = {"SIM_GPS1_BCOM": 0.9}
+    data = _lanes(3.0, "ideal")
+    data["environment"]["params"] = {"AHRS_EKF_TYPE": 3}
+    assert gnss_common_share(parse_mission(data)) == 0.0  # the SITL's default: independent receivers
+    data["environment"]["preset"] = "moderate"
     m = parse_mission(data)
-    assert gnss_common_share(m) == 0.9  # the SITLs' GNSS model, the ground station launching them
+    assert gnss_common_share(m) == 0.9  # the preset's GNSS model (SIM_GPS1_BCOM), the GS launching them
     f = SafetyFilter("v1", {"v1": "asv", "v2": "asv"}, resolved_settings(m))
     state = CoordState(
         "v2", 0, 0.0, 0.0, 0.0, 0, north_m=0.0, east_m=3.0, vn_mps=0.0, ve_mps=0.0, down_m=0.0, nav_std_m=2.5

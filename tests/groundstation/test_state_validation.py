@@ -31,6 +31,8 @@ def _good(rng: random.Random) -> dict[str, object]:
     for name in ("speed_mps", "down_m"):
         if rng.random() < 0.8:
             kw[name] = rng.choice(GOOD_FLOATS + (rng.uniform(-10, 10),))
+    if rng.random() < 0.5:
+        kw["nav_std_m"] = rng.choice((0.0, 2.5, rng.uniform(0.0, 5.0)))
     return kw
 
 
@@ -47,6 +49,8 @@ def _kwargs(rng: random.Random) -> dict[str, object]:
                 kw[name] = rng.choice((2**32, -1, 1.0, True, None))
             elif name == "schema":
                 kw[name] = rng.choice((1, 3, "2"))
+            elif name == "nav_std_m":
+                kw[name] = rng.choice(BAD_NUMBERS + (-1.0, -1e-9))
             else:
                 kw[name] = rng.choice(BAD_NUMBERS + (1.0,))
     return kw
