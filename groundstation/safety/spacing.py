@@ -82,7 +82,7 @@ class LaneSpacing:
         vehicle_id: str,
         lanes: Mapping[str, Path] | None,
         pair_minimum_m,
-        nav_error_sigmas: float,
+        nav_factor: float,
         margin_m: float,
         horizon_m: float,
     ) -> None:
@@ -90,7 +90,7 @@ class LaneSpacing:
         self.vehicle_id = vehicle_id
         self.lanes = dict(lanes or {})
         self.pair_minimum_m = pair_minimum_m
-        self.k_nav = nav_error_sigmas
+        self.k_nav = nav_factor  # k sqrt(1 - common share) (filter.nav_factor)
         self.margin_m = margin_m
         self.horizon_m = horizon_m
         self.active = False  # the last request widened the lanes
