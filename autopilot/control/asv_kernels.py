@@ -18,9 +18,9 @@ import math
 import numpy as np
 
 from autopilot.control.asv import AsvController, AsvGains, SpeedMeasurement
+from autopilot.control.pid_kernel import gains_row, pid_c
 from autopilot.kernels import njit, py_max, py_min, warm
 from autopilot.nav import NavState
-from autopilot.pid import PidGains
 
 HEADING, SPEED = 0, 1  # rows of the gain and PID-state arrays
 # Every AsvGains field the twin reads (tests/sitl/test_kernels.py: a new field fails until the twin, and
@@ -28,7 +28,6 @@ HEADING, SPEED = 0, 1  # rows of the gain and PID-state arrays
 GAINS_FIELDS = ("heading", "speed", "speed_max_mps", "arm_m", "thrust_max_n", "drag_lin_kgps",
                 "drag_quad_kgpm", "command_quantum_pct", "command_dead_zone_pct", "speed_ref_filter_s",
                 "ff_mass_kg", "speed_measurement")
-PID_FIELDS = ("kp", "ki", "kd", "out_min", "out_max", "i_limit", "i_zone", "d_filter_s")  # _gains_row's order
 # aux: the filtered speed reference, whether it has started (0/1), the port and starboard residuals [N].
 REF, REF_SET, RES_PORT, RES_STBD = range(4)
 
@@ -36,59 +35,6 @@ _max = njit(py_max)
 _min = njit(py_min)
 
 
-def _gains_row(g: PidGains) -> list[float]:
-    return [float(getattr(g, name)) for name in PID_FIELDS]
-
-
-def _wrap_pi(angle):
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-_wrap_pi_c = njit(_wrap_pi)
-
-
-def _pid(gains, state, i, wrap, setpoint, measurement, dt_s, has_rate, measurement_rate, feedforward):
-    """autopilot.pid.Pid.update for row i; state row: integral, last measurement, has a last measurement
-    (0/1), filtered measurement rate."""
-    kp, ki, kd, out_min, out_max = gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 3], gains[i, 4]
-    i_limit, i_zone, d_filter_s = gains[i, 5], gains[i, 6], gains[i, 7]
-    error = setpoint - measurement
-    if wrap:
-        error = _wrap_pi_c(error)
-    if not has_rate:
-        if state[i, 2] == 0.0 or dt_s <= 0.0:
-            rate = 0.0
-        else:
-            delta = measurement - state[i, 1]
-            rate = (_wrap_pi_c(delta) if wrap else delta) / dt_s
-        if d_filter_s > 0.0 and state[i, 2] != 0.0:
-            a = dt_s / (d_filter_s + dt_s)
-            state[i, 3] += a * (rate - state[i, 3])
-            rate = state[i, 3]
-        else:
-            state[i, 3] = rate
-    else:
-        rate = measurement_rate
-    state[i, 1] = measurement
-    state[i, 2] = 1.0
-
-    p_term = kp * error
-    d_term = -kd * rate
-    i_term = ki * state[i, 0]
-    unsat = p_term + i_term + d_term + feedforward
-    saturated_high = unsat >= out_max and error > 0.0
-    saturated_low = unsat <= out_min and error < 0.0
-    if ki != 0.0 and abs(error) < i_zone and not (saturated_high or saturated_low):
-        state[i, 0] += error * dt_s
-        if math.isfinite(i_limit):
-            lim = i_limit / abs(ki)
-            state[i, 0] = _min(_max(state[i, 0], -lim), lim)
-        i_term = ki * state[i, 0]
-    out = p_term + i_term + d_term + feedforward
-    return _min(_max(out, out_min), out_max)
-
-
-_pid_c = njit(_pid)
 
 
 def _pct_to_thrust(pct, thrust_max_n):
@@ -153,9 +99,9 @@ def _update(gains, state, aux, prm, yaw, vn, ve, r, ground_speed, heading_ref, s
         aux[REF] += step
         speed_ref = aux[REF]
         accel_ff = ff_mass * step / dt_s
-    u1 = _pid_c(gains, state, HEADING, True, heading_ref, yaw, dt_s, True, r, 0.0)
+    u1 = pid_c(gains, state, HEADING, True, heading_ref, yaw, dt_s, True, r, 0.0)
     drag_ff = (drag_lin + drag_quad * speed_ref) * speed_ref
-    u2 = _pid_c(gains, state, SPEED, False, speed_ref, speed, dt_s, False, 0.0, drag_ff + accel_ff)
+    u2 = pid_c(gains, state, SPEED, False, speed_ref, speed, dt_s, False, 0.0, drag_ff + accel_ff)
 
     # mix (eq. 19, 22): heading first, the common mode gives way.
     half_diff = _min(_max(0.5 * u1 / arm, -f_max), f_max)
@@ -177,7 +123,7 @@ class CompiledAsvController(AsvController):
 
     def __init__(self, gains: AsvGains) -> None:
         super().__init__(gains)
-        self._gains = np.array([_gains_row(gains.heading), _gains_row(gains.speed)], dtype=np.float64)
+        self._gains = np.array([gains_row(gains.heading), gains_row(gains.speed)], dtype=np.float64)
         self._pid_state = np.zeros((2, 4))
         self._aux = np.zeros(4)
         quantum = smallest = 0.0

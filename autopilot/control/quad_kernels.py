@@ -15,10 +15,10 @@ import math
 import numpy as np
 
 from autopilot.control import compiled_controller  # the dispatcher (quad or ASV), re-exported
+from autopilot.control.pid_kernel import gains_row, pid_c
 from autopilot.control.quad import QuadAirframe, QuadController, QuadGains, QuadSetpoint
 from autopilot.kernels import njit, py_max, py_min, warm
 from autopilot.nav import NavState
-from autopilot.pid import PidGains
 
 # Rows of the gain and state arrays, in QuadController._all()'s order.
 VX, VY, PX, PY, Z, VZ, ROLL, PITCH, YAW, P, Q, R = range(12)
@@ -30,59 +30,6 @@ _max = njit(py_max)
 _min = njit(py_min)
 
 
-def _gains_row(g: PidGains) -> list[float]:
-    return [g.kp, g.ki, g.kd, g.out_min, g.out_max, g.i_limit, g.i_zone, g.d_filter_s]
-
-
-def _wrap_pi(angle):
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-_wrap_pi_c = njit(_wrap_pi)
-
-
-def _pid(gains, state, i, wrap, setpoint, measurement, dt_s, has_rate, measurement_rate):
-    """autopilot.pid.Pid.update for row i (feedforward 0, as the quad's loops use it); state row:
-    integral, last measurement, has a last measurement (0/1), filtered measurement rate."""
-    kp, ki, kd, out_min, out_max = gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 3], gains[i, 4]
-    i_limit, i_zone, d_filter_s = gains[i, 5], gains[i, 6], gains[i, 7]
-    error = setpoint - measurement
-    if wrap:
-        error = _wrap_pi_c(error)
-    if not has_rate:
-        if state[i, 2] == 0.0 or dt_s <= 0.0:
-            rate = 0.0
-        else:
-            delta = measurement - state[i, 1]
-            rate = (_wrap_pi_c(delta) if wrap else delta) / dt_s
-        if d_filter_s > 0.0 and state[i, 2] != 0.0:
-            a = dt_s / (d_filter_s + dt_s)
-            state[i, 3] += a * (rate - state[i, 3])
-            rate = state[i, 3]
-        else:
-            state[i, 3] = rate
-    else:
-        rate = measurement_rate
-    state[i, 1] = measurement
-    state[i, 2] = 1.0
-
-    p_term = kp * error
-    d_term = -kd * rate
-    i_term = ki * state[i, 0]
-    unsat = p_term + i_term + d_term + 0.0
-    saturated_high = unsat >= out_max and error > 0.0
-    saturated_low = unsat <= out_min and error < 0.0
-    if ki != 0.0 and abs(error) < i_zone and not (saturated_high or saturated_low):
-        state[i, 0] += error * dt_s
-        if math.isfinite(i_limit):
-            lim = i_limit / abs(ki)
-            state[i, 0] = _min(_max(state[i, 0], -lim), lim)
-        i_term = ki * state[i, 0]
-    out = p_term + i_term + d_term + 0.0
-    return _min(_max(out, out_min), out_max)
-
-
-_pid_c = njit(_pid)
 
 
 def _update(gains, state, air, nav, sp, modes, dist, dt_s):
@@ -101,8 +48,8 @@ def _update(gains, state, air, nav, sp, modes, dist, dt_s):
     if horizontal == 0:
         vx_ref = cy * sp_vn + sy * sp_ve
         vy_ref = -sy * sp_vn + cy * sp_ve
-        pitch_ref = -_pid_c(gains, state, 0, False, vx_ref, vx, dt_s, False, 0.0)
-        roll_ref = _pid_c(gains, state, 1, False, vy_ref, vy, dt_s, False, 0.0)
+        pitch_ref = -pid_c(gains, state, 0, False, vx_ref, vx, dt_s, False, 0.0, 0.0)
+        roll_ref = pid_c(gains, state, 1, False, vy_ref, vy, dt_s, False, 0.0, 0.0)
     elif horizontal == 1:
         en = sp_n - north
         ee = sp_e - east
@@ -112,8 +59,8 @@ def _update(gains, state, air, nav, sp, modes, dist, dt_s):
             ee *= scale
         ex = cy * en + sy * ee
         ey = -sy * en + cy * ee
-        pitch_ref = -_pid_c(gains, state, 2, False, ex, 0.0, dt_s, True, vx)
-        roll_ref = _pid_c(gains, state, 3, False, ey, 0.0, dt_s, True, vy)
+        pitch_ref = -pid_c(gains, state, 2, False, ex, 0.0, dt_s, True, vx, 0.0)
+        roll_ref = pid_c(gains, state, 3, False, ey, 0.0, dt_s, True, vy, 0.0)
     else:
         pitch_ref = _min(_max(sp_pitch, -tilt), tilt)
         roll_ref = _min(_max(sp_roll, -tilt), tilt)
@@ -122,17 +69,17 @@ def _update(gains, state, air, nav, sp, modes, dist, dt_s):
     ct, st = math.cos(pitch), math.sin(pitch)
     tilt_gain = 1.0 / _max(ct * cf, 0.25)  # eq. 60
     if vertical == 0:
-        f_z = _pid_c(gains, state, 4, False, sp_down, down, dt_s, True, vd)
+        f_z = pid_c(gains, state, 4, False, sp_down, down, dt_s, True, vd, 0.0)
     elif vertical == 1:
-        f_z = _pid_c(gains, state, 5, False, sp_vd, vd, dt_s, False, 0.0)
+        f_z = pid_c(gains, state, 5, False, sp_vd, vd, dt_s, False, 0.0, 0.0)
     else:
         f_z = weight - sp_thrust
     u1 = _min(_max((weight - f_z) * tilt_gain, u1_min), u1_max)
 
-    roll_dot = _pid_c(gains, state, 6, False, roll_ref, roll, dt_s, False, 0.0)  # Table 7
-    pitch_dot = _pid_c(gains, state, 7, False, pitch_ref, pitch, dt_s, False, 0.0)
+    roll_dot = pid_c(gains, state, 6, False, roll_ref, roll, dt_s, False, 0.0, 0.0)  # Table 7
+    pitch_dot = pid_c(gains, state, 7, False, pitch_ref, pitch, dt_s, False, 0.0, 0.0)
     if yaw_mode == 0:
-        yaw_dot = _pid_c(gains, state, 8, True, sp_yaw, yaw, dt_s, False, 0.0)
+        yaw_dot = pid_c(gains, state, 8, True, sp_yaw, yaw, dt_s, False, 0.0, 0.0)
     else:
         yaw_dot = _min(_max(sp_yaw_rate, -rate_max), rate_max)
     p_ref = roll_dot - st * yaw_dot  # inverse of eq. 39
@@ -142,9 +89,9 @@ def _update(gains, state, air, nav, sp, modes, dist, dt_s):
     q_ref = _min(_max(q_ref, -rate_max), rate_max)
     r_ref = _min(_max(r_ref, -rate_max), rate_max)
 
-    u2 = _pid_c(gains, state, 9, False, p_ref, p, dt_s, False, 0.0)  # Table 8
-    u3 = _pid_c(gains, state, 10, False, q_ref, q, dt_s, False, 0.0)
-    u4_wanted = _pid_c(gains, state, 11, False, r_ref, r, dt_s, False, 0.0)
+    u2 = pid_c(gains, state, 9, False, p_ref, p, dt_s, False, 0.0, 0.0)  # Table 8
+    u3 = pid_c(gains, state, 10, False, q_ref, q, dt_s, False, 0.0, 0.0)
+    u4_wanted = pid_c(gains, state, 11, False, r_ref, r, dt_s, False, 0.0, 0.0)
 
     # yaw_headroom, then mix (eq. 61).
     w2_max = w_max * w_max
@@ -176,7 +123,7 @@ class CompiledQuadController(QuadController):
     def __init__(self, gains: QuadGains, vehicle: QuadAirframe) -> None:
         super().__init__(gains, vehicle)
         pids = self._all()
-        self._gains = np.array([_gains_row(pid.gains) for pid in pids], dtype=np.float64)
+        self._gains = np.array([gains_row(pid.gains) for pid in pids], dtype=np.float64)
         self._state = np.zeros((len(pids), 4))
         a = vehicle
         self._air = (a.thrust_coeff, a.drag_torque_coeff, a.arm_m, a.rotor_speed_max_radps, a.weight_n,

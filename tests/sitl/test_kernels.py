@@ -171,7 +171,8 @@ def test_asv_loop_cases_cover_every_option() -> None:
     the twin reads every field of the gains: a field added to the reference fails here until the twin
     and this generator follow it."""
     from autopilot.control.asv import AsvGains
-    from autopilot.control.asv_kernels import GAINS_FIELDS, PID_FIELDS
+    from autopilot.control.asv_kernels import GAINS_FIELDS
+    from autopilot.control.pid_kernel import PID_FIELDS
     from autopilot.pid import PidGains
 
     assert {f.name for f in dataclasses.fields(AsvGains)} == set(GAINS_FIELDS)
